@@ -1,0 +1,159 @@
+"""What every information state shares: incremental information, estimates and rewards.
+
+A belief holds per-cell state variables as rows of one array ``state`` of shape
+``(n_vars, n_cells)`` (Bayes: ``P``; possibilistic: ``Pi1, Pi0``). Its information
+measure is the mean over all cells of a per-cell *uncertainty* ``u`` (entropy ``h(P)``
+for Bayes, ``1 - |Pi1 - Pi0|`` for the possibilistic maps), and the reward of an action
+is the decrease of that mean that the action is expected (or hypothesised) to bring.
+
+Because an update only touches the cells of the sensing area, the sum of ``u``, the
+estimate mask and its count are kept incrementally: a step costs what the sensor sees,
+not what the area holds (issue 6). Subclasses provide five array functions: ``params``
+(cell-level sensor parameters from ranges), ``posterior``, ``uncertainty``,
+``presence`` and ``expected_uncertainty`` (the look-ahead used by the reward).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+from numpy.typing import NDArray
+
+Params = tuple[NDArray[np.float64], ...]
+
+
+class GridBelief(ABC):
+    """Base class: a map over ``n_cells`` cells with incremental summaries."""
+
+    #: names of the rows of ``state`` (for outputs and figures)
+    variables: tuple[str, ...] = ()
+
+    def __init__(
+        self, n_cells: int, initial: tuple[float, ...], tau: float, zeta: float
+    ) -> None:
+        self.n_cells = int(n_cells)
+        self.tau = float(tau)
+        self.zeta = float(zeta)
+        self.state = np.empty((len(initial), self.n_cells), dtype=np.float64)
+        for i, v in enumerate(initial):
+            self.state[i] = v
+        u0 = float(self.uncertainty(self.state[:, :1])[0])
+        self.u_sum = u0 * self.n_cells
+        est0 = bool(self.is_estimate(self.state[:, :1])[0])
+        self.estimate_mask = np.full(self.n_cells, est0, dtype=bool)
+        self.n_estimates = self.n_cells if est0 else 0
+        #: observations the model calls impossible (prior kept; SPEC §3, §4.2)
+        self.impossible = 0
+
+    # -- the science, per subclass -------------------------------------------------------
+    @abstractmethod
+    def params(self, ranges: NDArray[np.float64]) -> Params:
+        """Cell-level sensor parameters for cells at the given slant ranges."""
+
+    @abstractmethod
+    def posterior(
+        self, state: NDArray[np.float64], report: NDArray[np.bool_], params: Params
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Updated ``state`` (n_vars, K) after a report / no report, and the impossible mask."""
+
+    @abstractmethod
+    def uncertainty(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Per-cell uncertainty ``u`` whose mean over all cells is the information measure."""
+
+    @abstractmethod
+    def presence(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Lower probability of presence: ``P`` (Bayes) or ``Pi1 - Pi0`` (necessity, eq. 14)."""
+
+    def is_estimate(self, state: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """True where the cell is believed to hold a target: ``presence > tau`` (SPEC §6)."""
+        return self.presence(state) > self.tau
+
+    @abstractmethod
+    def expected_uncertainty(
+        self, state: NDArray[np.float64], params: Params
+    ) -> NDArray[np.float64]:
+        """``u`` after one more scan of the cells, as the reward looks ahead (eq. 4 / 17)."""
+
+    # -- shared machinery ------------------------------------------------------------------
+    @property
+    def information(self) -> float:
+        """``H_k`` (Bayes, eq. 1) or ``G_k`` (possibilistic, eq. 16): mean uncertainty."""
+        return self.u_sum / self.n_cells
+
+    def full_information(self) -> float:
+        """The same number summed afresh over every cell (an oracle for the running sum)."""
+        return float(np.sum(self.uncertainty(self.state))) / self.n_cells
+
+    def update(
+        self, cells: NDArray[np.int64], ranges: NDArray[np.float64], report: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """Apply one scan to the cells of the sensing area.
+
+        Parameters
+        ----------
+        cells : distinct flat indices of the sensing area L_k
+        ranges : their slant ranges, metres
+        report : True where the cell holds at least one report
+
+        Returns
+        -------
+        flipped : cells whose estimate flag changed
+        now : their new flag
+        """
+        old = self.state[:, cells]
+        new, impossible = self.posterior(old, report, self.params(ranges))
+        self.impossible += int(np.count_nonzero(impossible))
+        self.u_sum += float(np.sum(self.uncertainty(new)) - np.sum(self.uncertainty(old)))
+        self.state[:, cells] = new
+        est = self.is_estimate(new)
+        changed = est != self.estimate_mask[cells]
+        flipped = cells[changed]
+        now = est[changed]
+        self.estimate_mask[flipped] = now
+        self.n_estimates += int(np.count_nonzero(now)) - int(np.count_nonzero(~now))
+        return flipped, now
+
+    def rewards(
+        self,
+        group: NDArray[np.int64],
+        cells: NDArray[np.int64],
+        ranges: NDArray[np.float64],
+        n_groups: int,
+    ) -> NDArray[np.float64]:
+        """Reward of ``n_groups`` single-scan actions at once.
+
+        ``group[j]`` names the action whose sensing area holds ``cells[j]`` at range
+        ``ranges[j]``. The reward is the decrease of the mean uncertainty, ``(1/n_c) *
+        sum over the action's cells of (u - E[u'])`` (eq. 4 for Bayes, eq. 17 for the
+        possibilistic maps); cells outside the sensing area do not change.
+        """
+        state = self.state[:, cells]
+        gain = self.uncertainty(state) - self.expected_uncertainty(state, self.params(ranges))
+        return np.bincount(group, weights=gain, minlength=n_groups) / self.n_cells
+
+    def reward_of_scans(
+        self, scans: list[tuple[NDArray[np.int64], NDArray[np.float64]]]
+    ) -> float:
+        """Reward of one action with several scans, applied in order (SPEC §5).
+
+        The default looks ahead scan by scan with the hypothesised measurement of
+        :meth:`hypothesis`; Bayes with the exact expectation overrides it.
+        """
+        union = np.unique(np.concatenate([c for c, _ in scans]))
+        state = self.state[:, union].copy()
+        before = float(np.sum(self.uncertainty(state)))
+        for cells, ranges in scans:
+            pos = np.searchsorted(union, cells)
+            sub = state[:, pos]
+            new, _ = self.posterior(sub, self.hypothesis(sub), self.params(ranges))
+            state[:, pos] = new
+        return (before - float(np.sum(self.uncertainty(state)))) / self.n_cells
+
+    def hypothesis(self, state: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """The single hypothesised measurement: a report where ``presence > zeta`` (eq. 17)."""
+        return self.presence(state) > self.zeta
+
+    def maps(self) -> dict[str, NDArray[np.float64]]:
+        """Named full maps for figures and export."""
+        return {name: self.state[i] for i, name in enumerate(self.variables)}

@@ -1,0 +1,32 @@
+"""Errors that users see: one line, naming the key, the value and the rule."""
+
+from __future__ import annotations
+
+
+class PossearchError(Exception):
+    """Base class of the errors possearch reports to users (CLI exit code 2)."""
+
+
+class ConfigError(PossearchError):
+    """A configuration value is wrong.
+
+    Formats as ``<key>: <what is wrong> (got <value>; expected <rule>)``; the CLI prints
+    it behind ``error: ``.
+    """
+
+    def __init__(self, key: str, what: str, got: object = None, expected: str = "") -> None:
+        self.key = key
+        self.what = what
+        self.got = got
+        self.expected = expected
+        tail = f" (got {_show(got)}; expected {expected})" if expected else ""
+        super().__init__(f"{key}: {what}{tail}")
+
+
+class ExperimentError(PossearchError):
+    """An experiment directory or database cannot be used as asked."""
+
+
+def _show(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."

@@ -1,0 +1,145 @@
+"""The search area S: a rectangle of square cells (SPEC §1).
+
+Cells are numbered row-major from the south-west corner: cell ``n = iy * nx + ix``
+has its centre at ``((ix + 0.5) * s, (iy + 0.5) * s)``. Nothing here loops over cells;
+the sensing-area functions work on a bounding box around each pose so that their cost
+grows with the sensor range, not with the area (issue 6).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A rectangular area of ``nx * ny`` square cells of side ``cell_m`` metres."""
+
+    nx: int
+    ny: int
+    cell_m: float
+
+    @property
+    def n_cells(self) -> int:
+        return self.nx * self.ny
+
+    @property
+    def width_m(self) -> float:
+        return self.nx * self.cell_m
+
+    @property
+    def height_m(self) -> float:
+        return self.ny * self.cell_m
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        return (0.5 * self.width_m, 0.5 * self.height_m)
+
+    @cached_property
+    def centres(self) -> NDArray[np.float64]:
+        """Cell centres, shape ``(n_cells, 2)``, metres. Built once; only figures use it."""
+        ix, iy = np.meshgrid(np.arange(self.nx), np.arange(self.ny))
+        return np.column_stack(
+            [(ix.ravel() + 0.5) * self.cell_m, (iy.ravel() + 0.5) * self.cell_m]
+        )
+
+    def cell_centre(self, cells: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Centres of the given flat cell indices, shape ``(len(cells), 2)``."""
+        cells = np.asarray(cells, dtype=np.int64)
+        ix = cells % self.nx
+        iy = cells // self.nx
+        return np.column_stack([(ix + 0.5) * self.cell_m, (iy + 0.5) * self.cell_m])
+
+    def contains(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """True where the point lies in the closed rectangle S."""
+        return (x >= 0.0) & (x <= self.width_m) & (y >= 0.0) & (y <= self.height_m)
+
+    def cell_of(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Flat index of the cell that holds each point, or -1 for points outside S.
+
+        A point on the far (east or north) edge belongs to the last cell.
+        """
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        inside = self.contains(x, y)
+        ix = np.minimum(np.floor(x / self.cell_m), self.nx - 1)
+        iy = np.minimum(np.floor(y / self.cell_m), self.ny - 1)
+        cells = np.where(inside, iy * self.nx + ix, -1.0)
+        return cells.astype(np.int64)
+
+    def box_side(self, radius_m: float) -> int:
+        """Side, in cells, of the square box that holds every disk of ``radius_m``."""
+        return 2 * math.ceil(radius_m / self.cell_m) + 2
+
+    def disks(
+        self,
+        x: NDArray[np.float64],
+        y: NDArray[np.float64],
+        radius_m: float,
+        altitude_m: float = 0.0,
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.bool_]]:
+        """Sensing areas of several poses at once (SPEC §2.2).
+
+        The sensing area of a pose is the set of cells whose centre lies within
+        ``radius_m`` of it (slant range ``sqrt(d**2 + h**2)`` when ``altitude_m`` is set).
+
+        Parameters
+        ----------
+        x, y : arrays of shape (A,)
+            Drone positions in metres.
+
+        Returns
+        -------
+        cells : int64 array (A, B*B)
+            Flat cell index for each slot of the bounding box (0 where invalid).
+        ranges : float64 array (A, B*B)
+            Slant range from the pose to the cell centre, metres.
+        valid : bool array (A, B*B)
+            True for the slots that are cells of S inside the sensing area.
+        """
+        x = np.atleast_1d(np.asarray(x, dtype=np.float64))
+        y = np.atleast_1d(np.asarray(y, dtype=np.float64))
+        side = self.box_side(radius_m)
+        half = side // 2
+        s = self.cell_m
+        # Index of the cell column whose centre is nearest below x, then a box around it.
+        ix0 = np.floor(x / s - 0.5).astype(np.int64) - half + 1
+        iy0 = np.floor(y / s - 0.5).astype(np.int64) - half + 1
+        off = np.arange(side, dtype=np.int64)
+        ix = ix0[:, None, None] + off[None, None, :]  # (A, 1, B)
+        iy = iy0[:, None, None] + off[None, :, None]  # (A, B, 1)
+        dx = (ix + 0.5) * s - x[:, None, None]
+        dy = (iy + 0.5) * s - y[:, None, None]
+        ranges = np.sqrt(dx * dx + dy * dy + altitude_m * altitude_m)
+        valid = (ranges <= radius_m) & (ix >= 0) & (ix < self.nx) & (iy >= 0) & (iy < self.ny)
+        cells = np.where(valid, iy * self.nx + ix, 0)
+        a = x.shape[0]
+        return (
+            cells.reshape(a, side * side),
+            ranges.reshape(a, side * side),
+            valid.reshape(a, side * side),
+        )
+
+    def disk(
+        self, x: float, y: float, radius_m: float, altitude_m: float = 0.0
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """Sensing area of one pose: sorted flat cell indices and their slant ranges."""
+        cells, ranges, valid = self.disks(np.array([x]), np.array([y]), radius_m, altitude_m)
+        c = cells[0][valid[0]]
+        r = ranges[0][valid[0]]
+        order = np.argsort(c, kind="stable")
+        return c[order], r[order]
+
+    def naive_disk(
+        self, x: float, y: float, radius_m: float, altitude_m: float = 0.0
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """Same as :meth:`disk`, computed over every cell (an oracle for tests)."""
+        c = self.centres
+        r = np.sqrt((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2 + altitude_m**2)
+        cells = np.nonzero(r <= radius_m)[0].astype(np.int64)
+        return cells, r[cells]

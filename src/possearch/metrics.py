@@ -1,0 +1,65 @@
+"""OSPA (Schuhmacher, Vo & Vo 2008) and detection counts (SPEC §6)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
+
+
+def ospa(
+    x: NDArray[np.float64], y: NDArray[np.float64], cutoff: float, order: float = 1.0
+) -> float:
+    """OSPA distance between point sets ``x`` (m, 2) and ``y`` (n, 2).
+
+    ``( (1/n) [ min_pi sum_i min(c, |x_i - y_pi(i)|)^p + c^p (n - m) ] )^(1/p)`` for
+    ``m <= n`` (roles swapped otherwise); 0 when both are empty, ``c`` when one is.
+
+    Only points that are within ``c`` of some point of the other set can lower the
+    cost below ``c^p``, so the assignment is solved on those rows and columns alone; the
+    rest are paired at cost ``c^p`` (an exact reduction: an optimal assignment never
+    needs to pair a far point while a near one is free).
+    """
+    x = np.asarray(x, dtype=np.float64).reshape(-1, 2)
+    y = np.asarray(y, dtype=np.float64).reshape(-1, 2)
+    m, n = x.shape[0], y.shape[0]
+    if m == 0 and n == 0:
+        return 0.0
+    big = max(m, n)
+    cp = cutoff**order
+    if m == 0 or n == 0:
+        return float(cutoff)
+    d = np.sqrt(((x[:, None, :] - y[None, :, :]) ** 2).sum(axis=2))
+    cost = np.minimum(d, cutoff) ** order
+    near = cost < cp
+    rows = np.nonzero(near.any(axis=1))[0]
+    cols = np.nonzero(near.any(axis=0))[0]
+    total = 0.0
+    paired = 0
+    if rows.size and cols.size:
+        sub = cost[np.ix_(rows, cols)]
+        r, c = linear_sum_assignment(sub)
+        total = float(sub[r, c].sum())
+        paired = r.size
+    total += cp * (big - paired)
+    return float((total / big) ** (1.0 / order))
+
+
+def ospa_bruteforce(
+    x: NDArray[np.float64], y: NDArray[np.float64], cutoff: float, order: float = 1.0
+) -> float:
+    """OSPA by enumerating every assignment (an oracle for sets of up to ~7 points)."""
+    from itertools import permutations
+
+    x = np.asarray(x, dtype=np.float64).reshape(-1, 2)
+    y = np.asarray(y, dtype=np.float64).reshape(-1, 2)
+    if x.shape[0] > y.shape[0]:
+        x, y = y, x
+    m, n = x.shape[0], y.shape[0]
+    if n == 0:
+        return 0.0
+    best = np.inf
+    for perm in permutations(range(n), m):
+        s = sum(min(cutoff, float(np.hypot(*(x[i] - y[j])))) ** order for i, j in enumerate(perm))
+        best = min(best, s)
+    return float(((best + cutoff**order * (n - m)) / n) ** (1.0 / order))

@@ -1,0 +1,267 @@
+"""One search mission: plan -> move -> sense -> update -> estimate (SPEC §1).
+
+:func:`run_mission` composes the models; it holds no equation of its own. Its cost per
+step depends on the sensing area and the number of estimates, never on the number of
+cells of S (issue 6): the information measure, the estimate set and the true-positive
+count are all kept incrementally.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from possearch.belief.base import GridBelief
+from possearch.grid import Grid
+from possearch.methods import make_belief
+from possearch.metrics import ospa
+from possearch.motion import coordinated_turn, wrap_angle
+from possearch.planner import GreedyPlanner, Planner, PlanView
+from possearch.scenario import Scenario
+from possearch.sensor import simulate_scan
+
+#: per-step columns, in output order (SPEC §6; issue 2)
+STEP_COLUMNS: tuple[str, ...] = (
+    "k",
+    "time_s",
+    "x_m",
+    "y_m",
+    "heading_rad",
+    "turn_rate_rad_s",
+    "duration_s",
+    "n_reports",
+    "n_estimates",
+    "true_positives",
+    "false_positives",
+    "targets_detected",
+    "information",
+    "ospa_m",
+    "impossible",
+)
+INT_COLUMNS = frozenset(
+    {
+        "k",
+        "n_reports",
+        "n_estimates",
+        "true_positives",
+        "false_positives",
+        "targets_detected",
+        "impossible",
+    }
+)
+
+
+def place_targets(rng: np.random.Generator, scenario: Scenario) -> NDArray[np.float64]:
+    """True target positions, shape ``(count, 2)``, metres (SPEC §7).
+
+    ``corners``: ``ceil(count/2)`` in the north-west and the rest in the south-east corner
+    square of side ``corner_m``; ``uniform``: anywhere in S. Distinct cells, positions
+    uniform inside their cells.
+    """
+    g = scenario.grid
+    t = scenario.targets
+    if t.placement == "uniform":
+        cells = rng.choice(g.n_cells, size=t.count, replace=False)
+    else:
+        k = round(t.corner_m / g.cell_m)
+        n_nw = math.ceil(t.count / 2)
+        parts = []
+        for n, ix0, iy0 in ((n_nw, 0, g.ny - k), (t.count - n_nw, g.nx - k, 0)):
+            local = rng.choice(k * k, size=n, replace=False)
+            parts.append((iy0 + local // k) * g.nx + ix0 + local % k)
+        cells = np.concatenate(parts)
+    cells = np.asarray(cells, dtype=np.int64)
+    offset = rng.random((cells.size, 2))
+    ix, iy = cells % g.nx, cells // g.nx
+    return np.column_stack([(ix + offset[:, 0]) * g.cell_m, (iy + offset[:, 1]) * g.cell_m])
+
+
+@dataclass
+class Pose:
+    x: float
+    y: float
+    theta: float
+
+
+def start_pose(scenario: Scenario, jitter_rng: np.random.Generator | None = None) -> Pose:
+    """The configured start pose, jittered when ``start_jitter_m/deg`` are set (SPEC §7).
+
+    A jittered position is clipped into S so the mission can start.
+    """
+    d = scenario.drone
+    x, y, th = d.start_x_m, d.start_y_m, math.radians(d.start_heading_deg)
+    if jitter_rng is not None and (d.start_jitter_m > 0 or d.start_jitter_deg > 0):
+        z = jitter_rng.standard_normal(3)
+        g = scenario.grid
+        x = float(np.clip(x + d.start_jitter_m * z[0], 0.0, g.width_m))
+        y = float(np.clip(y + d.start_jitter_m * z[1], 0.0, g.height_m))
+        th = th + math.radians(d.start_jitter_deg) * float(z[2])
+    return Pose(x, y, th)
+
+
+@dataclass
+class MissionResult:
+    """What one mission produced: per-step columns, the trajectory, the final belief."""
+
+    method: str
+    columns: dict[str, NDArray]
+    targets: NDArray[np.float64]
+    start: Pose
+    belief: GridBelief
+    grid: Grid
+    path: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.columns["k"].size)
+
+    def final(self) -> dict[str, float | int]:
+        return {c: _scalar(self.columns[c][-1]) for c in STEP_COLUMNS} if self.n_steps else {}
+
+
+def _scalar(v: object) -> float | int:
+    return int(v) if isinstance(v, np.integer) else float(v)  # type: ignore[arg-type]
+
+
+class EstimateTracker:
+    """The estimate set, its true positives and its OSPA, kept incrementally.
+
+    OSPA is recomputed only when the estimate set changed (it is a function of the set).
+    """
+
+    def __init__(self, grid: Grid, targets: NDArray[np.float64], cutoff: float, order: float):
+        self.grid = grid
+        self.targets = targets
+        self.cutoff = cutoff
+        self.order = order
+        self.target_cells = {int(c) for c in grid.cell_of(targets[:, 0], targets[:, 1])}
+        self.cells: set[int] = set()
+        self.tp = 0
+        self._ospa = ospa(np.zeros((0, 2)), targets, cutoff, order)
+
+    def reset_from(self, mask: NDArray[np.bool_]) -> None:
+        self.cells = {int(c) for c in np.nonzero(mask)[0]}
+        self.tp = len(self.cells & self.target_cells)
+        self._recompute()
+
+    def apply(self, flipped: NDArray[np.int64], now: NDArray[np.bool_]) -> None:
+        if flipped.size == 0:
+            return
+        for c, on in zip(flipped.tolist(), now.tolist(), strict=True):
+            if on:
+                self.cells.add(c)
+                self.tp += c in self.target_cells
+            else:
+                self.cells.discard(c)
+                self.tp -= c in self.target_cells
+        self._recompute()
+
+    def _recompute(self) -> None:
+        est = self.grid.cell_centre(np.fromiter(sorted(self.cells), dtype=np.int64))
+        self._ospa = ospa(est, self.targets, self.cutoff, self.order)
+
+    @property
+    def ospa(self) -> float:
+        return self._ospa
+
+
+def run_mission(
+    scenario: Scenario,
+    method: str,
+    targets: NDArray[np.float64],
+    rng: np.random.Generator,
+    start: Pose | None = None,
+    steps: int | None = None,
+    planner: Planner | None = None,
+    stop_epsilon: float | None = None,
+    on_step: Callable[[int, GridBelief, Pose], None] | None = None,
+) -> MissionResult:
+    """Fly one mission of ``method`` against the given true ``targets``.
+
+    Parameters
+    ----------
+    rng : the sensing stream (detections, noise, false alarms)
+    start : start pose (default: the configured one, no jitter)
+    steps : number of decision steps (default ``search.max_steps``)
+    stop_epsilon : stop when the information gain of a step is below it (SPEC §4.4);
+        default ``search.stop_epsilon``; 0 turns the rule off
+    on_step : called after each step with ``(k, belief, pose)`` (figures, animation)
+    """
+    grid = scenario.grid
+    truth = scenario.truth
+    actions = scenario.drone.actions
+    belief = make_belief(scenario, method)
+    planner = planner or GreedyPlanner()
+    pose = start or start_pose(scenario)
+    start_copy = Pose(pose.x, pose.y, pose.theta)
+    k_max = steps if steps is not None else scenario.search.max_steps
+    eps = scenario.search.stop_epsilon if stop_epsilon is None else stop_epsilon
+    tracker = EstimateTracker(grid, targets, scenario.ospa.cutoff_m, scenario.ospa.order)
+    tracker.reset_from(belief.estimate_mask)
+    detected = np.zeros(targets.shape[0], dtype=bool)
+    rows: dict[str, list] = {c: [] for c in STEP_COLUMNS}
+    path = [(pose.x, pose.y)]
+    time_s = 0.0
+    speed = scenario.drone.speed_mps
+    for k in range(1, k_max + 1):
+        view = PlanView(
+            grid,
+            pose.x,
+            pose.y,
+            pose.theta,
+            speed,
+            actions,
+            belief,
+            truth.max_range_m,
+            truth.altitude_m,
+            scenario.search.tie_tolerance,
+        )
+        a = planner.plan(view)
+        omega = float(actions.omega[a])
+        duration = float(actions.duration[a])
+        info_before = belief.information
+        n_reports = 0
+        for t_scan in actions.scan_times(duration):
+            sx, sy, _ = coordinated_turn(pose.x, pose.y, pose.theta, speed, omega, t_scan)
+            scan = simulate_scan(rng, grid, float(sx), float(sy), targets, truth)
+            detected |= scan.detected
+            n_reports += scan.report_cells.size
+            reported = np.isin(scan.fov_cells, scan.report_cells, assume_unique=True)
+            flipped, now = belief.update(scan.fov_cells, scan.fov_ranges, reported)
+            tracker.apply(flipped, now)
+            path.append((float(sx), float(sy)))
+        ex, ey, eth = coordinated_turn(pose.x, pose.y, pose.theta, speed, omega, duration)
+        pose = Pose(float(ex), float(ey), float(eth))
+        time_s += duration
+        n_est = len(tracker.cells)
+        for c, v in (
+            ("k", k),
+            ("time_s", time_s),
+            ("x_m", pose.x),
+            ("y_m", pose.y),
+            ("heading_rad", float(wrap_angle(pose.theta))),
+            ("turn_rate_rad_s", omega),
+            ("duration_s", duration),
+            ("n_reports", n_reports),
+            ("n_estimates", n_est),
+            ("true_positives", tracker.tp),
+            ("false_positives", n_est - tracker.tp),
+            ("targets_detected", int(np.count_nonzero(detected))),
+            ("information", belief.information),
+            ("ospa_m", tracker.ospa),
+            ("impossible", belief.impossible),
+        ):
+            rows[c].append(v)
+        if on_step is not None:
+            on_step(k, belief, pose)
+        if eps > 0 and info_before - belief.information < eps:
+            break
+    columns = {
+        c: np.asarray(v, dtype=np.int64 if c in INT_COLUMNS else np.float64)
+        for c, v in rows.items()
+    }
+    return MissionResult(method, columns, targets, start_copy, belief, grid, np.asarray(path))

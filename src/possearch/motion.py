@@ -1,0 +1,91 @@
+"""Coordinated-turn motion and the action set (SPEC §5)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def coordinated_turn(
+    x: NDArray[np.float64] | float,
+    y: NDArray[np.float64] | float,
+    theta: NDArray[np.float64] | float,
+    speed: float,
+    omega: NDArray[np.float64] | float,
+    duration: NDArray[np.float64] | float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Pose after a turn at rate ``omega`` (rad/s) for ``duration`` (s) at ``speed`` (m/s).
+
+    ``theta' = theta + omega T``, ``x' = x + (v/omega)(sin theta' - sin theta)``,
+    ``y' = y - (v/omega)(cos theta' - cos theta)`` (SPEC §5), written in the equivalent
+    form ``x' = x + v T cos(theta + omega T/2) sinc(omega T/2)`` (and ``sin`` for y), which
+    is exact, has no division, and tends continuously to the straight line as omega -> 0.
+    Broadcasts over arrays.
+    """
+    half = 0.5 * np.asarray(omega, dtype=np.float64) * duration
+    chord = speed * np.asarray(duration, dtype=np.float64) * np.sinc(half / np.pi)
+    mid = np.asarray(theta, dtype=np.float64) + half
+    return (
+        np.asarray(x, dtype=np.float64) + chord * np.cos(mid),
+        np.asarray(y, dtype=np.float64) + chord * np.sin(mid),
+        np.asarray(theta, dtype=np.float64) + 2.0 * half,
+    )
+
+
+def wrap_angle(theta: NDArray[np.float64] | float) -> NDArray[np.float64]:
+    """Angle wrapped to ``[-pi, pi)``."""
+    return (np.asarray(theta) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class ActionSet:
+    """The Cartesian product of turn rates (rad/s) and durations (s), in SPEC §5 order.
+
+    Action ``i`` is ``(turn_rates[i // n_d], durations[i % n_d])``: turn rates as listed,
+    then durations as listed. That order is the tie-break order of the planner.
+
+    ``scan_interval_s = 0`` means one scan at the end of each action (the default);
+    otherwise a scan every ``scan_interval_s`` along the manoeuvre and always one at its end.
+    """
+
+    turn_rates: tuple[float, ...]
+    durations: tuple[float, ...]
+    scan_interval_s: float = 0.0
+
+    @property
+    def omega(self) -> NDArray[np.float64]:
+        return np.repeat(np.asarray(self.turn_rates, dtype=np.float64), len(self.durations))
+
+    @property
+    def duration(self) -> NDArray[np.float64]:
+        return np.tile(np.asarray(self.durations, dtype=np.float64), len(self.turn_rates))
+
+    def __len__(self) -> int:
+        return len(self.turn_rates) * len(self.durations)
+
+    def scan_times(self, duration: float) -> NDArray[np.float64]:
+        """Times (s from the start of the action) of its scans; the last is ``duration``."""
+        if self.scan_interval_s <= 0.0:
+            return np.array([duration])
+        t = np.arange(1, int(np.floor(duration / self.scan_interval_s + 1e-9)) + 1)
+        t = t * self.scan_interval_s
+        t = t[t < duration - 1e-9]
+        return np.append(t, duration)
+
+    def scan_poses(
+        self, x: float, y: float, theta: float, speed: float
+    ) -> list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]]:
+        """Scan poses of every action: one ``(xs, ys, thetas)`` per action, last = end pose."""
+        out = []
+        for om, du in zip(self.omega, self.duration, strict=True):
+            t = self.scan_times(float(du))
+            out.append(coordinated_turn(x, y, theta, speed, om, t))
+        return out
+
+    def end_poses(
+        self, x: float, y: float, theta: float, speed: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """End pose of every action, arrays of shape ``(len(self),)``."""
+        return coordinated_turn(x, y, theta, speed, self.omega, self.duration)

@@ -1,0 +1,88 @@
+"""Named scenarios. Every number of a preset lives here, once (SPEC §7).
+
+``paper`` is the scenario of Chen, Ristic & Kim (2024); the values the paper does not
+publish are the documented assumptions of SPEC §7 (marked ``# assumption`` below).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from possearch.errors import ConfigError
+
+PAPER: dict[str, Any] = {
+    "name": "paper",
+    "description": "Chen, Ristic & Kim (Entropy 2024) Sec. 5 scenario; SPEC §7",
+    "area": {
+        "width_m": 100_000.0,  # paper: 100 km x 90 km
+        "height_m": 90_000.0,
+        "cell_size_m": 1_000.0,  # paper: 1 km cells, n_c = 9000
+    },
+    "targets": {
+        "count": 80,  # paper
+        "placement": "corners",  # paper: NW and SE corner regions
+        "corner_m": 25_000.0,  # assumption (SPEC §7): 25 km corner squares
+    },
+    "sensor": {
+        "max_range_m": 10_000.0,  # assumption: instrumented range, true Pd < 1e-4 there
+        "false_alarm": 0.005,  # paper: F = 0.005, known precisely
+        "sigma_range_m": 100.0,  # paper
+        "sigma_bearing_deg": 1.0,  # paper
+        "altitude_m": 0.0,  # assumption: horizontal range
+        "detection_model": "combined",  # assumption (SPEC §2.4)
+        "pd_true": {"kind": "gaussian", "mu_m": 3_500.0, "sigma_m": 920.0},  # assumption
+        "pd_a": {"kind": "gaussian", "mu_m": 3_000.0, "sigma_m": 800.0},  # assumption
+        "pd_b": {"kind": "gaussian", "mu_m": 8_000.0, "sigma_m": 2_000.0},  # assumption
+    },
+    "drone": {
+        "speed_mps": 30.0,  # assumption
+        "start_x_m": 50_000.0,  # assumption: centre of the south edge
+        "start_y_m": 0.0,
+        "start_heading_deg": 90.0,  # assumption: heading north
+        "turn_rates_deg_s": [-0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4],  # paper
+        "durations_s": [60.0, 120.0],  # paper
+        "scan_interval_s": 0.0,  # assumption: one scan at the end of each action
+        "start_jitter_m": 0.0,
+        "start_jitter_deg": 0.0,
+    },
+    "search": {
+        "zeta": 0.8,  # paper
+        "tau": 0.8,  # assumption (SPEC §6): tau = zeta
+        "max_steps": 220,  # paper
+        "stop_epsilon": 0.0,  # Monte Carlo: stopping rule off
+        "bayes_reward": "exact",  # SPEC §3 default
+        "tie_tolerance": 1e-9,  # SPEC §5
+    },
+    "ospa": {"cutoff_m": 50_000.0, "order": 1.0},  # paper: c = 50 km, p = 1
+}
+
+PAPER_LOWFA: dict[str, Any] = copy.deepcopy(PAPER)
+PAPER_LOWFA["name"] = "paper-lowfa"
+PAPER_LOWFA["description"] = "the paper scenario with F = 0.001 (SPEC §7, our study)"
+PAPER_LOWFA["sensor"]["false_alarm"] = 0.001
+
+PRESETS: dict[str, dict[str, Any]] = {"paper": PAPER, "paper-lowfa": PAPER_LOWFA}
+
+
+def preset_names() -> list[str]:
+    return list(PRESETS)
+
+
+def preset_dict(name: str) -> dict[str, Any]:
+    """A deep copy of the preset's plain data."""
+    if name not in PRESETS:
+        import difflib
+
+        close = difflib.get_close_matches(name, PRESETS, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ConfigError(
+            "preset", "unknown preset" + hint, name, "one of " + ", ".join(PRESETS)
+        )
+    return copy.deepcopy(PRESETS[name])
+
+
+def load_preset(name: str):  # -> Scenario (import cycle kept out of the signature)
+    from possearch.scenario import from_dict
+
+    return from_dict(preset_dict(name))
