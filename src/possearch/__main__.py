@@ -1,0 +1,5 @@
+import sys
+
+from possearch.cli import main
+
+sys.exit(main())

@@ -1,0 +1,339 @@
+"""Command line: parse, build a config, call the library, write files. No science here.
+
+Every user error prints one line ``error: <key>: <what> (got <value>; expected <rule>)``
+and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+import numpy as np
+
+from possearch import __version__
+from possearch.errors import ConfigError, ExperimentError, PossearchError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
+
+
+def _positive_int(name: str):
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{name}: not a whole number (got {text!r}; expected an integer >= 1)"
+            ) from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name}: out of range (got {v}; expected >= 1)")
+        return v
+
+    return conv
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--seed: not a whole number (got {text!r}; expected an integer >= 0)"
+        ) from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"--seed: out of range (got {v}; expected >= 0)")
+    return v
+
+
+def _add_scenario(p: argparse.ArgumentParser) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--preset", default=None, help="named scenario (see 'possearch presets'); "
+                   "default: paper")
+    g.add_argument("--config", type=Path, default=None, metavar="FILE.toml",
+                   help="scenario TOML file (a full config, or 'preset = \"NAME\"' plus "
+                   "overrides); lengths in metres, angles in degrees as the key names say")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from possearch.methods import method_names
+
+    p = _Parser(
+        prog="possearch",
+        description="Autonomous area search for targets with a partly known sensor "
+        "(possibilistic and Bayesian search; Chen, Ristic & Kim 2024).",
+    )
+    p.add_argument("--version", action="version", version=f"possearch {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("run", help="fly one search mission and write its files",
+                       description="Fly one mission; write steps.csv, targets.csv, "
+                       "summary.json and figures into --out.")
+    _add_scenario(r)
+    r.add_argument("--method", default="possibilistic",
+                   help="search method: " + ", ".join(method_names()) + " (default: %(default)s)")
+    r.add_argument("--seed", type=_seed, default=0, help="random seed, >= 0 (run 0 of the "
+                   "experiment streams of this seed; default: %(default)s)")
+    r.add_argument("--steps", type=_positive_int("--steps"), default=None,
+                   help="decision steps (default: search.max_steps of the scenario)")
+    r.add_argument("--out", type=Path, required=True, help="output directory (created; "
+                   "must be empty unless --force)")
+    r.add_argument("--animate", action="store_true", help="also write mission.gif")
+    r.add_argument("--stop", action="store_true", help="apply the stopping rule "
+                   "(search.stop_epsilon, information units per step) instead of running "
+                   "all steps")
+    r.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--quiet", action="store_true", help="print nothing on success")
+
+    e = sub.add_parser("experiment", help="Monte Carlo comparison of methods",
+                       description="Run N paired runs of each method (same targets per run), "
+                       "commit each to DIR/runs.sqlite, then write tables, figures and "
+                       "report.md.")
+    _add_scenario(e)
+    e.add_argument("--methods", default="possibilistic,bayes-true,bayes-mid",
+                   help="comma-separated methods (default: %(default)s)")
+    e.add_argument("--runs", type=_positive_int("--runs"), default=100,
+                   help="Monte Carlo runs per method (default: %(default)s)")
+    e.add_argument("--steps", type=_positive_int("--steps"), default=None,
+                   help="steps per run (default: search.max_steps, 220 for the paper)")
+    e.add_argument("--seed", type=_seed, default=0, help="experiment seed (default: %(default)s)")
+    e.add_argument("--workers", type=_positive_int("--workers"), default=os.cpu_count() or 1,
+                   help="local worker processes (default: all cores, %(default)s here)")
+    e.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="run on Dask: tcp://HOST:PORT of a scheduler, or local:N for a local "
+                   "cluster of N workers (needs possearch[cluster])")
+    e.add_argument("--out", type=Path, required=True, help="experiment directory")
+    e.add_argument("--resume", action="store_true",
+                   help="continue the experiment in --out: finished runs are kept")
+    e.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    e.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
+
+    rep = sub.add_parser("report", help="re-create tables, figures and report.md of an "
+                         "experiment from its database")
+    rep.add_argument("dir", type=Path, help="experiment directory holding runs.sqlite")
+    rep.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+    sub.add_parser("presets", help="list the preset scenarios")
+    sub.add_parser("methods", help="list the search methods")
+    c = sub.add_parser("config", help="print a scenario as TOML that --config accepts")
+    _add_scenario(c)
+    return p
+
+
+def load_scenario(preset: str | None, config: Path | None):
+    from possearch.presets import load_preset
+    from possearch.scenario import load_toml
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sc = load_toml(config) if config is not None else load_preset(preset or "paper")
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    return sc
+
+
+def _check_out(out: Path, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise ExperimentError(f"{out}: exists and is not a directory")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise ExperimentError(f"{out}: directory is not empty (pass --force to write into it)")
+    from possearch.experiment import check_writable
+
+    check_writable(out)
+
+
+def _write_csv(path: Path, header: Sequence[str], rows) -> None:
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        for row in rows:
+            w.writerow([repr(v) if isinstance(v, float) else v for v in row])
+
+
+def cmd_run(a: argparse.Namespace) -> int:
+    from possearch.experiment import fly, git_commit
+    from possearch.methods import check_method
+    from possearch.mission import STEP_COLUMNS
+
+    sc = load_scenario(a.preset, a.config)
+    check_method(a.method)
+    _check_out(a.out, a.force)
+    frames: list[np.ndarray] = []
+    poses: list[tuple[float, float]] = []
+
+    def on_step(k, belief, pose):
+        frames.append(belief.presence(belief.state).astype(np.float32))
+        poses.append((pose.x, pose.y))
+
+    t0 = time.perf_counter()
+    res = fly(sc, a.method, a.seed, 0, a.steps, stop_epsilon=None if a.stop else 0.0,
+              on_step=on_step if a.animate else None)
+    wall = time.perf_counter() - t0
+    cols = [res.columns[c].tolist() for c in STEP_COLUMNS]
+    _write_csv(a.out / "steps.csv", STEP_COLUMNS, zip(*cols, strict=True))
+    _write_csv(a.out / "targets.csv", ("x_m", "y_m"), res.targets.tolist())
+    summary = {
+        "possearch_version": __version__,
+        "git_commit": git_commit(),
+        "method": a.method,
+        "seed": a.seed,
+        "run": 0,
+        "steps": res.n_steps,
+        "start": {"x_m": res.start.x, "y_m": res.start.y, "heading_rad": res.start.theta},
+        "echo": {
+            "tau": sc.search.tau_for(a.method),
+            "zeta": sc.search.zeta,
+            "detection_model": sc.sensor.detection_model,
+            "tie_rule": f"rewards within {sc.search.tie_tolerance:g} * max(1, |best|) tie; "
+            "first in (turn rate, duration) order wins",
+        },
+        "final": res.final(),
+        "impossible_observations": res.belief.impossible,
+        "config": sc.to_dict(),
+    }
+    (a.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    written = ["steps.csv", "targets.csv", "summary.json"]
+    if not a.no_figures:
+        from possearch import plotting
+
+        if plotting.available():
+            written += plotting.mission_figures(res, sc, a.out)
+            if a.animate:
+                plotting.animate(frames, [(res.start.x, res.start.y), *poses], sc, res.targets,
+                                 f"{a.method} presence", a.out / "mission.gif")
+                written.append("mission.gif")
+        else:
+            print("warning: figures skipped: pip install 'possearch[plot]'", file=sys.stderr)
+    if not a.quiet:
+        f = res.final()
+        print(
+            f"{a.method} on {sc.name}, seed {a.seed}: {res.n_steps} steps in {wall:.2f} s; "
+            f"OSPA {f['ospa_m'] / 1e3:.2f} km, {f['true_positives']} true / "
+            f"{f['false_positives']} false positives, {f['targets_detected']} of "
+            f"{res.targets.shape[0]} targets detected (tau {summary['echo']['tau']:g}, "
+            f"zeta {sc.search.zeta:g}, {sc.sensor.detection_model} model)"
+        )
+        print(f"wrote {', '.join(written)} to {a.out}")
+    return 0
+
+
+def cmd_experiment(a: argparse.Namespace) -> int:
+    from possearch.experiment import run_experiment
+    from possearch.methods import check_method
+    from possearch.report import write_outputs
+
+    sc = load_scenario(a.preset, a.config)
+    methods = [m.strip() for m in a.methods.split(",") if m.strip()]
+    if not methods:
+        raise ConfigError("--methods", "empty", a.methods, "one or more method names")
+    if len(set(methods)) != len(methods):
+        raise ConfigError("--methods", "a method is listed twice", a.methods, "distinct names")
+    for m in methods:
+        check_method(m, "--methods")
+    if a.scheduler:
+        from possearch.cluster import check_scheduler
+
+        check_scheduler(a.scheduler)
+    steps = a.steps or sc.search.max_steps
+    bar = None
+    interactive = sys.stderr.isatty() and not a.quiet
+    t0 = time.perf_counter()
+
+    def progress(done: int, total: int) -> None:
+        nonlocal bar
+        if not interactive:
+            return
+        if bar is None:
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, unit="run", desc="missions", file=sys.stderr)
+        bar.n = done
+        bar.refresh()
+
+    def on_failure(f) -> None:
+        print(f"error: run failed: method {f.method}, run {f.run}, seed {f.seed}: {f.message}",
+              file=sys.stderr)
+
+    try:
+        outcome = run_experiment(sc, a.out, methods, a.runs, steps, a.seed, a.workers,
+                                 a.resume, a.scheduler, progress, on_failure)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    written = write_outputs(a.out, figures=not a.no_figures)
+    if not a.quiet:
+        print(
+            f"experiment {sc.name}: {outcome.computed} runs computed, {outcome.skipped} "
+            f"resumed, {len(outcome.failures)} failed, {wall:.1f} s; wrote "
+            f"{', '.join(written)} to {a.out}"
+        )
+    return 1 if outcome.failures else 0
+
+
+def cmd_report(a: argparse.Namespace) -> int:
+    from possearch.report import write_outputs
+
+    written = write_outputs(a.dir, figures=not a.no_figures)
+    print(f"wrote {', '.join(written)} to {a.dir}")
+    return 0
+
+
+def cmd_presets(a: argparse.Namespace) -> int:
+    from possearch.presets import PRESETS
+
+    for name, d in PRESETS.items():
+        print(f"{name:<14} {d['description']}")
+    return 0
+
+
+def cmd_methods(a: argparse.Namespace) -> int:
+    from possearch.methods import method_description, method_names
+
+    for name in method_names():
+        print(f"{name:<14} {method_description(name)}")
+    return 0
+
+
+def cmd_config(a: argparse.Namespace) -> int:
+    sc = load_scenario(a.preset, a.config)
+    sys.stdout.write(sc.to_toml())
+    return 0
+
+
+COMMANDS = {
+    "run": cmd_run,
+    "experiment": cmd_experiment,
+    "report": cmd_report,
+    "presets": cmd_presets,
+    "methods": cmd_methods,
+    "config": cmd_config,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except PossearchError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("error: interrupted; every finished run is saved (continue with --resume)",
+              file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

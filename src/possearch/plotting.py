@@ -1,0 +1,252 @@
+"""Figures (SPEC §8). Optional: needs ``pip install 'possearch[plot]'`` (matplotlib).
+
+Each ``plot_*`` function draws on a given ``ax`` and returns what it drew; the
+``*_figure(s)`` helpers make files for the CLI. No science here: everything plotted is
+computed by the library.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from possearch.grid import Grid
+from possearch.scenario import Scenario
+from possearch.sensor import range_grid
+
+if TYPE_CHECKING:
+    from possearch.report import ExperimentData
+
+COLOURS = {
+    "possibilistic": "black",
+    "bayes-true": "tab:blue",
+    "bayes-mid": "tab:red",
+    "bayes-lo": "tab:orange",
+    "bayes-hi": "tab:green",
+}
+
+
+def available() -> bool:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_scenario(
+    ax: Any,
+    scenario: Scenario,
+    targets: NDArray[np.float64],
+    paths: dict[str, NDArray[np.float64]] | None = None,
+    background: NDArray[np.float64] | None = None,
+    background_label: str = "",
+) -> list[Any]:
+    """Figure 1: the area, the target regions, the true targets, trajectories (km)."""
+    from matplotlib.patches import Rectangle
+
+    g = scenario.grid
+    drawn: list[Any] = []
+    if background is not None:
+        im = ax.imshow(
+            background.reshape(g.ny, g.nx),
+            origin="lower",
+            extent=(0, g.width_m / 1e3, 0, g.height_m / 1e3),
+            cmap="viridis",
+            vmin=0.0,
+            vmax=1.0,
+            interpolation="nearest",
+        )
+        ax.figure.colorbar(im, ax=ax, label=background_label, shrink=0.8)
+        drawn.append(im)
+    if scenario.targets.placement == "corners":
+        c = scenario.targets.corner_m / 1e3
+        for x0, y0 in ((0.0, g.height_m / 1e3 - c), (g.width_m / 1e3 - c, 0.0)):
+            r = Rectangle((x0, y0), c, c, fill=False, ls="--", ec="grey", lw=1)
+            ax.add_patch(r)
+            drawn.append(r)
+    drawn.append(
+        ax.scatter(targets[:, 0] / 1e3, targets[:, 1] / 1e3, s=8, marker="s", c="k",
+                   label="true targets", zorder=3)
+    )
+    for name, p in (paths or {}).items():
+        (line,) = ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, lw=1.2, label=name,
+                          color=COLOURS.get(name))
+        ax.plot(p[0, 0] / 1e3, p[0, 1] / 1e3, "o", color=line.get_color(), ms=4)
+        drawn.append(line)
+    ax.set_xlim(0, g.width_m / 1e3)
+    ax.set_ylim(0, g.height_m / 1e3)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (km, east)")
+    ax.set_ylabel("y (km, north)")
+    ax.legend(loc="upper right", fontsize=7)
+    return drawn
+
+
+def plot_pd(ax: Any, scenario: Scenario) -> list[Any]:
+    """Figure 2: the Pd band, the true curve and the mid-point curve versus range."""
+    s = scenario.sensor
+    d = range_grid(s.max_range_m, 801)
+    band = s.band
+    lo, hi = band.bounds(d)
+    drawn = [
+        ax.fill_between(d / 1e3, lo, hi, color="tab:green", alpha=0.35, label="Pd band"),
+        ax.plot(d / 1e3, s.pd_true.curve()(d), "r-", lw=2, label="true Pd")[0],
+        ax.plot(d / 1e3, band.mid(d), "b--", lw=1.5, label="mid-point Pd")[0],
+    ]
+    ax.set_xlabel("range (km)")
+    ax.set_ylabel("probability of detection")
+    ax.set_ylim(0, 1.02)
+    ax.set_xlim(0, s.max_range_m / 1e3)
+    ax.legend()
+    return drawn
+
+
+def plot_ospa(
+    ax: Any,
+    k: NDArray[np.int64],
+    bands: dict[str, tuple[NDArray, NDArray, NDArray]],
+    cutoff_m: float,
+) -> list[Any]:
+    """Figure 3: mean OSPA versus k with a 95 % band per method (km)."""
+    drawn = []
+    for name, (mean, lo, hi) in bands.items():
+        colour = COLOURS.get(name)
+        drawn.append(ax.plot(k, mean / 1e3, lw=1.6, label=name, color=colour)[0])
+        drawn.append(ax.fill_between(k, lo / 1e3, hi / 1e3, alpha=0.2, color=colour))
+    ax.axhline(cutoff_m / 1e3, color="grey", lw=0.8, ls=":")
+    ax.set_xlabel("step k")
+    ax.set_ylabel("mean OSPA (km)")
+    ax.set_xlim(k[0], k[-1])
+    ax.set_ylim(0, cutoff_m / 1e3 * 1.05)
+    ax.legend()
+    return drawn
+
+
+def plot_map(ax: Any, grid: Grid, values: NDArray[np.float64], title: str) -> Any:
+    im = ax.imshow(
+        values.reshape(grid.ny, grid.nx),
+        origin="lower",
+        extent=(0, grid.width_m / 1e3, 0, grid.height_m / 1e3),
+        vmin=0.0,
+        vmax=1.0,
+        cmap="viridis",
+        interpolation="nearest",
+    )
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("x (km)")
+    ax.set_ylabel("y (km)")
+    ax.figure.colorbar(im, ax=ax, shrink=0.8)
+    return im
+
+
+def presence_maps(belief_maps: dict[str, NDArray[np.float64]]) -> dict[str, NDArray]:
+    """The maps a user reads: threat map, or necessity and possibility of presence."""
+    if "P" in belief_maps:
+        return {"threat map P": belief_maps["P"]}
+    return {
+        "necessity of presence 1 - Pi0": 1.0 - belief_maps["Pi0"],
+        "possibility of presence Pi1": belief_maps["Pi1"],
+    }
+
+
+def mission_figures(result: Any, scenario: Scenario, out: Path) -> list[str]:
+    """``scenario.png``, ``pd.png`` and ``maps.png`` of one mission."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 6.3))
+    plot_scenario(ax, scenario, result.targets, {result.method: result.path})
+    ax.set_title(f"{scenario.name}: {result.method}, {result.n_steps} steps")
+    fig.savefig(out / "scenario.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    plot_pd(ax, scenario)
+    fig.savefig(out / "pd.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    maps = presence_maps(result.belief.maps())
+    fig, axes = plt.subplots(1, len(maps), figsize=(6.5 * len(maps), 5.5), squeeze=False)
+    for ax, (title, values) in zip(axes[0], maps.items(), strict=True):
+        plot_map(ax, result.grid, values, title)
+        ax.plot(result.path[:, 0] / 1e3, result.path[:, 1] / 1e3, "w-", lw=0.8)
+        ax.scatter(result.targets[:, 0] / 1e3, result.targets[:, 1] / 1e3, s=6, c="r",
+                   marker="s")
+    fig.savefig(out / "maps.png", dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return ["scenario.png", "pd.png", "maps.png"]
+
+
+def animate(
+    frames: list[NDArray[np.float32]],
+    poses: list[tuple[float, float]],
+    scenario: Scenario,
+    targets: NDArray[np.float64],
+    title: str,
+    path: Path,
+    fps: int = 10,
+) -> None:
+    """A GIF of the presence map and the drone, one frame per step."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    plt = _plt()
+    g = scenario.grid
+    fig, ax = plt.subplots(figsize=(6, 5.4))
+    im = plot_map(ax, g, frames[0].astype(np.float64), title)
+    ax.scatter(targets[:, 0] / 1e3, targets[:, 1] / 1e3, s=5, c="r", marker="s")
+    xy = np.asarray(poses) / 1e3
+    (trail,) = ax.plot([], [], "w-", lw=0.8)
+    (dot,) = ax.plot([], [], "wo", ms=4)
+
+    def draw(i: int):
+        im.set_data(frames[i].reshape(g.ny, g.nx))
+        trail.set_data(xy[: i + 2, 0], xy[: i + 2, 1])
+        dot.set_data([xy[i + 1, 0]], [xy[i + 1, 1]])
+        ax.set_title(f"{title}, k = {i + 1}", fontsize=9)
+        return im, trail, dot
+
+    anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
+    anim.save(str(path), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+
+
+def experiment_figures(data: ExperimentData, out: Path) -> None:
+    """``fig1_scenario.png``, ``fig2_pd.png`` and ``fig3_ospa.png`` of an experiment."""
+    from possearch.report import mean_band
+
+    plt = _plt()
+    sc = data.scenario
+    run0 = data.runs[0]
+    rows = {r["method"]: r for r in data.run_rows if r["run"] == run0}
+    paths = {}
+    for m in data.methods:
+        r = rows[m]
+        xs = data.metric[m]["x_m"][data.runs.index(run0)]
+        ys = data.metric[m]["y_m"][data.runs.index(run0)]
+        paths[m] = np.column_stack(
+            [np.concatenate([[r["start_x_m"]], xs]), np.concatenate([[r["start_y_m"]], ys])]
+        )
+    fig, ax = plt.subplots(figsize=(7, 6.3))
+    plot_scenario(ax, sc, rows[data.methods[0]]["targets"], paths)
+    ax.set_title(f"{sc.name}: run {run0}, end poses of each step")
+    fig.savefig(out / "fig1_scenario.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    plot_pd(ax, sc)
+    fig.savefig(out / "fig2_pd.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    bands = {m: mean_band(data.metric[m]["ospa_m"]) for m in data.methods}
+    plot_ospa(ax, data.k, bands, sc.ospa.cutoff_m)
+    ax.set_title(f"{sc.name}: mean OSPA over {len(data.runs)} runs, 95 % bands")
+    fig.savefig(out / "fig3_ospa.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)

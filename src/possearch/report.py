@@ -1,0 +1,347 @@
+"""Aggregating an experiment database into tables, figures and ``report.md``.
+
+Everything here reads the database alone, so ``possearch report DIR`` re-creates the
+outputs of ``possearch experiment`` byte for byte (figures aside, which depend on the
+matplotlib version). Confidence bands are ``mean +- t(0.975, n-1) s / sqrt(n)`` (SPEC §7.1).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import stats
+
+from possearch.errors import ExperimentError
+from possearch.mission import STEP_COLUMNS
+from possearch.scenario import Scenario, loads_toml
+from possearch.store import DB_NAME, IDENTITY_KEYS, Store
+
+CHECKPOINTS = (50, 100, 150, 220)
+
+
+def mean_band(values: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
+    """Per-column mean and 95 % band over rows (runs): ``mean -+ t(0.975, n-1) s/sqrt(n)``.
+
+    With fewer than two rows the band collapses to the mean (no spread to estimate).
+    """
+    values = np.asarray(values, dtype=np.float64)
+    n = values.shape[0]
+    mean = values.mean(axis=0)
+    if n < 2:
+        return mean, mean.copy(), mean.copy()
+    half = stats.t.ppf(0.975, n - 1) * values.std(axis=0, ddof=1) / math.sqrt(n)
+    return mean, mean - half, mean + half
+
+
+@dataclass
+class ExperimentData:
+    """What the database holds, as arrays: ``metric[method][column]`` is ``(runs, steps)``."""
+
+    scenario: Scenario
+    meta: dict[str, str]
+    methods: list[str]
+    runs: list[int]  # runs complete for every method (the paired set)
+    steps: int
+    metric: dict[str, dict[str, NDArray[np.float64]]]
+    run_rows: list[dict]
+    store: Store
+
+    @property
+    def k(self) -> NDArray[np.int64]:
+        return np.arange(1, self.steps + 1)
+
+
+def load(out: Path) -> ExperimentData:
+    store = Store.open_readonly(out / DB_NAME)
+    meta = store.meta()
+    missing = [k for k in IDENTITY_KEYS if k not in meta]
+    if missing:
+        raise ExperimentError(f"{out}: database lacks provenance ({', '.join(missing)})")
+    scenario = loads_toml(meta["config_toml"], f"{out}/{DB_NAME}:config_toml")
+    methods = meta["methods"].split(",")
+    steps = int(meta["steps"])
+    done = store.done()
+    stray = {m for m, _ in done} - set(methods)
+    if stray:
+        raise ExperimentError(
+            f"{out}: database mixes runs of methods not in its config: {sorted(stray)}"
+        )
+    runs = sorted({r for _, r in done if all((m, r) in done for m in methods)})
+    rows = store.runs()
+    for r in rows:
+        if r["n_steps"] != steps:
+            raise ExperimentError(
+                f"{out}: run {r['run']} of {r['method']} has {r['n_steps']} steps, "
+                f"the experiment {steps}"
+            )
+    cols = [c for c in STEP_COLUMNS if c != "k"]
+    metric = {m: {c: store.metric(m, c, runs, steps) for c in cols} for m in methods}
+    return ExperimentData(scenario, meta, methods, runs, steps, metric, rows, store)
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.6f}"
+
+
+def write_mean_ospa(data: ExperimentData, path: Path) -> None:
+    header = ["k"] + [f"{m}{s}" for m in data.methods for s in ("", "_lo", "_hi")]
+    bands = [mean_band(data.metric[m]["ospa_m"]) for m in data.methods]
+    lines = [",".join(header)]
+    for j, k in enumerate(data.k):
+        row = [str(k)] + [_fmt(b[i][j]) for b in bands for i in range(3)]
+        lines.append(",".join(row))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def method_pairs(methods: list[str]) -> list[tuple[str, str]]:
+    return list(itertools.combinations(methods, 2))
+
+
+def write_diff_ospa(data: ExperimentData, path: Path) -> None:
+    pairs = method_pairs(data.methods)
+    header = ["k"] + [f"{a}-{b}{s}" for a, b in pairs for s in ("", "_lo", "_hi")]
+    bands = [
+        mean_band(data.metric[a]["ospa_m"] - data.metric[b]["ospa_m"]) for a, b in pairs
+    ]
+    lines = [",".join(header)]
+    for j, k in enumerate(data.k):
+        lines.append(",".join([str(k)] + [_fmt(b[i][j]) for b in bands for i in range(3)]))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def write_steps(data: ExperimentData, path: Path) -> None:
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write(",".join(["method", "run", *STEP_COLUMNS]) + "\n")
+        for row in data.store.steps():
+            fh.write(",".join(_cell(v) for v in row) + "\n")
+
+
+def _cell(v: object) -> str:
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def checkpoints(steps: int) -> list[int]:
+    ks = [k for k in CHECKPOINTS if k <= steps]
+    if steps not in ks:
+        ks.append(steps)
+    return ks
+
+
+#: the mean OSPA "leaves c" when it falls below LEAVE * c: a single false estimate among
+#: n targets lowers OSPA by at most c/n (1.25 % for the paper's 80 targets), which is noise
+LEAVE = 0.99
+
+
+def first_below(mean: NDArray[np.float64], cutoff: float) -> int | None:
+    """First k at which the mean OSPA falls below ``LEAVE * c`` (leaves c), or None."""
+    below = np.nonzero(mean < cutoff * LEAVE)[0]
+    return int(below[0]) + 1 if below.size else None
+
+
+def write_report(data: ExperimentData, path: Path) -> None:
+    sc = data.scenario
+    c = sc.ospa.cutoff_m
+    n = len(data.runs)
+    lines: list[str] = []
+    add = lines.append
+    add(f"# possearch experiment report: {sc.name}\n")
+    add(
+        f"{n} paired runs x {data.steps} steps, methods {', '.join(data.methods)}; "
+        f"seed {data.meta['seed']}; possearch {data.meta['version']} "
+        f"(commit {data.meta['git_commit'][:12]}). Estimates: presence above tau "
+        f"(tau = {sc.search.tau:g}; per method: "
+        + ", ".join(f"{m} {sc.search.tau_for(m):g}" for m in data.methods)
+        + f"); zeta = {sc.search.zeta:g}; detection model '{sc.sensor.detection_model}'; "
+        f"ties within {sc.search.tie_tolerance:g} relative go to the first action "
+        "(SPEC §5). Bands are 95 % t-intervals over runs; differences are paired.\n"
+    )
+    if n == 0:
+        add("No run is complete for every method yet.\n")
+        path.write_text("\n".join(lines), encoding="utf-8")
+        return
+    add("## Results at checkpoints\n")
+    add("| k | method | mean OSPA (km) | 95 % CI (km) | true pos. | false pos. | detected |")
+    add("|---|---|---|---|---|---|---|")
+    ks = checkpoints(data.steps)
+    for k in ks:
+        for m in data.methods:
+            mean, lo, hi = mean_band(data.metric[m]["ospa_m"][:, k - 1 : k])
+            tp = data.metric[m]["true_positives"][:, k - 1].mean()
+            fp = data.metric[m]["false_positives"][:, k - 1].mean()
+            det = data.metric[m]["targets_detected"][:, k - 1].mean()
+            add(
+                f"| {k} | {m} | {mean[0] / 1e3:.2f} | [{lo[0] / 1e3:.2f}, {hi[0] / 1e3:.2f}] "
+                f"| {tp:.1f} | {fp:.1f} | {det:.1f} |"
+            )
+    add("")
+    add(
+        f"First k at which the mean OSPA leaves the cut-off c = {c / 1e3:g} km "
+        f"(falls below {LEAVE:g} c):\n"
+    )
+    leave = {}
+    for m in data.methods:
+        mean = data.metric[m]["ospa_m"].mean(axis=0)
+        leave[m] = first_below(mean, c)
+        add(f"- {m}: {leave[m] if leave[m] is not None else 'never'}")
+    add("")
+    add("## Paired differences of OSPA (first minus second, km)\n")
+    add("| k | pair | mean diff | 95 % CI | significant |")
+    add("|---|---|---|---|---|")
+    for k in ks:
+        for a, b in method_pairs(data.methods):
+            d = data.metric[a]["ospa_m"][:, k - 1 : k] - data.metric[b]["ospa_m"][:, k - 1 : k]
+            mean, lo, hi = mean_band(d)
+            sig = "yes" if (lo[0] > 0 or hi[0] < 0) else "no"
+            add(
+                f"| {k} | {a} - {b} | {mean[0] / 1e3:+.2f} | "
+                f"[{lo[0] / 1e3:+.2f}, {hi[0] / 1e3:+.2f}] | {sig} |"
+            )
+    add("")
+    lines.extend(paper_claims(data))
+    lines.extend(scenario_table(sc))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _diff_at(data: ExperimentData, a: str, b: str, k: int) -> tuple[float, float, float]:
+    d = data.metric[a]["ospa_m"][:, k - 1 : k] - data.metric[b]["ospa_m"][:, k - 1 : k]
+    mean, lo, hi = mean_band(d)
+    return float(mean[0]), float(lo[0]), float(hi[0])
+
+
+def paper_claims(data: ExperimentData) -> list[str]:
+    """The paper's qualitative claims (SPEC §7), each checked against these numbers."""
+    out = ["## The paper's claims, checked against these runs\n"]
+    c = data.scenario.ospa.cutoff_m
+    k = data.steps
+    ms = set(data.methods)
+    first = {m: float(data.metric[m]["ospa_m"][:, 0].mean()) for m in data.methods}
+    at_c = all(v >= LEAVE * c for v in first.values())
+    out.append(
+        f"1. *All curves start at c = {c / 1e3:g} km* (within {100 * (1 - LEAVE):g} %: one "
+        "false estimate lowers OSPA by up to c/n): "
+        + ("holds" if at_c else "does not hold")
+        + " (mean OSPA at k = 1: "
+        + ", ".join(f"{m} {v / 1e3:.2f} km" for m, v in first.items())
+        + ")."
+    )
+    need = {"bayes-true", "possibilistic", "bayes-mid"}
+    if not need <= ms:
+        out.append(
+            "\nThe remaining claims compare possibilistic, bayes-true and bayes-mid; "
+            "this experiment does not run all three.\n"
+        )
+        return out
+    final = {m: float(data.metric[m]["ospa_m"][:, k - 1].mean()) for m in data.methods}
+    best = min(final, key=lambda m: final[m])
+    d_tp = _diff_at(data, "bayes-true", "possibilistic", k)
+    out.append(
+        f"2. *Bayes-matched is best* (at k = {k}): "
+        + ("holds" if best == "bayes-true" else f"does not hold: {best} is lowest")
+        + " (mean OSPA "
+        + ", ".join(f"{m} {v / 1e3:.2f} km" for m, v in final.items())
+        + f"); bayes-true minus possibilistic = {d_tp[0] / 1e3:+.2f} km, "
+        f"95 % CI [{d_tp[1] / 1e3:+.2f}, {d_tp[2] / 1e3:+.2f}]"
+        + (", significant." if d_tp[1] > 0 or d_tp[2] < 0 else ", not significant.")
+    )
+    gap = final["possibilistic"] - final["bayes-true"]
+    mid_gap = final["bayes-mid"] - final["bayes-true"]
+    close = abs(gap) < abs(mid_gap)
+    out.append(
+        "3. *Possibilistic is close to Bayes-matched* (closer than bayes-mid is): "
+        + ("holds" if close else "does not hold")
+        + f": possibilistic minus bayes-true {gap / 1e3:+.2f} km, bayes-mid minus bayes-true "
+        f"{mid_gap / 1e3:+.2f} km."
+    )
+    d_pm = _diff_at(data, "bayes-mid", "possibilistic", k)
+    d_mt = _diff_at(data, "bayes-mid", "bayes-true", k)
+    worse = d_pm[1] > 0 and d_mt[1] > 0
+    out.append(
+        "4. *Bayes-mismatched is clearly worse* than both: "
+        + ("holds" if worse else "does not hold")
+        + f" (bayes-mid minus possibilistic {d_pm[0] / 1e3:+.2f} km, CI "
+        f"[{d_pm[1] / 1e3:+.2f}, {d_pm[2] / 1e3:+.2f}]; bayes-mid minus bayes-true "
+        f"{d_mt[0] / 1e3:+.2f} km, CI [{d_mt[1] / 1e3:+.2f}, {d_mt[2] / 1e3:+.2f}])."
+    )
+    tp = {m: float(data.metric[m]["true_positives"][:, k - 1].mean()) for m in data.methods}
+    fp = {m: float(data.metric[m]["false_positives"][:, k - 1].mean()) for m in data.methods}
+    out.append(
+        f"\nWhy (mean counts at k = {k}): "
+        + "; ".join(f"{m} {tp[m]:.1f} true / {fp[m]:.1f} false positives" for m in data.methods)
+        + ". OSPA charges every false estimate up to c, so a method that finds many targets "
+        "can still score worse if it also keeps many false-alarm cells.\n"
+    )
+    return out
+
+
+ASSUMED = {
+    "targets.corner_m",
+    "sensor.max_range_m",
+    "sensor.altitude_m",
+    "sensor.detection_model",
+    "sensor.pd_true",
+    "sensor.pd_a",
+    "sensor.pd_b",
+    "drone.speed_mps",
+    "drone.start_x_m",
+    "drone.start_y_m",
+    "drone.start_heading_deg",
+    "drone.scan_interval_s",
+    "search.tau",
+    "search.bayes_reward",
+    "search.tie_tolerance",
+}
+
+
+def scenario_table(sc: Scenario) -> list[str]:
+    out = [
+        "## Scenario\n",
+        "Values marked *assumption* are not published in the paper; they are the documented "
+        "defaults of SPEC §7.\n",
+        "| key | value | source |",
+        "|---|---|---|",
+    ]
+
+    def walk(d: dict, prefix: str) -> None:
+        for key, v in d.items():
+            full = f"{prefix}{key}"
+            if isinstance(v, dict) and full not in ASSUMED and v:
+                walk(v, full + ".")
+                continue
+            if isinstance(v, dict):
+                v = ", ".join(f"{a} = {b}" for a, b in v.items())
+            src = "*assumption*" if full in ASSUMED else "config"
+            out.append(f"| `{full}` | {v} | {src} |")
+
+    walk(sc.to_dict(), "")
+    out.append("")
+    return out
+
+
+def write_outputs(out: Path, figures: bool = True) -> list[str]:
+    """Write every table, figure and the report of the experiment in ``out``.
+
+    Returns the names of the files written, and a note when figures were skipped.
+    """
+    data = load(out)
+    try:
+        write_mean_ospa(data, out / "mean_ospa.csv")
+        write_diff_ospa(data, out / "diff_ospa.csv")
+        write_steps(data, out / "steps.csv")
+        write_report(data, out / "report.md")
+        written = ["mean_ospa.csv", "diff_ospa.csv", "steps.csv", "report.md"]
+        if figures and data.runs:
+            from possearch import plotting
+
+            if plotting.available():
+                plotting.experiment_figures(data, out)
+                written += ["fig1_scenario.png", "fig2_pd.png", "fig3_ospa.png"]
+            else:
+                written.append("(figures skipped: pip install 'possearch[plot]')")
+        return written
+    finally:
+        data.store.close()

@@ -1,0 +1,200 @@
+"""The experiment database: one SQLite file, one transaction per finished run.
+
+Schema (``runs.sqlite``):
+
+- ``meta(key, value)``: provenance and the experiment's identity (resolved config TOML,
+  package version, git commit, seed, runs, steps, methods);
+- ``runs(method, run, ...)``: one row per finished (method, run), with its start pose and
+  true targets;
+- ``steps(method, run, k, <per-step columns>)``: the per-step metrics of SPEC §6.
+
+A run's ``runs`` row and all its ``steps`` rows are written in one transaction, so a run
+is either wholly in the database or absent, whatever kills the process (WAL journal).
+The database holds no timestamps or timings, so the same experiment gives the same
+contents however many workers ran it and in whatever order runs finished.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from possearch.errors import ExperimentError
+from possearch.mission import INT_COLUMNS, STEP_COLUMNS
+
+DB_NAME = "runs.sqlite"
+SCHEMA_VERSION = "1"
+#: meta keys that must match for ``--resume`` (and for a report to read the database)
+IDENTITY_KEYS = ("schema", "config_toml", "version", "git_commit", "seed", "runs", "steps",
+                 "methods")
+
+
+@dataclass
+class RunRecord:
+    """One finished mission, as the executor hands it back to the client."""
+
+    method: str
+    run: int
+    seed: int
+    start: tuple[float, float, float]
+    targets: list[list[float]]
+    columns: dict[str, list]
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.columns["k"])
+
+
+def _column_sql() -> str:
+    return ", ".join(
+        f"{c} {'INTEGER' if c in INT_COLUMNS else 'REAL'} NOT NULL" for c in STEP_COLUMNS[1:]
+    )
+
+
+class Store:
+    """Read and write an experiment database."""
+
+    def __init__(self, path: Path, conn: sqlite3.Connection) -> None:
+        self.path = path
+        self.conn = conn
+
+    # -- opening -----------------------------------------------------------------------
+    @classmethod
+    def open_readonly(cls, path: Path) -> Store:
+        if not path.is_file():
+            raise ExperimentError(f"{path}: no experiment database here")
+        try:
+            conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+            conn.execute("SELECT count(*) FROM meta").fetchone()
+        except sqlite3.Error as exc:
+            raise ExperimentError(f"{path}: not a possearch database ({exc})") from None
+        return cls(path, conn)
+
+    @classmethod
+    def create(cls, path: Path, meta: dict[str, str]) -> Store:
+        conn = _connect(path)
+        try:
+            with conn:
+                conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+                conn.execute(
+                    "CREATE TABLE runs (method TEXT NOT NULL, run INTEGER NOT NULL, "
+                    "seed INTEGER NOT NULL, start_x_m REAL NOT NULL, start_y_m REAL NOT NULL, "
+                    "start_heading_rad REAL NOT NULL, targets TEXT NOT NULL, "
+                    "n_steps INTEGER NOT NULL, PRIMARY KEY (method, run))"
+                )
+                conn.execute(
+                    "CREATE TABLE steps (method TEXT NOT NULL, run INTEGER NOT NULL, "
+                    f"k INTEGER NOT NULL, {_column_sql()}, PRIMARY KEY (method, run, k)) "
+                    "WITHOUT ROWID"
+                )
+                conn.executemany("INSERT INTO meta VALUES (?, ?)", sorted(meta.items()))
+        except sqlite3.Error as exc:
+            conn.close()
+            raise ExperimentError(f"{path}: cannot create the database ({exc})") from None
+        return cls(path, conn)
+
+    @classmethod
+    def open_for_resume(cls, path: Path, meta: dict[str, str]) -> Store:
+        conn = _connect(path)
+        store = cls(path, conn)
+        try:
+            have = store.meta()
+        except sqlite3.Error as exc:
+            conn.close()
+            raise ExperimentError(f"{path}: not a possearch database ({exc})") from None
+        for key in IDENTITY_KEYS:
+            if have.get(key) != meta.get(key):
+                conn.close()
+                what = "config" if key == "config_toml" else key
+                raise ExperimentError(
+                    f"{path}: cannot resume: the {what} differs from the one this experiment "
+                    f"was started with (stored {_short(have.get(key))}, now {_short(meta.get(key))})"
+                )
+        return store
+
+    # -- writing -----------------------------------------------------------------------
+    def commit_run(self, rec: RunRecord) -> None:
+        """Write one run and its steps in one transaction (all or nothing)."""
+        rows = list(zip(*(rec.columns[c] for c in STEP_COLUMNS), strict=True))
+        with self.conn:
+            self.conn.execute(
+                "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    rec.method,
+                    rec.run,
+                    rec.seed,
+                    *rec.start,
+                    json.dumps(rec.targets),
+                    rec.n_steps,
+                ),
+            )
+            marks = ", ".join("?" * (len(STEP_COLUMNS) + 2))
+            self.conn.executemany(
+                f"INSERT INTO steps VALUES ({marks})",
+                [(rec.method, rec.run, *row) for row in rows],
+            )
+
+    # -- reading -----------------------------------------------------------------------
+    def meta(self) -> dict[str, str]:
+        return dict(self.conn.execute("SELECT key, value FROM meta").fetchall())
+
+    def done(self) -> set[tuple[str, int]]:
+        return {(m, int(r)) for m, r in self.conn.execute("SELECT method, run FROM runs")}
+
+    def runs(self) -> list[dict[str, Any]]:
+        cur = self.conn.execute(
+            "SELECT method, run, seed, start_x_m, start_y_m, start_heading_rad, targets, "
+            "n_steps FROM runs ORDER BY method, run"
+        )
+        keys = [d[0] for d in cur.description]
+        out = [dict(zip(keys, row, strict=True)) for row in cur]
+        for r in out:
+            r["targets"] = np.asarray(json.loads(r["targets"]), dtype=np.float64).reshape(-1, 2)
+        return out
+
+    def steps(self, method: str | None = None) -> Iterable[tuple]:
+        sql = f"SELECT method, run, {', '.join(STEP_COLUMNS)} FROM steps"
+        if method is not None:
+            return self.conn.execute(sql + " WHERE method = ? ORDER BY run, k", (method,))
+        return self.conn.execute(sql + " ORDER BY method, run, k")
+
+    def metric(self, method: str, column: str, runs: list[int], steps: int) -> np.ndarray:
+        """``(len(runs), steps)`` array of one per-step column for one method."""
+        if column not in STEP_COLUMNS:
+            raise ValueError(column)
+        out = np.full((len(runs), steps), np.nan)
+        index = {r: i for i, r in enumerate(runs)}
+        for run, k, v in self.conn.execute(
+            f"SELECT run, k, {column} FROM steps WHERE method = ?", (method,)
+        ):
+            if run in index and 1 <= k <= steps:
+                out[index[run], k - 1] = v
+        return out
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def _connect(path: Path) -> sqlite3.Connection:
+    try:
+        conn = sqlite3.connect(str(path), timeout=30.0, isolation_level="DEFERRED")
+        conn.execute("PRAGMA journal_mode=WAL")
+        # NORMAL in WAL mode: a commit survives any crash of the process; only an OS crash
+        # or power loss can lose the last commits, and never corrupts the file.
+        conn.execute("PRAGMA synchronous=NORMAL")
+    except sqlite3.Error as exc:
+        raise ExperimentError(f"{path}: cannot open the database ({exc})") from None
+    return conn
+
+
+def _short(v: str | None) -> str:
+    if v is None:
+        return "nothing"
+    v = v.replace("\n", " ")
+    return repr(v if len(v) <= 40 else v[:37] + "...")
