@@ -57,11 +57,17 @@ def _seed(text: str) -> int:
 
 def _add_scenario(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--preset", default=None, help="named scenario (see 'possearch presets'); "
-                   "default: paper")
-    g.add_argument("--config", type=Path, default=None, metavar="FILE.toml",
-                   help="scenario TOML file (a full config, or 'preset = \"NAME\"' plus "
-                   "overrides); lengths in metres, angles in degrees as the key names say")
+    g.add_argument(
+        "--preset", default=None, help="named scenario (see 'possearch presets'); default: paper"
+    )
+    g.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE.toml",
+        help="scenario TOML file (a full config, or 'preset = \"NAME\"' plus "
+        "overrides); lengths in metres, angles in degrees as the key names say",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -75,51 +81,100 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"possearch {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    r = sub.add_parser("run", help="fly one search mission and write its files",
-                       description="Fly one mission; write steps.csv, targets.csv, "
-                       "summary.json and figures into --out.")
+    r = sub.add_parser(
+        "run",
+        help="fly one search mission and write its files",
+        description="Fly one mission; write steps.csv, targets.csv, "
+        "summary.json and figures into --out.",
+    )
     _add_scenario(r)
-    r.add_argument("--method", default="possibilistic",
-                   help="search method: " + ", ".join(method_names()) + " (default: %(default)s)")
-    r.add_argument("--seed", type=_seed, default=0, help="random seed, >= 0 (run 0 of the "
-                   "experiment streams of this seed; default: %(default)s)")
-    r.add_argument("--steps", type=_positive_int("--steps"), default=None,
-                   help="decision steps (default: search.max_steps of the scenario)")
-    r.add_argument("--out", type=Path, required=True, help="output directory (created; "
-                   "must be empty unless --force)")
+    r.add_argument(
+        "--method",
+        default="possibilistic",
+        help="search method: " + ", ".join(method_names()) + " (default: %(default)s)",
+    )
+    r.add_argument(
+        "--seed",
+        type=_seed,
+        default=0,
+        help="random seed, >= 0 (run 0 of the "
+        "experiment streams of this seed; default: %(default)s)",
+    )
+    r.add_argument(
+        "--steps",
+        type=_positive_int("--steps"),
+        default=None,
+        help="decision steps (default: search.max_steps of the scenario)",
+    )
+    r.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="output directory (created; must be empty unless --force)",
+    )
     r.add_argument("--animate", action="store_true", help="also write mission.gif")
-    r.add_argument("--stop", action="store_true", help="apply the stopping rule "
-                   "(search.stop_epsilon, information units per step) instead of running "
-                   "all steps")
+    r.add_argument(
+        "--stop",
+        action="store_true",
+        help="apply the stopping rule "
+        "(search.stop_epsilon, information units per step) instead of running "
+        "all steps",
+    )
     r.add_argument("--force", action="store_true", help="write into a non-empty --out")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="print nothing on success")
 
-    e = sub.add_parser("experiment", help="Monte Carlo comparison of methods",
-                       description="Run N paired runs of each method (same targets per run), "
-                       "commit each to DIR/runs.sqlite, then write tables, figures and "
-                       "report.md.")
+    e = sub.add_parser(
+        "experiment",
+        help="Monte Carlo comparison of methods",
+        description="Run N paired runs of each method (same targets per run), "
+        "commit each to DIR/runs.sqlite, then write tables, figures and "
+        "report.md.",
+    )
     _add_scenario(e)
-    e.add_argument("--methods", default="possibilistic,bayes-true,bayes-mid",
-                   help="comma-separated methods (default: %(default)s)")
-    e.add_argument("--runs", type=_positive_int("--runs"), default=100,
-                   help="Monte Carlo runs per method (default: %(default)s)")
-    e.add_argument("--steps", type=_positive_int("--steps"), default=None,
-                   help="steps per run (default: search.max_steps, 220 for the paper)")
+    e.add_argument(
+        "--methods",
+        default="possibilistic,bayes-true,bayes-mid",
+        help="comma-separated methods (default: %(default)s)",
+    )
+    e.add_argument(
+        "--runs",
+        type=_positive_int("--runs"),
+        default=100,
+        help="Monte Carlo runs per method (default: %(default)s)",
+    )
+    e.add_argument(
+        "--steps",
+        type=_positive_int("--steps"),
+        default=None,
+        help="steps per run (default: search.max_steps, 220 for the paper)",
+    )
     e.add_argument("--seed", type=_seed, default=0, help="experiment seed (default: %(default)s)")
-    e.add_argument("--workers", type=_positive_int("--workers"), default=os.cpu_count() or 1,
-                   help="local worker processes (default: all cores, %(default)s here)")
-    e.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="run on Dask: tcp://HOST:PORT of a scheduler, or local:N for a local "
-                   "cluster of N workers (needs possearch[cluster])")
+    e.add_argument(
+        "--workers",
+        type=_positive_int("--workers"),
+        default=os.cpu_count() or 1,
+        help="local worker processes (default: all cores, %(default)s here)",
+    )
+    e.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="run on Dask: tcp://HOST:PORT of a scheduler, or local:N for a local "
+        "cluster of N workers (needs possearch[cluster])",
+    )
     e.add_argument("--out", type=Path, required=True, help="experiment directory")
-    e.add_argument("--resume", action="store_true",
-                   help="continue the experiment in --out: finished runs are kept")
+    e.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the experiment in --out: finished runs are kept",
+    )
     e.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     e.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
 
-    rep = sub.add_parser("report", help="re-create tables, figures and report.md of an "
-                         "experiment from its database")
+    rep = sub.add_parser(
+        "report", help="re-create tables, figures and report.md of an experiment from its database"
+    )
     rep.add_argument("dir", type=Path, help="experiment directory holding runs.sqlite")
     rep.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
@@ -176,8 +231,15 @@ def cmd_run(a: argparse.Namespace) -> int:
         poses.append((pose.x, pose.y))
 
     t0 = time.perf_counter()
-    res = fly(sc, a.method, a.seed, 0, a.steps, stop_epsilon=None if a.stop else 0.0,
-              on_step=on_step if a.animate else None)
+    res = fly(
+        sc,
+        a.method,
+        a.seed,
+        0,
+        a.steps,
+        stop_epsilon=None if a.stop else 0.0,
+        on_step=on_step if a.animate else None,
+    )
     wall = time.perf_counter() - t0
     cols = [res.columns[c].tolist() for c in STEP_COLUMNS]
     _write_csv(a.out / "steps.csv", STEP_COLUMNS, zip(*cols, strict=True))
@@ -209,8 +271,14 @@ def cmd_run(a: argparse.Namespace) -> int:
         if plotting.available():
             written += plotting.mission_figures(res, sc, a.out)
             if a.animate:
-                plotting.animate(frames, [(res.start.x, res.start.y), *poses], sc, res.targets,
-                                 f"{a.method} presence", a.out / "mission.gif")
+                plotting.animate(
+                    frames,
+                    [(res.start.x, res.start.y), *poses],
+                    sc,
+                    res.targets,
+                    f"{a.method} presence",
+                    a.out / "mission.gif",
+                )
                 written.append("mission.gif")
         else:
             print("warning: figures skipped: pip install 'possearch[plot]'", file=sys.stderr)
@@ -261,12 +329,25 @@ def cmd_experiment(a: argparse.Namespace) -> int:
         bar.refresh()
 
     def on_failure(f) -> None:
-        print(f"error: run failed: method {f.method}, run {f.run}, seed {f.seed}: {f.message}",
-              file=sys.stderr)
+        print(
+            f"error: run failed: method {f.method}, run {f.run}, seed {f.seed}: {f.message}",
+            file=sys.stderr,
+        )
 
     try:
-        outcome = run_experiment(sc, a.out, methods, a.runs, steps, a.seed, a.workers,
-                                 a.resume, a.scheduler, progress, on_failure)
+        outcome = run_experiment(
+            sc,
+            a.out,
+            methods,
+            a.runs,
+            steps,
+            a.seed,
+            a.workers,
+            a.resume,
+            a.scheduler,
+            progress,
+            on_failure,
+        )
     finally:
         if bar is not None:
             bar.close()
@@ -330,8 +411,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("error: interrupted; every finished run is saved (continue with --resume)",
-              file=sys.stderr)
+        print(
+            "error: interrupted; every finished run is saved (continue with --resume)",
+            file=sys.stderr,
+        )
         return 130
 
 

@@ -22,11 +22,16 @@ def check_scheduler(address: str) -> None:
     if address.startswith("local:"):
         n = address.split(":", 1)[1]
         if not n.isdigit() or int(n) < 1:
-            raise ConfigError("--scheduler", "bad local cluster size", address,
-                              "local:N with N >= 1, or tcp://HOST:PORT")
+            raise ConfigError(
+                "--scheduler",
+                "bad local cluster size",
+                address,
+                "local:N with N >= 1, or tcp://HOST:PORT",
+            )
     elif not (address.startswith("tcp://") or address.startswith("tls://")):
-        raise ConfigError("--scheduler", "not a scheduler address", address,
-                          "tcp://HOST:PORT or local:N")
+        raise ConfigError(
+            "--scheduler", "not a scheduler address", address, "tcp://HOST:PORT or local:N"
+        )
     try:
         import distributed  # noqa: F401
     except ImportError:
@@ -47,8 +52,11 @@ class DaskExecutor(Executor):
             if address.startswith("local:"):
                 n = int(address.split(":", 1)[1])
                 self.cluster = LocalCluster(
-                    n_workers=n, threads_per_worker=1, processes=True,
-                    dashboard_address=None, host="127.0.0.1",
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    host="127.0.0.1",
                 )
                 self.client = Client(self.cluster)
             else:
@@ -64,8 +72,9 @@ class DaskExecutor(Executor):
         scenario, seed, steps = args
         scenario_f = self.client.scatter(scenario, broadcast=True)
         futures = [
-            self.client.submit(fn, scenario_f, m, r, seed, steps, pure=False,
-                               key=f"possearch-{m}-{r}-{seed}")
+            self.client.submit(
+                fn, scenario_f, m, r, seed, steps, pure=False, key=f"possearch-{m}-{r}-{seed}"
+            )
             for m, r in tasks
         ]
         keyed = {f.key: (m, r) for f, (m, r) in zip(futures, tasks, strict=True)}

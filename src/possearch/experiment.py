@@ -216,7 +216,12 @@ def check_writable(out: Path) -> None:
 
 
 def prepare(
-    out: Path, scenario: Scenario, methods: list[str], runs: int, steps: int, seed: int,
+    out: Path,
+    scenario: Scenario,
+    methods: list[str],
+    runs: int,
+    steps: int,
+    seed: int,
     resume: bool,
 ) -> Store:
     """Open (``resume``) or create the experiment database in ``out``."""

@@ -44,9 +44,7 @@ class Grid:
     def centres(self) -> NDArray[np.float64]:
         """Cell centres, shape ``(n_cells, 2)``, metres. Built once; only figures use it."""
         ix, iy = np.meshgrid(np.arange(self.nx), np.arange(self.ny))
-        return np.column_stack(
-            [(ix.ravel() + 0.5) * self.cell_m, (iy.ravel() + 0.5) * self.cell_m]
-        )
+        return np.column_stack([(ix.ravel() + 0.5) * self.cell_m, (iy.ravel() + 0.5) * self.cell_m])
 
     def cell_centre(self, cells: NDArray[np.int64]) -> NDArray[np.float64]:
         """Centres of the given flat cell indices, shape ``(len(cells), 2)``."""

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 from possearch.belief import BayesMap, GridBelief, PossibilisticMap
 from possearch.errors import ConfigError
+from possearch.sensor import Curve
 
 if TYPE_CHECKING:
     from possearch.scenario import Scenario
@@ -66,15 +67,15 @@ def _possibilistic(sc: Scenario, name: str) -> GridBelief:
 def _bayes(which: str) -> Factory:
     def factory(sc: Scenario, name: str) -> GridBelief:
         band = sc.sensor.band
-        curve = {
+        curves: dict[str, Curve] = {
             "true": sc.sensor.pd_true.curve(),
             "mid": band.mid,
             "lo": band.lo,
             "hi": band.hi,
-        }[which]
+        }
         return BayesMap(
             sc.grid.n_cells,
-            curve,
+            curves[which],
             0.5 * sum(sc.sensor.fa_interval),  # F itself when precise (the paper)
             sc.sensor.detection_model,
             sc.search.tau_for(name),

@@ -69,8 +69,8 @@ class ActionSet:
         """Times (s from the start of the action) of its scans; the last is ``duration``."""
         if self.scan_interval_s <= 0.0:
             return np.array([duration])
-        t = np.arange(1, int(np.floor(duration / self.scan_interval_s + 1e-9)) + 1)
-        t = t * self.scan_interval_s
+        n = int(np.floor(duration / self.scan_interval_s + 1e-9))
+        t = np.arange(1, n + 1, dtype=np.float64) * self.scan_interval_s
         t = t[t < duration - 1e-9]
         return np.append(t, duration)
 

@@ -78,12 +78,18 @@ def plot_scenario(
             ax.add_patch(r)
             drawn.append(r)
     drawn.append(
-        ax.scatter(targets[:, 0] / 1e3, targets[:, 1] / 1e3, s=8, marker="s", c="k",
-                   label="true targets", zorder=3)
+        ax.scatter(
+            targets[:, 0] / 1e3,
+            targets[:, 1] / 1e3,
+            s=8,
+            marker="s",
+            c="k",
+            label="true targets",
+            zorder=3,
+        )
     )
     for name, p in (paths or {}).items():
-        (line,) = ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, lw=1.2, label=name,
-                          color=COLOURS.get(name))
+        (line,) = ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, lw=1.2, label=name, color=COLOURS.get(name))
         ax.plot(p[0, 0] / 1e3, p[0, 1] / 1e3, "o", color=line.get_color(), ms=4)
         drawn.append(line)
     ax.set_xlim(0, g.width_m / 1e3)
@@ -179,8 +185,7 @@ def mission_figures(result: Any, scenario: Scenario, out: Path) -> list[str]:
     for ax, (title, values) in zip(axes[0], maps.items(), strict=True):
         plot_map(ax, result.grid, values, title)
         ax.plot(result.path[:, 0] / 1e3, result.path[:, 1] / 1e3, "w-", lw=0.8)
-        ax.scatter(result.targets[:, 0] / 1e3, result.targets[:, 1] / 1e3, s=6, c="r",
-                   marker="s")
+        ax.scatter(result.targets[:, 0] / 1e3, result.targets[:, 1] / 1e3, s=6, c="r", marker="s")
     fig.savefig(out / "maps.png", dpi=100, bbox_inches="tight")
     plt.close(fig)
     return ["scenario.png", "pd.png", "maps.png"]

@@ -76,9 +76,7 @@ def preset_dict(name: str) -> dict[str, Any]:
 
         close = difflib.get_close_matches(name, PRESETS, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(
-            "preset", "unknown preset" + hint, name, "one of " + ", ".join(PRESETS)
-        )
+        raise ConfigError("preset", "unknown preset" + hint, name, "one of " + ", ".join(PRESETS))
     return copy.deepcopy(PRESETS[name])
 
 

@@ -105,9 +105,7 @@ def method_pairs(methods: list[str]) -> list[tuple[str, str]]:
 def write_diff_ospa(data: ExperimentData, path: Path) -> None:
     pairs = method_pairs(data.methods)
     header = ["k"] + [f"{a}-{b}{s}" for a, b in pairs for s in ("", "_lo", "_hi")]
-    bands = [
-        mean_band(data.metric[a]["ospa_m"] - data.metric[b]["ospa_m"]) for a, b in pairs
-    ]
+    bands = [mean_band(data.metric[a]["ospa_m"] - data.metric[b]["ospa_m"]) for a, b in pairs]
     lines = [",".join(header)]
     for j, k in enumerate(data.k):
         lines.append(",".join([str(k)] + [_fmt(b[i][j]) for b in bands for i in range(3)]))

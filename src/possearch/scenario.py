@@ -61,9 +61,6 @@ def rule(
     }
 
 
-PROB = {"ge": 0.0, "le": 1.0}
-
-
 @dataclass(frozen=True)
 class AreaConfig:
     width_m: float = field(metadata=rule(gt=0, help="east-west extent of S"))
@@ -90,7 +87,7 @@ class CurveConfig:
     mu_m: float | None = field(default=None, metadata=rule(help="eq. 18: range of 50 % Pd"))
     sigma_m: float | None = field(default=None, metadata=rule(gt=0, help="eq. 18: spread"))
     range_m: tuple[float, ...] = field(default=(), metadata=rule(ge=0, help="table ranges"))
-    pd: tuple[float, ...] = field(default=(), metadata=rule(**PROB, help="table Pd values"))
+    pd: tuple[float, ...] = field(default=(), metadata=rule(ge=0.0, le=1.0, help="table Pd values"))
 
     def curve(self) -> Curve:
         if self.kind == "gaussian":
@@ -128,17 +125,19 @@ class CurveConfig:
 @dataclass(frozen=True)
 class SensorConfig:
     max_range_m: float = field(metadata=rule(gt=0, help="instrumented range; nothing beyond"))
-    false_alarm: float = field(metadata=rule(**PROB, help="true F per cell per scan"))
+    false_alarm: float = field(metadata=rule(ge=0.0, le=1.0, help="true F per cell per scan"))
     sigma_range_m: float = field(metadata=rule(ge=0, help="range noise std"))
     sigma_bearing_deg: float = field(metadata=rule(ge=0, help="bearing noise std"))
     pd_true: CurveConfig = field(metadata=rule(help="true Pd curve (simulator only)"))
     pd_a: CurveConfig = field(metadata=rule(help="first curve spanning the Pd band"))
     pd_b: CurveConfig = field(metadata=rule(help="second curve spanning the Pd band"))
     false_alarm_lo: float | None = field(
-        default=None, metadata=rule(**PROB, help="searcher's lower F (default: false_alarm)")
+        default=None,
+        metadata=rule(ge=0.0, le=1.0, help="searcher's lower F (default: false_alarm)"),
     )
     false_alarm_hi: float | None = field(
-        default=None, metadata=rule(**PROB, help="searcher's upper F (default: false_alarm)")
+        default=None,
+        metadata=rule(ge=0.0, le=1.0, help="searcher's upper F (default: false_alarm)"),
     )
     altitude_m: float = field(default=0.0, metadata=rule(ge=0, help="flight height"))
     detection_model: str = field(
@@ -188,8 +187,10 @@ class DroneConfig:
 
 @dataclass(frozen=True)
 class SearchConfig:
-    zeta: float = field(metadata=rule(**PROB, help="hypothesised-report threshold (eq. 17)"))
-    tau: float = field(metadata=rule(**PROB, help="estimate threshold (SPEC §6)"))
+    zeta: float = field(
+        metadata=rule(ge=0.0, le=1.0, help="hypothesised-report threshold (eq. 17)")
+    )
+    tau: float = field(metadata=rule(ge=0.0, le=1.0, help="estimate threshold (SPEC §6)"))
     max_steps: int = field(metadata=rule(ge=1, help="decision steps per mission"))
     stop_epsilon: float = field(
         default=0.0, metadata=rule(ge=0, help="stop when the gain falls below; 0 = off")
@@ -199,7 +200,7 @@ class SearchConfig:
     )
     tie_tolerance: float = field(default=1e-9, metadata=rule(ge=0, help="relative tie band"))
     tau_by_method: dict[str, float] = field(
-        default_factory=dict, metadata=rule(**PROB, help="per-method tau overrides")
+        default_factory=dict, metadata=rule(ge=0.0, le=1.0, help="per-method tau overrides")
     )
 
     def tau_for(self, method: str) -> float:
@@ -293,9 +294,7 @@ class Scenario:
             )
         lo, hi = s.fa_interval
         if lo > hi:
-            raise ConfigError(
-                "sensor.false_alarm_lo", "above false_alarm_hi", lo, f"<= {hi:g}"
-            )
+            raise ConfigError("sensor.false_alarm_lo", "above false_alarm_hi", lo, f"<= {hi:g}")
         if not lo <= s.false_alarm <= hi:
             raise ConfigError(
                 "sensor.false_alarm",
@@ -490,7 +489,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
 
 def _convert(key: str, value: Any, tp: Any, meta: dict[str, Any]) -> Any:
     origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return _build(tp, value, key)
     if origin in (typing.Union, types.UnionType):
         inner = [a for a in typing.get_args(tp) if a is not type(None)]
@@ -544,7 +543,9 @@ def load_toml(path: str | Path) -> Scenario:
     except FileNotFoundError:
         raise ConfigError("--config", "file not found", str(p), "an existing TOML file") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError("--config", f"cannot read file: {exc}", str(p), "a readable UTF-8 file") from None
+        raise ConfigError(
+            "--config", f"cannot read file: {exc}", str(p), "a readable UTF-8 file"
+        ) from None
     return loads_toml(text, str(p))
 
 

@@ -92,8 +92,10 @@ class Band:
 
     def bounds(self, d: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(lo(d), hi(d))``, evaluating each spanning curve once when the band has them."""
-        if isinstance(self.lo, EnvelopeCurve) and isinstance(self.hi, EnvelopeCurve) and (
-            self.lo.a is self.hi.a and self.lo.b is self.hi.b
+        if (
+            isinstance(self.lo, EnvelopeCurve)
+            and isinstance(self.hi, EnvelopeCurve)
+            and (self.lo.a is self.hi.a and self.lo.b is self.hi.b)
         ):
             fa, fb = self.lo.a(d), self.lo.b(d)
             return np.minimum(fa, fb), np.maximum(fa, fb)

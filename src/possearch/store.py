@@ -31,8 +31,16 @@ from possearch.mission import INT_COLUMNS, STEP_COLUMNS
 DB_NAME = "runs.sqlite"
 SCHEMA_VERSION = "1"
 #: meta keys that must match for ``--resume`` (and for a report to read the database)
-IDENTITY_KEYS = ("schema", "config_toml", "version", "git_commit", "seed", "runs", "steps",
-                 "methods")
+IDENTITY_KEYS = (
+    "schema",
+    "config_toml",
+    "version",
+    "git_commit",
+    "seed",
+    "runs",
+    "steps",
+    "methods",
+)
 
 
 @dataclass
@@ -114,7 +122,8 @@ class Store:
                 what = "config" if key == "config_toml" else key
                 raise ExperimentError(
                     f"{path}: cannot resume: the {what} differs from the one this experiment "
-                    f"was started with (stored {_short(have.get(key))}, now {_short(meta.get(key))})"
+                    f"was started with (stored {_short(have.get(key))}, "
+                    f"now {_short(meta.get(key))})"
                 )
         return store
 

@@ -29,9 +29,7 @@ class GridBelief(ABC):
     #: names of the rows of ``state`` (for outputs and figures)
     variables: tuple[str, ...] = ()
 
-    def __init__(
-        self, n_cells: int, initial: tuple[float, ...], tau: float, zeta: float
-    ) -> None:
+    def __init__(self, n_cells: int, initial: tuple[float, ...], tau: float, zeta: float) -> None:
         self.n_cells = int(n_cells)
         self.tau = float(tau)
         self.zeta = float(zeta)
@@ -132,9 +130,7 @@ class GridBelief(ABC):
         gain = self.uncertainty(state) - self.expected_uncertainty(state, self.params(ranges))
         return np.bincount(group, weights=gain, minlength=n_groups) / self.n_cells
 
-    def reward_of_scans(
-        self, scans: list[tuple[NDArray[np.int64], NDArray[np.float64]]]
-    ) -> float:
+    def reward_of_scans(self, scans: list[tuple[NDArray[np.int64], NDArray[np.float64]]]) -> float:
         """Reward of one action with several scans, applied in order (SPEC §5).
 
         The default looks ahead scan by scan with the hypothesised measurement of

@@ -17,8 +17,10 @@ def binary_entropy(p: NDArray[np.float64]) -> NDArray[np.float64]:
     p = np.asarray(p, dtype=np.float64)
     q = 1.0 - p
     with np.errstate(divide="ignore", invalid="ignore"):
-        h = -(np.where(p > 0.0, p * np.log2(np.where(p > 0.0, p, 1.0)), 0.0)
-              + np.where(q > 0.0, q * np.log2(np.where(q > 0.0, q, 1.0)), 0.0))
+        h = -(
+            np.where(p > 0.0, p * np.log2(np.where(p > 0.0, p, 1.0)), 0.0)
+            + np.where(q > 0.0, q * np.log2(np.where(q > 0.0, q, 1.0)), 0.0)
+        )
     return h
 
 
@@ -121,9 +123,7 @@ class BayesMap(GridBelief):
             return self.uncertainty(new)
         return expected_entropy(state[0], params[0], self.false_alarm)
 
-    def reward_of_scans(
-        self, scans: list[tuple[NDArray[np.int64], NDArray[np.float64]]]
-    ) -> float:
+    def reward_of_scans(self, scans: list[tuple[NDArray[np.int64], NDArray[np.float64]]]) -> float:
         """Exact expected entropy decrease over several scans of one action.
 
         Every cell carries the tree of its possible outcomes (``2**len(scans)`` leaves,

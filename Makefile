@@ -1,0 +1,40 @@
+# Everyday tasks. Each target creates the virtual environment it needs.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+OUT ?= results/paper
+
+.PHONY: reproduce test lint bench venv clean
+
+$(BIN)/python:
+	$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "possearch needs Python 3.11 or newer")'
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+venv: $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+
+## reproduce: the paper's Monte Carlo comparison (100 runs x 3 methods x 220 steps) into $(OUT)
+reproduce: $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[plot]'
+	$(BIN)/possearch experiment --preset paper --out $(OUT) --resume
+	@echo "figures and report.md are in $(OUT)"
+
+## test: lint, type-check and the whole test suite (slow end-to-end tests included)
+test: venv
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/mypy src
+	$(BIN)/python -m pytest -q
+
+lint: venv
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/mypy src
+
+## bench: the benchmark table of issue 6 (see README)
+bench: venv
+	$(BIN)/python benchmarks/run.py
+
+clean:
+	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .mypy_cache .ruff_cache

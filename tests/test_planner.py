@@ -1,0 +1,29 @@
+import numpy as np
+
+from possearch.planner import choose_action
+
+
+def test_best_admissible_action_wins():
+    r = np.array([0.1, 0.5, 0.9, 0.3])
+    adm = np.array([True, True, False, True])
+    assert choose_action(r, adm, np.zeros(4)) == 1
+
+
+def test_ties_go_to_the_first_action():
+    # 0.5 and 0.5 + 4e-10 are within 1e-9 * max(1, 0.5): tie, the first wins
+    r = np.array([0.2, 0.5, 0.5 + 4e-10, 0.1])
+    assert choose_action(r, np.ones(4, dtype=bool), np.zeros(4)) == 1
+    # 0.5 + 2e-9 is not within the band
+    r = np.array([0.2, 0.5, 0.5 + 2e-9, 0.1])
+    assert choose_action(r, np.ones(4, dtype=bool), np.zeros(4)) == 2
+
+
+def test_tie_band_is_relative_for_large_rewards():
+    # |best| = 1e4: band 1e-5
+    r = np.array([1e4 - 5e-6, 1e4])
+    assert choose_action(r, np.ones(2, dtype=bool), np.zeros(2)) == 0
+
+
+def test_no_admissible_action_falls_back_to_nearest_centre():
+    r = np.array([0.9, 0.1, 0.5])
+    assert choose_action(r, np.zeros(3, dtype=bool), np.array([5.0, 2.0, 2.0])) == 1
