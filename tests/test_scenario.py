@@ -62,7 +62,8 @@ def test_unknown_key_suggests_the_nearest():
     [
         (
             lambda d: d["sensor"].update(false_alarm=1.5),
-            r"sensor\.false_alarm: probability outside \[0, 1\] \(got 1\.5; expected 0 <= value <= 1\)",
+            r"sensor\.false_alarm: probability outside \[0, 1\] "
+            r"\(got 1\.5; expected 0 <= value <= 1\)",
         ),
         (lambda d: d["sensor"].update(false_alarm=-0.1), r"sensor\.false_alarm: probability"),
         (lambda d: d["sensor"].update(false_alarm="0.1"), r"sensor\.false_alarm: wrong type"),
