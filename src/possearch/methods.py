@@ -44,10 +44,15 @@ def check_method(name: str, key: str = "--method") -> str:
     return name
 
 
-def make_belief(scenario: Scenario, name: str) -> GridBelief:
-    """The information state of method ``name`` for ``scenario``, in its initial state."""
+def make_belief(scenario: Scenario, name: str, engine: str = "auto") -> GridBelief:
+    """The information state of method ``name`` for ``scenario``, in its initial state.
+
+    ``engine``: ``"auto"`` (compiled kernels where the curves allow), ``"numba"`` or
+    ``"numpy"`` (the reference path); both give the same results up to rounding.
+    """
     check_method(name)
-    return _METHODS[name][0](scenario, name)
+    belief = _METHODS[name][0](scenario, name)
+    return belief.use_engine(engine, scenario.sensor.max_range_m)
 
 
 def _possibilistic(sc: Scenario, name: str) -> GridBelief:

@@ -29,20 +29,40 @@ def ospa(
     cp = cutoff**order
     if m == 0 or n == 0:
         return float(cutoff)
-    d = np.sqrt(((x[:, None, :] - y[None, :, :]) ** 2).sum(axis=2))
-    cost = np.minimum(d, cutoff) ** order
-    near = cost < cp
-    rows = np.nonzero(near.any(axis=1))[0]
-    cols = np.nonzero(near.any(axis=0))[0]
+    cost, near_r, near_c = _costs(x, y, cutoff, order)
     total = 0.0
     paired = 0
-    if rows.size and cols.size:
-        sub = cost[np.ix_(rows, cols)]
+    if near_r.any():
+        sub = cost
+        if not (near_r.all() and near_c.all()):
+            sub = cost[np.ix_(np.nonzero(near_r)[0], np.nonzero(near_c)[0])]
         r, c = linear_sum_assignment(sub)
         total = float(sub[r, c].sum())
         paired = r.size
     total += cp * (big - paired)
     return float((total / big) ** (1.0 / order))
+
+
+def _costs_numpy(
+    x: NDArray[np.float64], y: NDArray[np.float64], cutoff: float, order: float
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+    d = np.hypot(x[:, None, 0] - y[None, :, 0], x[:, None, 1] - y[None, :, 1])
+    cost = np.minimum(d, cutoff)
+    if order != 1.0:
+        cost = cost**order
+    near = cost < cutoff**order
+    return cost, near.any(axis=1), near.any(axis=0)
+
+
+def _costs(
+    x: NDArray[np.float64], y: NDArray[np.float64], cutoff: float, order: float
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Cost matrix and near rows/columns: the compiled kernel when numba is there."""
+    try:
+        from possearch.kernels import ospa_costs
+    except ImportError:  # pragma: no cover - numba is a dependency; kept for the NumPy path
+        return _costs_numpy(x, y, cutoff, order)
+    return ospa_costs(x, y, float(cutoff), float(order))
 
 
 def ospa_bruteforce(

@@ -179,6 +179,7 @@ def run_mission(
     planner: Planner | None = None,
     stop_epsilon: float | None = None,
     on_step: Callable[[int, GridBelief, Pose], None] | None = None,
+    engine: str = "auto",
 ) -> MissionResult:
     """Fly one mission of ``method`` against the given true ``targets``.
 
@@ -190,11 +191,12 @@ def run_mission(
     stop_epsilon : stop when the information gain of a step is below it (SPEC §4.4);
         default ``search.stop_epsilon``; 0 turns the rule off
     on_step : called after each step with ``(k, belief, pose)`` (figures, animation)
+    engine : ``"auto"``, ``"numba"`` or ``"numpy"`` (see :func:`possearch.make_belief`)
     """
     grid = scenario.grid
     truth = scenario.truth
     actions = scenario.drone.actions
-    belief = make_belief(scenario, method)
+    belief = make_belief(scenario, method, engine)
     planner = planner or GreedyPlanner()
     pose = start or start_pose(scenario)
     start_copy = Pose(pose.x, pose.y, pose.theta)

@@ -82,9 +82,9 @@ class GreedyPlanner:
             dist = np.hypot(ex - cx, ey - cy)
             if not admissible.any():
                 return choose_action(np.zeros(a), admissible, dist, view.tie_tolerance)
-            cells, ranges, valid = view.grid.disks(ex, ey, view.max_range_m, view.altitude_m)
-            group, slot = np.nonzero(valid)
-            rewards = view.belief.rewards(group, cells[group, slot], ranges[group, slot], a)
+            rewards = view.belief.pose_rewards(
+                view.grid, ex, ey, admissible, view.max_range_m, view.altitude_m
+            )
             return choose_action(rewards, admissible, dist, view.tie_tolerance)
         poses, admissible, dist = candidate_scans(view)
         rewards = np.zeros(a)

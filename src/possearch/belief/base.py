@@ -20,6 +20,8 @@ from abc import ABC, abstractmethod
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.grid import Grid
+
 Params = tuple[NDArray[np.float64], ...]
 
 
@@ -43,6 +45,37 @@ class GridBelief(ABC):
         self.n_estimates = self.n_cells if est0 else 0
         #: observations the model calls impossible (prior kept; SPEC §3, §4.2)
         self.impossible = 0
+        #: compiled-kernel arguments (see :mod:`possearch.kernels`), None for NumPy
+        self._kernel: tuple | None = None
+        self.engine = "numpy"
+
+    # -- engines -----------------------------------------------------------------------
+    def kernel_args(self, max_range_m: float) -> tuple | None:
+        """``(kind, *curve_pair, fa, fa_lo, fa_hi, f1, f0, combined)`` or None (NumPy only).
+
+        ``max_range_m``: the largest range the kernels will be asked about.
+        """
+        return None
+
+    def use_engine(self, engine: str = "auto", max_range_m: float = 0.0) -> GridBelief:
+        """Choose ``"numba"`` kernels, the ``"numpy"`` path, or ``"auto"`` (numba if it can).
+
+        Both give the same numbers up to rounding (tests check it); numba is faster.
+        """
+        if engine not in ("auto", "numba", "numpy"):
+            raise ValueError(f"engine: {engine!r} is not 'auto', 'numba' or 'numpy'")
+        args = None
+        if engine != "numpy":
+            try:
+                args = self.kernel_args(max_range_m)
+            except ImportError:
+                if engine == "numba":
+                    raise
+        if engine == "numba" and args is None:
+            raise ValueError("engine 'numba': this belief's curves have no compiled form")
+        self._kernel = args
+        self.engine = "numba" if args is not None else "numpy"
+        return self
 
     # -- the science, per subclass -------------------------------------------------------
     @abstractmethod
@@ -99,6 +132,16 @@ class GridBelief(ABC):
         flipped : cells whose estimate flag changed
         now : their new flag
         """
+        if self._kernel is not None:
+            from possearch import kernels
+
+            du, imp, flipped, now = kernels.apply_scan(
+                cells, ranges, report, self.state, self.estimate_mask, *self._kernel, self.tau
+            )
+            self.u_sum += du
+            self.impossible += imp
+            self.n_estimates += int(np.count_nonzero(now)) - int(np.count_nonzero(~now))
+            return flipped, now
         old = self.state[:, cells]
         new, impossible = self.posterior(old, report, self.params(ranges))
         self.impossible += int(np.count_nonzero(impossible))
@@ -129,6 +172,42 @@ class GridBelief(ABC):
         state = self.state[:, cells]
         gain = self.uncertainty(state) - self.expected_uncertainty(state, self.params(ranges))
         return np.bincount(group, weights=gain, minlength=n_groups) / self.n_cells
+
+    def pose_rewards(
+        self,
+        grid: Grid,
+        ex: NDArray[np.float64],
+        ey: NDArray[np.float64],
+        admissible: NDArray[np.bool_],
+        radius_m: float,
+        altitude_m: float = 0.0,
+    ) -> NDArray[np.float64]:
+        """Reward of one scan at each end pose ``(ex[a], ey[a])``; 0 where not admissible."""
+        if self._kernel is not None:
+            from possearch import kernels
+
+            sums = kernels.pose_rewards(
+                ex,
+                ey,
+                admissible,
+                grid.nx,
+                grid.ny,
+                grid.cell_m,
+                radius_m,
+                altitude_m,
+                self.state,
+                *self._kernel,
+                self.zeta,
+                self.reward_exact,
+            )
+            return sums / self.n_cells
+        cells, ranges, valid = grid.disks(ex, ey, radius_m, altitude_m)
+        valid &= admissible[:, None]
+        group, slot = np.nonzero(valid)
+        return self.rewards(group, cells[group, slot], ranges[group, slot], ex.shape[0])
+
+    #: Bayes: exact expectation (True) or single hypothesis; unused by other beliefs
+    reward_exact = True
 
     def reward_of_scans(self, scans: list[tuple[NDArray[np.int64], NDArray[np.float64]]]) -> float:
         """Reward of one action with several scans, applied in order (SPEC §5).

@@ -98,7 +98,18 @@ class BayesMap(GridBelief):
         self.false_alarm = float(false_alarm)
         self.detection_model = detection_model
         self.reward_mode = reward
+        self.reward_exact = reward == "exact"
         super().__init__(n_cells, (0.5,), tau, zeta)
+
+    def kernel_args(self, max_range_m: float) -> tuple | None:
+        from possearch.kernels import curve_pair
+
+        pair = curve_pair(self.pd, max_range_m)
+        if pair is None:
+            return None
+        combined = self.detection_model == "combined"
+        f = self.false_alarm
+        return (0, *pair.args(), f, f, f, 0.0, 0.0, combined)
 
     def params(self, ranges: NDArray[np.float64]) -> Params:
         return (cell_detection(self.pd(ranges), self.false_alarm, self.detection_model),)

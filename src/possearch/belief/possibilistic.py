@@ -96,6 +96,21 @@ class PossibilisticMap(GridBelief):
         self.f1, self.f0 = float(f1), float(f0)
         super().__init__(n_cells, (1.0, 1.0), tau, zeta)
 
+    def kernel_args(self, max_range_m: float) -> tuple | None:
+        from possearch.kernels import curve_pair
+        from possearch.sensor import EnvelopeCurve
+
+        lo, hi = self.band.lo, self.band.hi
+        if not (isinstance(lo, EnvelopeCurve) and isinstance(hi, EnvelopeCurve)):
+            return None
+        if not (lo.a is hi.a and lo.b is hi.b and lo.kind == "min" and hi.kind == "max"):
+            return None
+        pair = curve_pair(lo, max_range_m)
+        if pair is None:
+            return None
+        combined = self.detection_model == "combined"
+        return (1, *pair.args(), 0.0, self.fa_lo, self.fa_hi, self.f1, self.f0, combined)
+
     def params(self, ranges: NDArray[np.float64]) -> Params:
         pd_lo, pd_hi = self.band.bounds(ranges)
         lo = cell_detection(pd_lo, self.fa_lo, self.detection_model)

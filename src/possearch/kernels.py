@@ -1,0 +1,439 @@
+"""Compiled kernels (numba) for the per-step hot paths: rewards of all actions, updates.
+
+These are the same equations as :mod:`possearch.belief` (which stays the reference and
+the fallback), written as loops over the cells of each sensing area so that one call
+scores every action of a step without building intermediate arrays. They are used when
+the detection curves are ones the kernels know (eq. 18 or tables, their band edges and
+mid-point); any other callable runs on the NumPy path. Tests check that both paths give
+the same rewards, maps and trajectories.
+
+Curves are passed as a *curve pair* ``(kind_a, h_a, table_a, kind_b, h_b, table_b,
+mode)``: each curve is eq. 18 tabulated for cubic Hermite interpolation to rounding level
+(``kind 0``, see :func:`hermite_table`) or a user table (``kind 1``, linear as ``np.interp``),
+and ``mode`` says how the pair makes the curve: 0 = a alone, 1 = min(a, b), 2 = max(a, b),
+3 = (min + max) / 2. For the possibilistic maps the pair gives the band (min, max).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from possearch.sensor import Curve, EnvelopeCurve, GaussianCurve, MidpointCurve, TableCurve
+
+EMPTY = np.zeros(1)
+
+
+#: a Gaussian curve is tabulated with nodes every sigma / HERMITE_NODES_PER_SIGMA
+HERMITE_NODES_PER_SIGMA = 500
+#: larger tables than this are not built (the NumPy path is used instead)
+MAX_TABLE = 4_000_000
+
+
+def hermite_table(curve: GaussianCurve, max_range_m: float) -> tuple[float, np.ndarray]:
+    """Nodes of eq. 18 for cubic Hermite interpolation: step h and rows (D, h dD/dd).
+
+    Values and slopes are exact (``ndtr`` and the normal density), so the interpolant's
+    error is at most h**4/384 * max|D''''| <= 1.4/384 * (h/sigma)**4 < 6e-14 for
+    h = sigma/500: the kernels evaluate eq. 18 to rounding level, faster than ``erfc``.
+    """
+    from scipy.special import ndtr
+    from scipy.stats import norm
+
+    h = curve.sigma_m / HERMITE_NODES_PER_SIGMA
+    n = int(math.ceil(max_range_m / h)) + 2
+    if n > MAX_TABLE:
+        raise OverflowError("table too large")
+    r = np.arange(n) * h
+    z = (curve.mu_m - r) / curve.sigma_m
+    table = np.empty((n, 2))
+    table[:, 0] = ndtr(z)
+    table[:, 1] = -norm.pdf(z) / curve.sigma_m * h
+    return h, table
+
+
+@dataclass(frozen=True)
+class CurvePair:
+    """Kernel form of a curve or a pair of curves (see the module docstring)."""
+
+    kind_a: int
+    ha: float
+    ta: np.ndarray
+    kind_b: int
+    hb: float
+    tb: np.ndarray
+    mode: int
+
+    def args(self) -> tuple:
+        return (self.kind_a, self.ha, self.ta, self.kind_b, self.hb, self.tb, self.mode)
+
+
+def _single(c: Curve, max_range_m: float) -> tuple[int, float, np.ndarray] | None:
+    if isinstance(c, GaussianCurve):
+        try:
+            h, table = hermite_table(c, max_range_m)
+        except OverflowError:
+            return None
+        return 0, h, table
+    if isinstance(c, TableCurve):
+        t = np.column_stack([np.asarray(c.range_m, float), np.asarray(c.pd, float)])
+        return 1, 0.0, t
+    return None
+
+
+def curve_pair(c: Curve, max_range_m: float) -> CurvePair | None:
+    """The kernel form of a curve, or None when the kernels do not know it."""
+    s = _single(c, max_range_m)
+    if s is not None:
+        return CurvePair(*s, *s, 0)
+    if isinstance(c, EnvelopeCurve):
+        a, b = _single(c.a, max_range_m), _single(c.b, max_range_m)
+        if a is None or b is None:
+            return None
+        return CurvePair(*a, *b, 1 if c.kind == "min" else 2)
+    if (
+        isinstance(c, MidpointCurve)
+        and isinstance(c.lo, EnvelopeCurve)
+        and isinstance(c.hi, EnvelopeCurve)
+        and c.lo.a is c.hi.a
+        and c.lo.b is c.hi.b
+    ):
+        a, b = _single(c.lo.a, max_range_m), _single(c.lo.b, max_range_m)
+        if a is None or b is None:
+            return None
+        return CurvePair(*a, *b, 3)
+    return None
+
+
+@njit(cache=True, inline="always")
+def _curve(kind, h, t, d):
+    if kind == 0:
+        # cubic Hermite on exact nodes of eq. 18 (see hermite_table)
+        x = d / h
+        i = int(x)
+        if i >= t.shape[0] - 1:
+            return t[t.shape[0] - 1, 0]
+        u = x - i
+        u2 = u * u
+        u3 = u2 * u
+        return (
+            (2.0 * u3 - 3.0 * u2 + 1.0) * t[i, 0]
+            + (u3 - 2.0 * u2 + u) * t[i, 1]
+            + (3.0 * u2 - 2.0 * u3) * t[i + 1, 0]
+            + (u3 - u2) * t[i + 1, 1]
+        )
+    return np.interp(d, t[:, 0], t[:, 1])
+
+
+@njit(cache=True, inline="always")
+def _pair(ka, ha, ta, kb, hb, tb, mode, d):
+    """(value, lo, hi) of a curve pair at range d."""
+    a = _curve(ka, ha, ta, d)
+    if mode == 0:
+        return a, a, a
+    b = _curve(kb, hb, tb, d)
+    lo = min(a, b)
+    hi = max(a, b)
+    if mode == 1:
+        return lo, lo, hi
+    if mode == 2:
+        return hi, lo, hi
+    return 0.5 * (lo + hi), lo, hi
+
+
+@njit(cache=True, inline="always")
+def _h(p):
+    """Binary entropy in bits, 0 log 0 = 0 (eq. 1)."""
+    r = 0.0
+    if p > 0.0:
+        r -= p * math.log2(p)
+    q = 1.0 - p
+    if q > 0.0:
+        r -= q * math.log2(q)
+    return r
+
+
+@njit(cache=True, inline="always")
+def _bayes_post(p, report, d, f):
+    """Eqs. 2-3; returns (posterior, impossible)."""
+    if report:
+        num = d * p
+        den = num + f * (1.0 - p)
+    else:
+        num = (1.0 - d) * p
+        den = num + (1.0 - f) * (1.0 - p)
+    if den <= 0.0:
+        return p, True
+    return num / den, False
+
+
+@njit(cache=True, inline="always")
+def _poss_post(pi1, pi0, report, d1, d0, f1, f0):
+    """Eqs. 10-13; returns (Pi1', Pi0', impossible)."""
+    if report:
+        a1 = d1 * pi1
+        a0 = f1 * pi0
+    else:
+        a1 = d0 * pi1
+        a0 = f0 * pi0
+    m = max(a1, a0)
+    if m <= 0.0:
+        return pi1, pi0, True
+    return a1 / m, a0 / m, False
+
+
+@njit(cache=True, inline="always")
+def _x10(lo, hi):
+    """Eqs. 8-9: possibilities of a report and of no report from [lo, hi]."""
+    m = max(1.0 - lo, hi)
+    return hi / m, (1.0 - lo) / m
+
+
+@njit(cache=True, inline="always")
+def _cell_gain(
+    state,
+    cell,
+    r,
+    kind,
+    ka,
+    ha,
+    ta,
+    kb,
+    hb,
+    tb,
+    mode,
+    fa,
+    fa_lo,
+    fa_hi,
+    f1,
+    f0,
+    combined,
+    zeta,
+    exact,
+):
+    """u(cell) - E[u(cell after one scan at range r)] for one belief kind."""
+    val, lo, hi = _pair(ka, ha, ta, kb, hb, tb, mode, r)
+    if kind == 0:
+        d = val
+        if combined:
+            d = 1.0 - (1.0 - d) * (1.0 - fa)
+        p = state[0, cell]
+        if exact:
+            q = d * p + fa * (1.0 - p)
+            pr, _ = _bayes_post(p, True, d, fa)
+            pn, _ = _bayes_post(p, False, d, fa)
+            return _h(p) - (q * _h(pr) + (1.0 - q) * _h(pn))
+        pnew, _ = _bayes_post(p, p > zeta, d, fa)
+        return _h(p) - _h(pnew)
+    if combined:
+        lo = 1.0 - (1.0 - lo) * (1.0 - fa_lo)
+        hi = 1.0 - (1.0 - hi) * (1.0 - fa_hi)
+    d1, d0 = _x10(lo, hi)
+    pi1 = state[0, cell]
+    pi0 = state[1, cell]
+    n1, n0, _ = _poss_post(pi1, pi0, (pi1 - pi0) > zeta, d1, d0, f1, f0)
+    return abs(n1 - n0) - abs(pi1 - pi0)
+
+
+@njit(cache=True)
+def pose_rewards(
+    ex,
+    ey,
+    admissible,
+    nx,
+    ny,
+    s,
+    radius,
+    alt,
+    state,
+    kind,
+    ka,
+    ha,
+    ta,
+    kb,
+    hb,
+    tb,
+    mode,
+    fa,
+    fa_lo,
+    fa_hi,
+    f1,
+    f0,
+    combined,
+    zeta,
+    exact,
+):
+    """Reward (sum of per-cell gains; divide by n_c) of a single scan at each end pose.
+
+    The sensing area is the cells whose centre is within ``radius`` (slant), found in the
+    same bounding box as :meth:`possearch.grid.Grid.disks` so the cell sets agree exactly.
+    """
+    n = ex.shape[0]
+    out = np.zeros(n)
+    half = int(math.ceil(radius / s)) + 1
+    side = 2 * half
+    for a in range(n):
+        if not admissible[a]:
+            continue
+        x = ex[a]
+        y = ey[a]
+        ix0 = int(math.floor(x / s - 0.5)) - half + 1
+        iy0 = int(math.floor(y / s - 0.5)) - half + 1
+        total = 0.0
+        for oy in range(side):
+            iy = iy0 + oy
+            if iy < 0 or iy >= ny:
+                continue
+            dy = (iy + 0.5) * s - y
+            for ox in range(side):
+                ix = ix0 + ox
+                if ix < 0 or ix >= nx:
+                    continue
+                dx = (ix + 0.5) * s - x
+                r = math.sqrt(dx * dx + dy * dy + alt * alt)
+                if r > radius:
+                    continue
+                total += _cell_gain(
+                    state,
+                    iy * nx + ix,
+                    r,
+                    kind,
+                    ka,
+                    ha,
+                    ta,
+                    kb,
+                    hb,
+                    tb,
+                    mode,
+                    fa,
+                    fa_lo,
+                    fa_hi,
+                    f1,
+                    f0,
+                    combined,
+                    zeta,
+                    exact,
+                )
+        out[a] = total
+    return out
+
+
+@njit(cache=True)
+def apply_scan(
+    cells,
+    ranges,
+    reported,
+    state,
+    est,
+    kind,
+    ka,
+    ha,
+    ta,
+    kb,
+    hb,
+    tb,
+    mode,
+    fa,
+    fa_lo,
+    fa_hi,
+    f1,
+    f0,
+    combined,
+    tau,
+):
+    """Update the cells of one sensing area in place (eqs. 2-3 or 10-13).
+
+    Returns (change of the uncertainty sum, impossible count, flipped cells, their new
+    estimate flags); ``est`` is updated in place.
+    """
+    n = cells.shape[0]
+    du = 0.0
+    imp = 0
+    flipped = np.empty(n, dtype=np.int64)
+    now = np.empty(n, dtype=np.bool_)
+    nf = 0
+    for j in range(n):
+        c = cells[j]
+        val, lo, hi = _pair(ka, ha, ta, kb, hb, tb, mode, ranges[j])
+        if kind == 0:
+            d = val
+            if combined:
+                d = 1.0 - (1.0 - d) * (1.0 - fa)
+            p = state[0, c]
+            pn, bad = _bayes_post(p, reported[j], d, fa)
+            du += _h(pn) - _h(p)
+            state[0, c] = pn
+            e = pn > tau
+        else:
+            if combined:
+                lo = 1.0 - (1.0 - lo) * (1.0 - fa_lo)
+                hi = 1.0 - (1.0 - hi) * (1.0 - fa_hi)
+            d1, d0 = _x10(lo, hi)
+            pi1 = state[0, c]
+            pi0 = state[1, c]
+            n1, n0, bad = _poss_post(pi1, pi0, reported[j], d1, d0, f1, f0)
+            du += abs(pi1 - pi0) - abs(n1 - n0)
+            state[0, c] = n1
+            state[1, c] = n0
+            e = (n1 - n0) > tau
+        if bad:
+            imp += 1
+        if e != est[c]:
+            est[c] = e
+            flipped[nf] = c
+            now[nf] = e
+            nf += 1
+    return du, imp, flipped[:nf], now[:nf]
+
+
+@njit(cache=True)
+def disk(x, y, nx, ny, s, radius, alt):
+    """Sorted cells of the sensing area of one pose and their slant ranges."""
+    half = int(math.ceil(radius / s)) + 1
+    side = 2 * half
+    ix0 = int(math.floor(x / s - 0.5)) - half + 1
+    iy0 = int(math.floor(y / s - 0.5)) - half + 1
+    cells = np.empty(side * side, dtype=np.int64)
+    ranges = np.empty(side * side)
+    n = 0
+    for oy in range(side):
+        iy = iy0 + oy
+        if iy < 0 or iy >= ny:
+            continue
+        dy = (iy + 0.5) * s - y
+        for ox in range(side):
+            ix = ix0 + ox
+            if ix < 0 or ix >= nx:
+                continue
+            dx = (ix + 0.5) * s - x
+            r = math.sqrt(dx * dx + dy * dy + alt * alt)
+            if r <= radius:
+                cells[n] = iy * nx + ix
+                ranges[n] = r
+                n += 1
+    return cells[:n], ranges[:n]
+
+
+@njit(cache=True)
+def ospa_costs(x, y, cutoff, order):
+    """``min(c, |x_i - y_j|)**p`` for all pairs, and which rows/columns have any entry < c**p."""
+    m = x.shape[0]
+    n = y.shape[0]
+    cost = np.empty((m, n))
+    cp = cutoff**order
+    near_r = np.zeros(m, dtype=np.bool_)
+    near_c = np.zeros(n, dtype=np.bool_)
+    for i in range(m):
+        for j in range(n):
+            dx = x[i, 0] - y[j, 0]
+            dy = x[i, 1] - y[j, 1]
+            d = min(cutoff, math.sqrt(dx * dx + dy * dy))
+            v = d if order == 1.0 else d**order
+            cost[i, j] = v
+            if v < cp:
+                near_r[i] = True
+                near_c[j] = True
+    return cost, near_r, near_c

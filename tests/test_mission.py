@@ -1,0 +1,180 @@
+import numpy as np
+import pytest
+
+from possearch.experiment import fly, streams
+from possearch.grid import Grid
+from possearch.kernels import hermite_table
+from possearch.methods import make_belief, method_names
+from possearch.mission import STEP_COLUMNS, place_targets
+from possearch.scenario import from_dict
+from possearch.sensor import GaussianCurve, gaussian_pd
+from tests.conftest import small_dict
+
+METHODS = ["possibilistic", "bayes-true", "bayes-mid", "bayes-lo", "bayes-hi"]
+
+
+def test_all_methods_registered():
+    assert set(METHODS) <= set(method_names())
+
+
+def test_targets_in_corners_distinct_cells(paper):
+    t = place_targets(np.random.default_rng(1), paper)
+    assert t.shape == (80, 2)
+    cells = paper.grid.cell_of(t[:, 0], t[:, 1])
+    assert len(set(cells.tolist())) == 80
+    nw = (t[:, 0] <= 25_000) & (t[:, 1] >= 65_000)
+    se = (t[:, 0] >= 75_000) & (t[:, 1] <= 25_000)
+    assert nw.sum() == 40 and se.sum() == 40
+
+
+def test_common_random_numbers_same_targets_for_every_method(small):
+    a = fly(small, "possibilistic", seed=3, run=2, steps=2)
+    b = fly(small, "bayes-mid", seed=3, run=2, steps=2)
+    np.testing.assert_array_equal(a.targets, b.targets)
+    c = fly(small, "bayes-mid", seed=3, run=1, steps=2)
+    assert not np.array_equal(a.targets, c.targets)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_incremental_summaries_match_full_recomputation(small, method):
+    res = fly(small, method, seed=11, steps=40)
+    b = res.belief
+    assert b.information == pytest.approx(b.full_information(), abs=1e-12)
+    est = np.nonzero(b.presence(b.state) > b.tau)[0]
+    assert res.columns["n_estimates"][-1] == est.size
+    target_cells = set(small.grid.cell_of(res.targets[:, 0], res.targets[:, 1]).tolist())
+    tp = len(set(est.tolist()) & target_cells)
+    assert res.columns["true_positives"][-1] == tp
+    assert res.columns["false_positives"][-1] == est.size - tp
+    from possearch.metrics import ospa, ospa_bruteforce
+
+    centres = small.grid.cell_centre(est)
+    assert res.columns["ospa_m"][-1] == pytest.approx(
+        ospa(centres, res.targets, small.ospa.cutoff_m), rel=1e-12
+    )
+    if est.size <= 6:
+        assert res.columns["ospa_m"][-1] == pytest.approx(
+            ospa_bruteforce(centres, res.targets, small.ospa.cutoff_m), rel=1e-9
+        )
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_numba_and_numpy_engines_fly_the_same_mission(small, method):
+    ra = fly(small, method, seed=5, steps=40, engine="numba")
+    rb = fly(small, method, seed=5, steps=40, engine="numpy")
+    assert ra.belief.engine == "numba" and rb.belief.engine == "numpy"
+    for c in STEP_COLUMNS:
+        if c == "information":
+            np.testing.assert_allclose(ra.columns[c], rb.columns[c], rtol=0, atol=1e-12)
+        else:
+            np.testing.assert_array_equal(ra.columns[c], rb.columns[c], err_msg=c)
+    np.testing.assert_allclose(ra.belief.state, rb.belief.state, rtol=0, atol=1e-12)
+
+
+def test_kernel_rewards_match_numpy_rewards(small):
+    rng = np.random.default_rng(0)
+    g: Grid = small.grid
+    for method in METHODS:
+        fast = make_belief(small, method, "numba")
+        slow = make_belief(small, method, "numpy")
+        # a random but valid state
+        if fast.state.shape[0] == 1:
+            fast.state[0] = rng.random(g.n_cells)
+        else:
+            pi = rng.random(g.n_cells)
+            one = rng.random(g.n_cells) < 0.5
+            fast.state[0] = np.where(one, 1.0, pi)
+            fast.state[1] = np.where(one, pi, 1.0)
+        slow.state[:] = fast.state
+        ex = rng.uniform(0, g.width_m, 30)
+        ey = rng.uniform(0, g.height_m, 30)
+        adm = rng.random(30) < 0.8
+        a = fast.pose_rewards(g, ex, ey, adm, small.sensor.max_range_m)
+        b = slow.pose_rewards(g, ex, ey, adm, small.sensor.max_range_m)
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-15, err_msg=method)
+        assert np.all(a[~adm] == 0)
+
+
+def test_hermite_table_reproduces_eq18_to_rounding():
+    c = GaussianCurve(3000.0, 800.0)
+    h, t = hermite_table(c, 10_000.0)
+    from numba import njit
+
+    from possearch.kernels import _curve
+
+    @njit
+    def ev(r):
+        out = np.empty_like(r)
+        for i in range(r.size):
+            out[i] = _curve(0, h, t, r[i])
+        return out
+
+    r = np.random.default_rng(0).uniform(0, 10_000, 20_000)
+    # bound of the docstring: 1.4/384 (h/sigma)^4 = 5.8e-14, plus rounding
+    assert np.max(np.abs(ev(r) - gaussian_pd(r, 3000.0, 800.0))) < 1e-13
+
+
+def test_user_callable_curve_runs_on_numpy_path():
+    d = small_dict()
+    sc = from_dict(d)
+    b = make_belief(sc, "bayes-true")
+    assert b.engine == "numba"
+    b.pd = lambda r: np.exp(-np.asarray(r) / 2000.0)
+    b.use_engine("auto", sc.sensor.max_range_m)
+    assert b.engine == "numpy"
+    with pytest.raises(ValueError, match="no compiled form"):
+        b.use_engine("numba", sc.sensor.max_range_m)
+
+
+def test_same_seed_same_mission_and_different_seed_differs(small):
+    a = fly(small, "possibilistic", seed=9, steps=30)
+    b = fly(small, "possibilistic", seed=9, steps=30)
+    c = fly(small, "possibilistic", seed=10, steps=30)
+    for col in STEP_COLUMNS:
+        np.testing.assert_array_equal(a.columns[col], b.columns[col])
+    assert not np.array_equal(a.columns["ospa_m"], c.columns["ospa_m"])
+
+
+def test_stopping_rule_stops_early(small):
+    res = fly(small, "bayes-true", seed=1, steps=40, stop_epsilon=1e3)
+    assert res.n_steps == 1  # any gain is below 1000 bits
+
+
+def test_start_jitter_has_its_own_stream(small):
+    d = small_dict()
+    d["drone"].update(start_jitter_m=500.0, start_jitter_deg=10.0, start_y_m=3000.0)
+    sc = from_dict(d)
+    a = fly(sc, "possibilistic", seed=2, run=0, steps=1)
+    b = fly(sc, "bayes-true", seed=2, run=0, steps=1)
+    assert (a.start.x, a.start.y, a.start.theta) == (b.start.x, b.start.y, b.start.theta)
+    assert a.start.x != 10_000.0
+    # the jitter stream is independent of the target stream: same targets as without it
+    np.testing.assert_array_equal(a.targets, fly(small, "possibilistic", 2, 0, 1).targets)
+
+
+def test_scan_interval_gives_several_scans_per_action(small):
+    d = small_dict()
+    d["drone"]["scan_interval_s"] = 30.0
+    sc = from_dict(d)
+    res = fly(sc, "bayes-true", seed=4, steps=5)
+    # 60 s actions scan at 30, 60; 120 s ones at 30, 60, 90, 120
+    assert len(res.path) - 1 == sum(int(dur // 30) for dur in res.columns["duration_s"])
+
+
+def test_excursions_outside_a_tight_area_come_back(small):
+    # 20 km x 18 km with a 2.9 km turn radius: at times no action keeps every scan inside
+    # S; the fallback (end pose nearest the centre) must bring the drone back (SPEC §5)
+    res = fly(small, "bayes-true", seed=8, steps=40)
+    inside = small.grid.contains(res.columns["x_m"], res.columns["y_m"])
+    assert inside[-1] or inside[-2]
+    leg = small.drone.speed_mps * max(small.drone.durations_s)
+    cx, cy = small.grid.centre
+    far = np.hypot(res.columns["x_m"] - cx, res.columns["y_m"] - cy)
+    assert far.max() < np.hypot(cx, cy) + leg
+
+
+def test_streams_are_distinct_per_method_and_run():
+    a = streams(1, 0, "possibilistic")[1].random(3)
+    b = streams(1, 0, "bayes-true")[1].random(3)
+    c = streams(1, 1, "possibilistic")[1].random(3)
+    assert not np.array_equal(a, b) and not np.array_equal(a, c)
