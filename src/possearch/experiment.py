@@ -34,7 +34,7 @@ from possearch.errors import ExperimentError
 from possearch.methods import check_method
 from possearch.mission import STEP_COLUMNS, MissionResult, place_targets, run_mission, start_pose
 from possearch.scenario import Scenario
-from possearch.store import DB_NAME, SCHEMA_VERSION, RunRecord, Store
+from possearch.store import DB_NAME, SCHEMA_VERSION, RunRecord, Store, creating_path
 
 DEFAULT_METHODS = ("possibilistic", "bayes-true", "bayes-mid")
 
@@ -232,7 +232,8 @@ def prepare(
     if resume and db.exists():
         check_writable(out)
         return Store.open_for_resume(db, meta)
-    if out.exists() and any(out.iterdir()):
+    leftovers = {creating_path(db).name, creating_path(db).name + "-journal"}
+    if out.exists() and any(p.name not in leftovers for p in out.iterdir()):
         what = "holds no experiment database" if not db.exists() else "holds an experiment"
         raise ExperimentError(
             f"{out}: directory is not empty and {what}; "

@@ -17,6 +17,7 @@ contents however many workers ran it and in whatever order runs finished.
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -86,7 +87,18 @@ class Store:
 
     @classmethod
     def create(cls, path: Path, meta: dict[str, str]) -> Store:
-        conn = _connect(path)
+        """Create the database atomically: built aside, then renamed into place.
+
+        A process killed while creating leaves no half-made ``runs.sqlite`` behind, only a
+        stale ``runs.sqlite.creating`` that the next attempt replaces.
+        """
+        tmp = creating_path(path)
+        for stale in (tmp, Path(f"{tmp}-journal")):
+            stale.unlink(missing_ok=True)
+        try:
+            conn = sqlite3.connect(str(tmp))
+        except sqlite3.Error as exc:
+            raise ExperimentError(f"{path}: cannot create the database ({exc})") from None
         try:
             with conn:
                 conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
@@ -102,10 +114,15 @@ class Store:
                     "WITHOUT ROWID"
                 )
                 conn.executemany("INSERT INTO meta VALUES (?, ?)", sorted(meta.items()))
-        except sqlite3.Error as exc:
             conn.close()
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except (sqlite3.Error, OSError) as exc:
+            conn.close()
+            tmp.unlink(missing_ok=True)
             raise ExperimentError(f"{path}: cannot create the database ({exc})") from None
-        return cls(path, conn)
+        return cls(path, _connect(path))
 
     @classmethod
     def open_for_resume(cls, path: Path, meta: dict[str, str]) -> Store:
@@ -188,6 +205,10 @@ class Store:
 
     def close(self) -> None:
         self.conn.close()
+
+
+def creating_path(path: Path) -> Path:
+    return path.with_name(path.name + ".creating")
 
 
 def _connect(path: Path) -> sqlite3.Connection:

@@ -1,0 +1,35 @@
+"""Helpers for tests that drive the CLI in a subprocess."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import tomli_w
+
+from tests.conftest import small_dict
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def cli(*args: str, timeout: float = 300, **kw) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    env.pop("COLUMNS", None)
+    return subprocess.run(
+        [sys.executable, "-m", "possearch", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        cwd=kw.get("cwd", ROOT),
+    )
+
+
+def write_small(path: Path, **over) -> Path:
+    d = small_dict()
+    for section, values in over.items():
+        d[section].update(values)
+    path.write_text(tomli_w.dumps(d), encoding="utf-8")
+    return path

@@ -1,0 +1,140 @@
+import csv
+import json
+
+import pytest
+
+from possearch.mission import STEP_COLUMNS
+from tests.helpers import cli, write_small
+
+
+def test_run_writes_every_file_with_its_columns(tmp_path):
+    cfg = write_small(tmp_path / "small.toml")
+    out = tmp_path / "run"
+    r = cli(
+        "run",
+        "--config",
+        str(cfg),
+        "--method",
+        "bayes-mid",
+        "--seed",
+        "3",
+        "--steps",
+        "12",
+        "--out",
+        str(out),
+        "--animate",
+    )
+    assert r.returncode == 0, r.stderr
+    for name in (
+        "steps.csv",
+        "targets.csv",
+        "summary.json",
+        "scenario.png",
+        "pd.png",
+        "maps.png",
+        "mission.gif",
+    ):
+        assert (out / name).stat().st_size > 0, name
+    rows = list(csv.DictReader((out / "steps.csv").read_text().splitlines()))
+    assert list(rows[0]) == list(STEP_COLUMNS)
+    assert [int(r["k"]) for r in rows] == list(range(1, 13))
+    assert all(float(r["ospa_m"]) <= 50_000.0 for r in rows)
+    targets = list(csv.DictReader((out / "targets.csv").read_text().splitlines()))
+    assert len(targets) == 8 and list(targets[0]) == ["x_m", "y_m"]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["seed"] == 3 and s["method"] == "bayes-mid" and s["possearch_version"]
+    assert s["echo"]["tau"] == 0.8 and s["echo"]["zeta"] == 0.8
+    assert s["echo"]["detection_model"] == "combined"
+    assert s["final"]["k"] == 12 and s["config"]["area"]["width_m"] == 20_000.0
+    assert "tau 0.8" in r.stdout
+
+
+def test_same_seed_gives_byte_identical_steps_csv(tmp_path):
+    cfg = write_small(tmp_path / "small.toml")
+    outs = []
+    for i in range(2):
+        out = tmp_path / f"r{i}"
+        r = cli(
+            "run",
+            "--config",
+            str(cfg),
+            "--seed",
+            "4",
+            "--steps",
+            "25",
+            "--out",
+            str(out),
+            "--no-figures",
+            "--quiet",
+        )
+        assert r.returncode == 0, r.stderr
+        assert r.stdout == ""
+        outs.append((out / "steps.csv").read_bytes())
+    assert outs[0] == outs[1]
+
+
+def test_config_round_trips_through_the_cli(tmp_path):
+    r = cli("config", "--preset", "paper")
+    assert r.returncode == 0
+    (tmp_path / "p.toml").write_text(r.stdout)
+    again = cli("config", "--config", str(tmp_path / "p.toml"))
+    assert again.stdout == r.stdout
+
+
+def test_presets_and_methods_listed():
+    r = cli("presets")
+    assert r.returncode == 0
+    assert [line.split()[0] for line in r.stdout.splitlines()] == ["paper", "paper-lowfa"]
+    m = cli("methods")
+    assert {line.split()[0] for line in m.stdout.splitlines()} >= {
+        "possibilistic",
+        "bayes-true",
+        "bayes-mid",
+        "bayes-lo",
+        "bayes-hi",
+    }
+
+
+@pytest.mark.parametrize("cmd", ["run", "experiment", "report", "presets", "config", "methods"])
+def test_help_explains_options(cmd):
+    r = cli(cmd, "--help")
+    assert r.returncode == 0 and "usage" in r.stdout
+
+
+def _one_error_line(r, *needles):
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith("error: ")
+    assert "Traceback" not in r.stderr
+    for n in needles:
+        assert n in lines[0], lines[0]
+
+
+def test_bad_inputs_exit_2_with_one_line(tmp_path):
+    out = str(tmp_path / "o")
+    _one_error_line(
+        cli("run", "--method", "bayes-tru", "--out", out), "--method", "did you mean 'bayes-true'"
+    )
+    _one_error_line(cli("run", "--preset", "nope", "--out", out), "preset", "'nope'")
+    _one_error_line(
+        cli("run", "--config", str(tmp_path / "missing.toml"), "--out", out), "file not found"
+    )
+    bad = write_small(tmp_path / "bad.toml", sensor={"false_alarm": 1.5})
+    _one_error_line(cli("run", "--config", str(bad), "--out", out), "sensor.false_alarm", "got 1.5")
+    bad = write_small(tmp_path / "bad2.toml", area={"width_m": 0.0})
+    _one_error_line(cli("run", "--config", str(bad), "--out", out), "area.width_m")
+    _one_error_line(cli("run", "--steps", "0", "--out", out), "--steps")
+    _one_error_line(cli("run", "--seed", "x", "--out", out), "--seed")
+    _one_error_line(cli("run", "--bogus", "--out", out), "unrecognized arguments")
+    _one_error_line(
+        cli("experiment", "--methods", "possibilistic,foo", "--out", out), "--methods", "'foo'"
+    )
+    _one_error_line(cli("experiment", "--scheduler", "udp://x", "--out", out), "--scheduler")
+    _one_error_line(cli("report", str(tmp_path)), "no experiment database")
+
+
+def test_run_refuses_a_non_empty_directory(tmp_path):
+    (tmp_path / "keep.txt").write_text("precious")
+    _one_error_line(cli("run", "--out", str(tmp_path)), "not empty")
+    assert (tmp_path / "keep.txt").read_text() == "precious"

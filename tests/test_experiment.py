@@ -1,0 +1,326 @@
+import os
+import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from possearch.errors import ExperimentError
+from possearch.experiment import run_experiment
+from possearch.report import mean_band, write_outputs
+from possearch.scenario import from_dict
+from tests.conftest import small_dict
+from tests.helpers import ROOT, cli, write_small
+
+METHODS = ["possibilistic", "bayes-true"]
+
+
+def dump(db) -> dict:
+    """Everything in an experiment database, in a canonical order."""
+    con = sqlite3.connect(str(db))
+    try:
+        return {
+            "meta": con.execute("SELECT * FROM meta ORDER BY key").fetchall(),
+            "runs": con.execute("SELECT * FROM runs ORDER BY method, run").fetchall(),
+            "steps": con.execute("SELECT * FROM steps ORDER BY method, run, k").fetchall(),
+        }
+    finally:
+        con.close()
+
+
+def test_ci_band_hand_computation():
+    # runs x steps table; column 0: values 1, 2, 3, 6 -> mean 3, s = sqrt(14/3) = 2.1602,
+    # t(0.975, 3) = 3.182446305, half-width = 3.1824 * 2.1602 / 2 = 3.43741
+    v = np.array([[1.0, 5.0], [2.0, 5.0], [3.0, 5.0], [6.0, 5.0]])
+    mean, lo, hi = mean_band(v)
+    half = 3.182446305284263 * np.sqrt(14 / 3) / 2
+    np.testing.assert_allclose(mean, [3.0, 5.0])
+    np.testing.assert_allclose(lo, [3.0 - half, 5.0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(hi, [3.0 + half, 5.0], rtol=0, atol=1e-9)
+    assert stats.t.ppf(0.975, 3) == pytest.approx(3.182446305284263)
+
+
+def test_workers_do_not_change_the_results(tmp_path):
+    sc = from_dict(small_dict())
+    a = run_experiment(sc, tmp_path / "w1", METHODS, runs=4, steps=20, seed=5, workers=1)
+    b = run_experiment(sc, tmp_path / "w2", METHODS, runs=4, steps=20, seed=5, workers=2)
+    assert a.computed == b.computed == 8
+    assert dump(tmp_path / "w1" / "runs.sqlite") == dump(tmp_path / "w2" / "runs.sqlite")
+
+
+def test_report_reproduces_tables_byte_for_byte_from_a_copied_database(tmp_path):
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "exp"
+    r = cli(
+        "experiment",
+        "--config",
+        str(cfg),
+        "--runs",
+        "3",
+        "--steps",
+        "15",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+        "--quiet",
+    )
+    assert r.returncode == 0, r.stderr
+    for name in (
+        "mean_ospa.csv",
+        "diff_ospa.csv",
+        "steps.csv",
+        "report.md",
+        "fig1_scenario.png",
+        "fig2_pd.png",
+        "fig3_ospa.png",
+    ):
+        assert (out / name).stat().st_size > 0
+    header = (out / "mean_ospa.csv").read_text().splitlines()[0].split(",")
+    assert header == [
+        "k",
+        "possibilistic",
+        "possibilistic_lo",
+        "possibilistic_hi",
+        "bayes-true",
+        "bayes-true_lo",
+        "bayes-true_hi",
+        "bayes-mid",
+        "bayes-mid_lo",
+        "bayes-mid_hi",
+    ]
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    shutil.copy(out / "runs.sqlite", copy / "runs.sqlite")
+    r = cli("report", str(copy), "--no-figures")
+    assert r.returncode == 0, r.stderr
+    for name in ("mean_ospa.csv", "diff_ospa.csv", "steps.csv", "report.md"):
+        assert (copy / name).read_bytes() == (out / name).read_bytes(), name
+    report = (out / "report.md").read_text()
+    assert "| 15 | possibilistic |" in report and "Bayes-matched is best" in report
+    assert "*assumption*" in report and "tau = 0.8" in report
+
+
+def test_non_empty_directory_is_refused_and_resume_refuses_other_config(tmp_path):
+    sc = from_dict(small_dict())
+    out = tmp_path / "e"
+    run_experiment(sc, out, METHODS, runs=2, steps=5, seed=1, workers=1)
+    with pytest.raises(ExperimentError, match="not empty .* pass --resume"):
+        run_experiment(sc, out, METHODS, runs=2, steps=5, seed=1, workers=1)
+    other = sc.replace(search=sc.search.__class__(**{**sc.search.__dict__, "tau": 0.9}))
+    with pytest.raises(ExperimentError, match="cannot resume: the config differs"):
+        run_experiment(other, out, METHODS, runs=2, steps=5, seed=1, resume=True)
+    with pytest.raises(ExperimentError, match="cannot resume: the seed differs"):
+        run_experiment(sc, out, METHODS, runs=2, steps=5, seed=2, resume=True)
+    again = run_experiment(sc, out, METHODS, runs=2, steps=5, seed=1, resume=True)
+    assert again.computed == 0 and again.skipped == 4
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "x").write_text("x")
+    with pytest.raises(ExperimentError, match="holds no experiment database"):
+        run_experiment(sc, tmp_path / "junk", METHODS, runs=1, steps=5, seed=1)
+
+
+def _start(cfg, out, runs, extra=()):
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "possearch",
+            "experiment",
+            "--config",
+            str(cfg),
+            "--methods",
+            ",".join(METHODS),
+            "--runs",
+            str(runs),
+            "--steps",
+            "40",
+            "--seed",
+            "2",
+            "--workers",
+            "2",
+            "--out",
+            str(out),
+            "--quiet",
+            "--no-figures",
+            *extra,
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def _finish(p, timeout=600) -> tuple[int, str]:
+    _, err = p.communicate(timeout=timeout)
+    return p.returncode, err
+
+
+def _committed(db) -> int:
+    if not db.exists():
+        return 0
+    try:
+        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1)
+        try:
+            return con.execute("SELECT count(*) FROM runs").fetchone()[0]
+        finally:
+            con.close()
+    except sqlite3.Error:
+        return 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kill_after", [0, 3, 17])
+def test_sigkill_then_resume_gives_the_uninterrupted_result(tmp_path, kill_after):
+    cfg = write_small(tmp_path / "s.toml")
+    runs = 15
+    ref = tmp_path / "ref"
+    rc, err = _finish(_start(cfg, ref, runs))
+    assert rc == 0, err
+    out = tmp_path / "killed"
+    p = _start(cfg, out, runs)
+    db = out / "runs.sqlite"
+    deadline = time.time() + 300
+    while _committed(db) < kill_after and p.poll() is None and time.time() < deadline:
+        time.sleep(0.005)
+    if kill_after == 0:
+        while not db.exists() and time.time() < deadline:
+            time.sleep(0.005)
+    os.killpg(p.pid, signal.SIGKILL)  # the client and its workers, no cleanup
+    _finish(p, timeout=60)
+    partial = _committed(db)
+    assert partial < 2 * runs  # really interrupted
+    if not db.exists():  # killed while creating: nothing was committed, nothing to check
+        assert partial == 0
+        rc, err = _finish(_start(cfg, out, runs, ("--resume",)))
+        assert rc == 0, err
+        assert dump(db) == dump(ref / "runs.sqlite")
+        return
+    con = sqlite3.connect(str(db))
+    try:
+        assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        # a run is all in or absent: every stored run has all its steps
+        bad = con.execute(
+            "SELECT r.method, r.run FROM runs r LEFT JOIN steps s ON r.method = s.method "
+            "AND r.run = s.run GROUP BY r.method, r.run HAVING count(s.k) != 40"
+        ).fetchall()
+        orphans = con.execute(
+            "SELECT count(*) FROM steps s WHERE NOT EXISTS (SELECT 1 FROM runs r WHERE "
+            "r.method = s.method AND r.run = s.run)"
+        ).fetchone()[0]
+    finally:
+        con.close()
+    assert bad == [] and orphans == 0
+    rc, err = _finish(_start(cfg, out, runs, ("--resume",)))
+    assert rc == 0, err
+    assert dump(db) == dump(ref / "runs.sqlite")
+
+
+def test_unwritable_location_is_reported_before_any_work(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = cli("experiment", "--runs", "1", "--steps", "2", "--out", str(blocker / "sub"))
+    assert r.returncode == 2
+    assert r.stderr.startswith("error: ") and "cannot write results here" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def _mount_tmpfs(path, size, ro=False) -> bool:
+    path.mkdir(parents=True, exist_ok=True)
+    opts = f"size={size}" + (",ro" if ro else "")
+    res = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(path)], capture_output=True
+    )
+    return res.returncode == 0
+
+
+def test_read_only_filesystem_is_reported_before_any_work(tmp_path, monkeypatch):
+    mnt = tmp_path / "ro"
+    if _mount_tmpfs(mnt, "1m", ro=True):
+        try:
+            r = cli("experiment", "--runs", "1", "--steps", "2", "--out", str(mnt / "exp"))
+        finally:
+            subprocess.run(["umount", str(mnt)], check=True)
+        assert r.returncode == 2 and "cannot write results here" in r.stderr
+        assert "Read-only file system" in r.stderr
+    else:  # no mount here: the same check with the OS error injected
+        import errno
+
+        import possearch.experiment as ex
+
+        def ro_mkdir(*a, **k):
+            raise OSError(errno.EROFS, "Read-only file system")
+
+        monkeypatch.setattr(ex.Path, "mkdir", ro_mkdir)
+        with pytest.raises(ExperimentError, match="Read-only file system"):
+            ex.check_writable(mnt / "exp")
+
+
+def _full_disk_run(tmp_path):
+    cfg = write_small(tmp_path / "s.toml")
+    mnt = tmp_path / "tiny"
+    if not _mount_tmpfs(mnt, "320k"):
+        return None
+    try:
+        r = cli(
+            "experiment",
+            "--config",
+            str(cfg),
+            "--methods",
+            ",".join(METHODS),
+            "--runs",
+            "60",
+            "--steps",
+            "40",
+            "--workers",
+            "1",
+            "--out",
+            str(mnt / "e"),
+            "--no-figures",
+        )
+        shutil.copytree(mnt / "e", tmp_path / "saved")
+    finally:
+        subprocess.run(["umount", str(mnt)], check=True)
+    return r
+
+
+def test_full_disk_fails_cleanly_and_keeps_finished_runs(tmp_path, monkeypatch):
+    r = _full_disk_run(tmp_path)
+    if r is not None:
+        assert r.returncode == 2, r.stderr
+        assert "cannot commit run" in r.stderr and "Traceback" not in r.stderr
+        db = tmp_path / "saved" / "runs.sqlite"
+    else:  # no mount here: inject the error SQLite raises on a full disk
+        import possearch.store as st
+
+        real = st.Store.commit_run
+        calls = {"n": 0}
+
+        def failing(self, rec):
+            calls["n"] += 1
+            if calls["n"] > 5:
+                raise sqlite3.OperationalError("database or disk is full")
+            real(self, rec)
+
+        monkeypatch.setattr(st.Store, "commit_run", failing)
+        sc = from_dict(small_dict())
+        with pytest.raises(ExperimentError, match="cannot commit run .* --resume"):
+            run_experiment(sc, tmp_path / "saved", METHODS, runs=10, steps=40, seed=0)
+        db = tmp_path / "saved" / "runs.sqlite"
+    con = sqlite3.connect(str(db))
+    try:
+        assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        n_runs = con.execute("SELECT count(*) FROM runs").fetchone()[0]
+        n_steps = con.execute("SELECT count(*) FROM steps").fetchone()[0]
+    finally:
+        con.close()
+    assert n_runs > 0 and n_steps == 40 * n_runs
+    # the saved runs report fine
+    write_outputs(tmp_path / "saved", figures=False)
