@@ -108,6 +108,7 @@ def test_unknown_key_suggests_the_nearest():
             r"search\.tau_by_method\.bayes-tru: unknown method; did you mean 'bayes-true'\?",
         ),
         (lambda d: d.pop("ospa"), r"ospa: missing"),
+        (lambda d: d["area"].update(cell_size_m=1.0), r"area\.cell_size_m: too many cells"),
         (lambda d: d.update(area=5), r"area: wrong type"),
     ],
 )

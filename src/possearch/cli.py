@@ -50,8 +50,10 @@ def _seed(text: str) -> int:
         raise argparse.ArgumentTypeError(
             f"--seed: not a whole number (got {text!r}; expected an integer >= 0)"
         ) from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"--seed: out of range (got {v}; expected >= 0)")
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(
+            f"--seed: out of range (got {v}; expected 0 <= seed < 2**63)"
+        )
     return v
 
 
@@ -408,7 +410,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except PossearchError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print("error: " + " ".join(str(exc).split()), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(

@@ -15,6 +15,8 @@ class ConfigError(PossearchError):
     """
 
     def __init__(self, key: str, what: str, got: object = None, expected: str = "") -> None:
+        key = key if key.isprintable() and key else repr(key)
+        what = " ".join(what.split())  # always one line
         self.key = key
         self.what = what
         self.got = got

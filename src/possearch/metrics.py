@@ -15,6 +15,9 @@ def ospa(
     ``( (1/n) [ min_pi sum_i min(c, |x_i - y_pi(i)|)^p + c^p (n - m) ] )^(1/p)`` for
     ``m <= n`` (roles swapped otherwise); 0 when both are empty, ``c`` when one is.
 
+    Costs are computed as ``(min(c, d)/c)^p`` and the result scaled by ``c``, so large
+    orders neither overflow nor lose precision.
+
     Only points that are within ``c`` of some point of the other set can lower the
     cost below ``c^p``, so the assignment is solved on those rows and columns alone; the
     rest are paired at cost ``c^p`` (an exact reduction: an optimal assignment never
@@ -26,10 +29,9 @@ def ospa(
     if m == 0 and n == 0:
         return 0.0
     big = max(m, n)
-    cp = cutoff**order
     if m == 0 or n == 0:
         return float(cutoff)
-    cost, near_r, near_c = _costs(x, y, cutoff, order)
+    cost, near_r, near_c = _costs(x / cutoff, y / cutoff, 1.0, order)
     total = 0.0
     paired = 0
     if near_r.any():
@@ -39,8 +41,8 @@ def ospa(
         r, c = linear_sum_assignment(sub)
         total = float(sub[r, c].sum())
         paired = r.size
-    total += cp * (big - paired)
-    return float((total / big) ** (1.0 / order))
+    total += big - paired
+    return float(cutoff * (total / big) ** (1.0 / order))
 
 
 def _costs_numpy(

@@ -31,6 +31,9 @@ def mean_band(values: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
     """
     values = np.asarray(values, dtype=np.float64)
     n = values.shape[0]
+    if n == 0:
+        empty = np.full(values.shape[1:], np.nan)
+        return empty, empty.copy(), empty.copy()
     mean = values.mean(axis=0)
     if n < 2:
         return mean, mean.copy(), mean.copy()
@@ -92,7 +95,7 @@ def write_mean_ospa(data: ExperimentData, path: Path) -> None:
     header = ["k"] + [f"{m}{s}" for m in data.methods for s in ("", "_lo", "_hi")]
     bands = [mean_band(data.metric[m]["ospa_m"]) for m in data.methods]
     lines = [",".join(header)]
-    for j, k in enumerate(data.k):
+    for j, k in enumerate(data.k if data.runs else []):
         row = [str(k)] + [_fmt(b[i][j]) for b in bands for i in range(3)]
         lines.append(",".join(row))
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -107,7 +110,7 @@ def write_diff_ospa(data: ExperimentData, path: Path) -> None:
     header = ["k"] + [f"{a}-{b}{s}" for a, b in pairs for s in ("", "_lo", "_hi")]
     bands = [mean_band(data.metric[a]["ospa_m"] - data.metric[b]["ospa_m"]) for a, b in pairs]
     lines = [",".join(header)]
-    for j, k in enumerate(data.k):
+    for j, k in enumerate(data.k if data.runs else []):
         lines.append(",".join([str(k)] + [_fmt(b[i][j]) for b in bands for i in range(3)]))
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 

@@ -39,6 +39,10 @@ from possearch.sensor import (
 )
 
 
+#: the largest map accepted: 2 maps x 8 bytes x 5e7 cells = 800 MB for the possibilistic state
+MAX_CELLS = 50_000_000
+
+
 def rule(
     *,
     ge: float | None = None,
@@ -259,6 +263,14 @@ class Scenario:
                     extent,
                     f"a positive multiple of area.cell_size_m = {a.cell_size_m:g}",
                 )
+        n_cells = round(a.width_m / a.cell_size_m) * round(a.height_m / a.cell_size_m)
+        if n_cells > MAX_CELLS:
+            raise ConfigError(
+                "area.cell_size_m",
+                f"too many cells ({n_cells:.3g}): the maps would not fit in memory",
+                a.cell_size_m,
+                f"at most {MAX_CELLS:.0e} cells (larger cells or a smaller area)",
+            )
         reach = math.hypot(a.cell_size_m / math.sqrt(2.0), s.altitude_m)
         if s.max_range_m < reach:
             raise ConfigError(

@@ -1,0 +1,263 @@
+"""Dask distributed execution: a real scheduler and workers on 127.0.0.1 (issue 5)."""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from possearch.experiment import run_experiment
+from possearch.methods import _METHODS, register_method
+from possearch.scenario import from_dict
+from tests.conftest import small_dict
+from tests.helpers import ROOT, cli, write_small
+from tests.test_experiment import _committed, dump
+
+BIN = Path(sys.executable).parent
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Cluster:
+    """A scheduler and worker processes, torn down (killed) at the end."""
+
+    def __init__(self, tmp: Path, n_workers: int) -> None:
+        self.port = _free_port()
+        self.address = f"tcp://127.0.0.1:{self.port}"
+        self.procs: list[subprocess.Popen] = []
+        self.logs = tmp
+        self.scheduler = self._spawn(
+            "scheduler",
+            [
+                str(BIN / "dask"),
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--no-dashboard",
+            ],
+        )
+        self.workers = [
+            self._spawn(
+                f"worker{i}",
+                [
+                    str(BIN / "dask"),
+                    "worker",
+                    self.address,
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                ],
+            )
+            for i in range(n_workers)
+        ]
+        self._wait_for_workers(n_workers)
+
+    def _spawn(self, name, argv):
+        log = open(self.logs / f"{name}.log", "w")
+        p = subprocess.Popen(
+            argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True
+        )
+        log.close()
+        self.procs.append(p)
+        return p
+
+    def _wait_for_workers(self, n, timeout=120):
+        from distributed import Client
+
+        deadline = time.time() + timeout
+        with Client(self.address, timeout=timeout) as c:
+            while len(c.scheduler_info()["workers"]) < n:
+                if time.time() > deadline:
+                    raise TimeoutError("workers did not register")
+                time.sleep(0.2)
+
+    def close(self):
+        for p in self.procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=30)
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    c = Cluster(tmp_path, 2)
+    yield c
+    c.close()
+
+
+@pytest.mark.slow
+def test_dask_cluster_gives_the_local_result(tmp_path, cluster):
+    cfg = write_small(tmp_path / "s.toml")
+    common = [
+        "experiment",
+        "--config",
+        str(cfg),
+        "--runs",
+        "4",
+        "--steps",
+        "15",
+        "--seed",
+        "3",
+        "--no-figures",
+        "--quiet",
+    ]
+    r = cli(*common, "--workers", "2", "--out", str(tmp_path / "local"))
+    assert r.returncode == 0, r.stderr
+    r = cli(*common, "--scheduler", cluster.address, "--out", str(tmp_path / "dask"))
+    assert r.returncode == 0, r.stderr
+    assert dump(tmp_path / "dask" / "runs.sqlite") == dump(tmp_path / "local" / "runs.sqlite")
+    # --resume over Dask: nothing to do, nothing duplicated
+    r = cli(*common, "--scheduler", cluster.address, "--out", str(tmp_path / "dask"), "--resume")
+    assert r.returncode == 0, r.stderr
+    assert dump(tmp_path / "dask" / "runs.sqlite") == dump(tmp_path / "local" / "runs.sqlite")
+
+
+@pytest.mark.slow
+def test_killed_worker_is_survived(tmp_path, cluster):
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "dask"
+    runs = 30
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "possearch",
+            "experiment",
+            "--config",
+            str(cfg),
+            "--runs",
+            str(runs),
+            "--steps",
+            "40",
+            "--scheduler",
+            cluster.address,
+            "--out",
+            str(out),
+            "--no-figures",
+            "--quiet",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    db = out / "runs.sqlite"
+    deadline = time.time() + 300
+    while _committed(db) < 5 and p.poll() is None and time.time() < deadline:
+        time.sleep(0.01)
+    assert p.poll() is None, "experiment ended before a worker could be killed"
+    victim = cluster.workers[0]
+    os.killpg(victim.pid, signal.SIGKILL)
+    _, err = p.communicate(timeout=600)
+    assert p.returncode == 0, err
+    assert victim.poll() is not None
+    d = dump(db)
+    keys = [(row[0], row[1]) for row in d["runs"]]
+    assert len(keys) == len(set(keys)) == 3 * runs
+    assert len(d["steps"]) == 3 * runs * 40
+
+
+def test_local_cluster_and_deterministic_failures(tmp_path):
+    """local:N starts a LocalCluster; a failing task is reported, the rest carry on."""
+    sc = from_dict(small_dict())
+    res = run_experiment(
+        sc,
+        tmp_path / "lc",
+        ["possibilistic", "bayes-true"],
+        runs=2,
+        steps=5,
+        seed=1,
+        scheduler="local:2",
+    )
+    assert res.computed == 4 and not res.failures
+    ref = run_experiment(
+        sc, tmp_path / "ref", ["possibilistic", "bayes-true"], runs=2, steps=5, seed=1, workers=1
+    )
+    assert ref.computed == 4
+    assert dump(tmp_path / "lc" / "runs.sqlite") == dump(tmp_path / "ref" / "runs.sqlite")
+
+
+def test_failing_run_is_reported_and_others_continue(tmp_path):
+    def boom(scenario, name):
+        raise RuntimeError("kaboom")
+
+    register_method("boom", boom, "always fails (test)")
+    try:
+        sc = from_dict(small_dict())
+        res = run_experiment(
+            sc, tmp_path / "f", ["bayes-true", "boom"], runs=3, steps=5, seed=4, workers=2
+        )
+    finally:
+        del _METHODS["boom"]
+    assert res.computed == 3
+    assert sorted((f.method, f.run, f.seed) for f in res.failures) == [
+        ("boom", 0, 4),
+        ("boom", 1, 4),
+        ("boom", 2, 4),
+    ]
+    assert all("kaboom" in f.message for f in res.failures)
+
+
+def test_cli_reports_failures_and_exits_non_zero(tmp_path, monkeypatch, capsys):
+    from possearch import cli as cli_mod
+
+    def boom(scenario, name):
+        raise RuntimeError("kaboom")
+
+    register_method("boom", boom, "always fails (test)")
+    try:
+        code = cli_mod.main(
+            [
+                "experiment",
+                "--config",
+                str(write_small(tmp_path / "s.toml")),
+                "--methods",
+                "bayes-true,boom",
+                "--runs",
+                "2",
+                "--steps",
+                "4",
+                "--workers",
+                "1",
+                "--out",
+                str(tmp_path / "e"),
+                "--quiet",
+                "--no-figures",
+            ]
+        )
+    finally:
+        del _METHODS["boom"]
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "error: run failed: method boom, run 0, seed 0: RuntimeError: kaboom" in err
+
+
+def test_missing_extra_gives_one_line(monkeypatch, tmp_path):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_distributed(name, *a, **k):
+        if name == "distributed" or name.startswith("distributed."):
+            raise ImportError("no distributed")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_distributed)
+    from possearch.cluster import check_scheduler
+    from possearch.errors import PossearchError
+
+    with pytest.raises(PossearchError, match=r"pip install 'possearch\[cluster\]'"):
+        check_scheduler("tcp://127.0.0.1:1")

@@ -1,0 +1,218 @@
+"""Issue 4: random and mutated configs and flags never crash the CLI.
+
+Each example must either succeed (exit 0) or exit 2 with exactly one line
+``error: <key>: ...``; never a traceback (an exception out of ``main``), never exit 1.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+import os
+
+import pytest
+import tomli_w
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from possearch import cli
+from possearch.presets import preset_dict
+from tests.conftest import small_dict
+
+_counter = itertools.count()
+#: examples per fuzz test scale with POSSEARCH_FUZZ (default 150: 600 + 300 + 300 in CI)
+FUZZ = int(os.environ.get("POSSEARCH_FUZZ", "150"))
+
+scalars = st.one_of(
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0, 1, -1, 0.0, 1.0, -0.0, 1e-300, 1e300, 0.5, 2.0, math.nan, math.inf]),
+    st.booleans(),
+    st.text(max_size=8),
+    st.sampled_from(["gaussian", "table", "corners", "uniform", "combined", "paper", "exact"]),
+)
+values = st.one_of(
+    scalars,
+    st.lists(scalars, max_size=4),
+    st.dictionaries(st.text(max_size=6), scalars, max_size=3),
+)
+
+
+def _paths(d, prefix=()):
+    for k, v in d.items():
+        yield (*prefix, k)
+        if isinstance(v, dict):
+            yield from _paths(v, (*prefix, k))
+
+
+@st.composite
+def mutated(draw):
+    base = draw(st.sampled_from([small_dict(), preset_dict("paper")]))
+    doc = copy.deepcopy(base)
+    for _ in range(draw(st.integers(1, 3))):
+        paths = list(_paths(doc))
+        if not paths:
+            break
+        path = draw(st.sampled_from(paths))
+        parent = doc
+        for k in path[:-1]:
+            parent = parent[k]
+        action = draw(st.sampled_from(["replace", "delete", "add", "scale"]))
+        if action == "replace":
+            parent[path[-1]] = draw(values)
+        elif action == "delete":
+            del parent[path[-1]]
+        elif action == "add":
+            parent[draw(st.text(min_size=1, max_size=10))] = draw(values)
+        elif isinstance(parent[path[-1]], int | float) and not isinstance(parent[path[-1]], bool):
+            parent[path[-1]] = parent[path[-1]] * draw(st.sampled_from([-1, 0, 0.001, 7, 1e6]))
+    return doc
+
+
+def _check(argv, capsys):
+    try:
+        code = cli.main(argv)
+    except SystemExit as exc:  # argparse: --help, or a usage error
+        code = exc.code
+    out = capsys.readouterr()
+    assert code in (0, 2), (argv, code, out.err)
+    if code == 2:
+        lines = [x for x in out.err.splitlines() if x.strip() and not x.startswith("warning:")]
+        assert len(lines) == 1 and lines[0].startswith("error: "), out.err
+    return code
+
+
+@settings(max_examples=FUZZ * 4, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(doc=mutated())
+def test_mutated_toml_configs(doc, tmp_path, capsys):
+    path = tmp_path / f"c{next(_counter)}.toml"
+    try:
+        text = tomli_w.dumps(doc)
+    except (TypeError, ValueError):  # not representable as TOML (e.g. empty key)
+        return
+    path.write_text(text, encoding="utf-8")
+    code = _check(["config", "--config", str(path)], capsys)
+    if code == 0:  # a valid scenario also flies
+        _check(
+            [
+                "run",
+                "--config",
+                str(path),
+                "--steps",
+                "2",
+                "--out",
+                str(tmp_path / f"o{next(_counter)}"),
+                "--no-figures",
+                "--quiet",
+            ],
+            capsys,
+        )
+
+
+@settings(max_examples=FUZZ * 2, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    text=st.one_of(
+        st.text(max_size=200),
+        st.sampled_from(
+            [
+                "[area\n",
+                "area = 5",
+                "[area]\nwidth_m = 'x'",
+                "preset = 3",
+                "preset = 'paper'\n[x]\n",
+                "\x00",
+                "[[area]]\nwidth_m = 1",
+                "preset = 'paper'\n[sensor.pd_true]\nkind = 'table'",
+            ]
+        ),
+    )
+)
+def test_random_toml_text(text, tmp_path, capsys):
+    path = tmp_path / f"t{next(_counter)}.toml"
+    path.write_text(text, encoding="utf-8", errors="surrogatepass")
+    _check(["config", "--config", str(path)], capsys)
+
+
+flag_values = st.sampled_from(
+    [
+        "0",
+        "1",
+        "-3",
+        "2.5",
+        "x",
+        "",
+        "paper",
+        "paper-lowfa",
+        "possibilistic",
+        "bayes-true",
+        "bayes-x",
+        "local:0",
+        "local:2x",
+        "tcp://",
+        "1e3",
+        "99999999999999999999",
+    ]
+)
+
+
+@settings(max_examples=FUZZ * 2, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    cmd=st.sampled_from(["run", "experiment", "config", "report", "presets", "methods", "bad"]),
+    flags=st.lists(
+        st.tuples(
+            st.sampled_from(
+                [
+                    "--preset",
+                    "--method",
+                    "--methods",
+                    "--seed",
+                    "--steps",
+                    "--runs",
+                    "--workers",
+                    "--scheduler",
+                    "--config",
+                    "--resume",
+                    "--quiet",
+                    "--animate",
+                    "--no-figures",
+                    "--stop",
+                    "--force",
+                    "--bogus",
+                ]
+            ),
+            flag_values,
+        ),
+        max_size=5,
+    ),
+)
+def test_random_flag_combinations(cmd, flags, tmp_path, capsys):
+    argv = [cmd]
+    for flag, value in flags:
+        argv.append(flag)
+        if flag not in (
+            "--resume",
+            "--quiet",
+            "--animate",
+            "--no-figures",
+            "--stop",
+            "--force",
+            "--bogus",
+        ):
+            argv.append(value)
+    if cmd in ("run", "experiment"):
+        argv += ["--out", str(tmp_path / f"f{next(_counter)}"), "--no-figures"]
+        # keep valid combinations quick: tiny missions only
+        argv += ["--steps", "1"]
+        if cmd == "experiment":
+            argv += ["--runs", "1", "--workers", "1"]
+    if cmd == "report":
+        argv.append(str(tmp_path / "nothing-here"))
+    _check(argv, capsys)
+
+
+@pytest.mark.parametrize("text", ["[sensor]\nfalse_alarm = nan", "[area]\nwidth_m = inf"])
+def test_non_finite_numbers_named(text, tmp_path, capsys):
+    path = tmp_path / "n.toml"
+    path.write_text('preset = "paper"\n' + text, encoding="utf-8")
+    assert _check(["config", "--config", str(path)], capsys) == 2
