@@ -93,11 +93,11 @@ class Grid:
 
         Returns
         -------
-        cells : int64 array (A, B*B)
-            Flat cell index for each slot of the bounding box (0 where invalid).
-        ranges : float64 array (A, B*B)
+        cells : int64 array (A, K)
+            Flat cell index for each slot of the bounding box (K <= B*B cells).
+        ranges : float64 array (A, K)
             Slant range from the pose to the cell centre, metres.
-        valid : bool array (A, B*B)
+        valid : bool array (A, K)
             True for the slots that are cells of S inside the sensing area.
         """
         x = np.atleast_1d(np.asarray(x, dtype=np.float64))
@@ -105,22 +105,23 @@ class Grid:
         side = self.box_side(radius_m)
         half = side // 2
         s = self.cell_m
-        # Index of the cell column whose centre is nearest below x, then a box around it.
-        ix0 = np.floor(x / s - 0.5).astype(np.int64) - half + 1
-        iy0 = np.floor(y / s - 0.5).astype(np.int64) - half + 1
-        off = np.arange(side, dtype=np.int64)
-        ix = ix0[:, None, None] + off[None, None, :]  # (A, 1, B)
-        iy = iy0[:, None, None] + off[None, :, None]  # (A, B, 1)
+        # A box of cells around each pose, shifted (not cut) to lie inside the grid: every
+        # cell of S that the disk can hold is still in it, and a disk wider than S costs S.
+        sx, sy = min(side, self.nx), min(side, self.ny)
+        ix0 = np.clip(np.floor(x / s - 0.5).astype(np.int64) - half + 1, 0, self.nx - sx)
+        iy0 = np.clip(np.floor(y / s - 0.5).astype(np.int64) - half + 1, 0, self.ny - sy)
+        ix = ix0[:, None, None] + np.arange(sx, dtype=np.int64)[None, None, :]  # (A, 1, sx)
+        iy = iy0[:, None, None] + np.arange(sy, dtype=np.int64)[None, :, None]  # (A, sy, 1)
         dx = (ix + 0.5) * s - x[:, None, None]
         dy = (iy + 0.5) * s - y[:, None, None]
         ranges = np.sqrt(dx * dx + dy * dy + altitude_m * altitude_m)
-        valid = (ranges <= radius_m) & (ix >= 0) & (ix < self.nx) & (iy >= 0) & (iy < self.ny)
-        cells = np.where(valid, iy * self.nx + ix, 0)
+        valid = ranges <= radius_m
+        cells = iy * self.nx + ix
         a = x.shape[0]
         return (
-            cells.reshape(a, side * side),
-            ranges.reshape(a, side * side),
-            valid.reshape(a, side * side),
+            np.broadcast_to(cells, ranges.shape).reshape(a, sx * sy),
+            ranges.reshape(a, sx * sy),
+            valid.reshape(a, sx * sy),
         )
 
     def disk(

@@ -238,6 +238,18 @@ def _cell_gain(
     return abs(n1 - n0) - abs(pi1 - pi0)
 
 
+@njit(cache=True, inline="always")
+def _box(x, y, nx, ny, s, radius):
+    """The bounding box of :meth:`possearch.grid.Grid.disks`: origin and sides, in cells."""
+    half = int(math.ceil(radius / s)) + 1
+    side = 2 * half
+    sx = min(side, nx)
+    sy = min(side, ny)
+    ix0 = min(max(int(math.floor(x / s - 0.5)) - half + 1, 0), nx - sx)
+    iy0 = min(max(int(math.floor(y / s - 0.5)) - half + 1, 0), ny - sy)
+    return ix0, iy0, sx, sy
+
+
 @njit(cache=True)
 def pose_rewards(
     ex,
@@ -273,25 +285,18 @@ def pose_rewards(
     """
     n = ex.shape[0]
     out = np.zeros(n)
-    half = int(math.ceil(radius / s)) + 1
-    side = 2 * half
     for a in range(n):
         if not admissible[a]:
             continue
         x = ex[a]
         y = ey[a]
-        ix0 = int(math.floor(x / s - 0.5)) - half + 1
-        iy0 = int(math.floor(y / s - 0.5)) - half + 1
+        ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
         total = 0.0
-        for oy in range(side):
+        for oy in range(sy):
             iy = iy0 + oy
-            if iy < 0 or iy >= ny:
-                continue
             dy = (iy + 0.5) * s - y
-            for ox in range(side):
+            for ox in range(sx):
                 ix = ix0 + ox
-                if ix < 0 or ix >= nx:
-                    continue
                 dx = (ix + 0.5) * s - x
                 r = math.sqrt(dx * dx + dy * dy + alt * alt)
                 if r > radius:
@@ -392,22 +397,15 @@ def apply_scan(
 @njit(cache=True)
 def disk(x, y, nx, ny, s, radius, alt):
     """Sorted cells of the sensing area of one pose and their slant ranges."""
-    half = int(math.ceil(radius / s)) + 1
-    side = 2 * half
-    ix0 = int(math.floor(x / s - 0.5)) - half + 1
-    iy0 = int(math.floor(y / s - 0.5)) - half + 1
-    cells = np.empty(side * side, dtype=np.int64)
-    ranges = np.empty(side * side)
+    ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
+    cells = np.empty(sx * sy, dtype=np.int64)
+    ranges = np.empty(sx * sy)
     n = 0
-    for oy in range(side):
+    for oy in range(sy):
         iy = iy0 + oy
-        if iy < 0 or iy >= ny:
-            continue
         dy = (iy + 0.5) * s - y
-        for ox in range(side):
+        for ox in range(sx):
             ix = ix0 + ox
-            if ix < 0 or ix >= nx:
-                continue
             dx = (ix + 0.5) * s - x
             r = math.sqrt(dx * dx + dy * dy + alt * alt)
             if r <= radius:

@@ -38,7 +38,6 @@ from possearch.sensor import (
     is_non_increasing,
 )
 
-
 #: the largest map accepted: 2 maps x 8 bytes x 5e7 cells = 800 MB for the possibilistic state
 MAX_CELLS = 50_000_000
 
@@ -128,7 +127,9 @@ class CurveConfig:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    max_range_m: float = field(metadata=rule(gt=0, help="instrumented range; nothing beyond"))
+    max_range_m: float = field(
+        metadata=rule(gt=0, le=1e8, help="instrumented range; nothing beyond")
+    )
     false_alarm: float = field(metadata=rule(ge=0.0, le=1.0, help="true F per cell per scan"))
     sigma_range_m: float = field(metadata=rule(ge=0, help="range noise std"))
     sigma_bearing_deg: float = field(metadata=rule(ge=0, help="bearing noise std"))
