@@ -106,7 +106,7 @@ def test_hermite_table_reproduces_eq18_to_rounding():
     def ev(r):
         out = np.empty_like(r)
         for i in range(r.size):
-            out[i] = _curve(0, h, t, r[i])
+            out[i] = _curve(None, h, t, r[i])
         return out
 
     r = np.random.default_rng(0).uniform(0, 10_000, 20_000)
@@ -178,3 +178,47 @@ def test_streams_are_distinct_per_method_and_run():
     b = streams(1, 0, "bayes-true")[1].random(3)
     c = streams(1, 1, "possibilistic")[1].random(3)
     assert not np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_kernel_table_interpolation_matches_numpy_interp():
+    from numba import njit
+
+    from possearch.kernels import _interp
+
+    t = np.array([[0.0, 1.0], [1000.0, 0.7], [2500.0, 0.2], [6000.0, 0.0]])
+
+    @njit
+    def ev(r):
+        out = np.empty_like(r)
+        for i in range(r.size):
+            out[i] = _interp(t, r[i])
+        return out
+
+    r = np.concatenate(
+        [
+            [-5.0, 0.0, 1000.0, 2500.0, 6000.0, 9000.0],
+            np.random.default_rng(0).uniform(0, 7000, 500),
+        ]
+    )
+    np.testing.assert_allclose(ev(r), np.interp(r, t[:, 0], t[:, 1]), rtol=0, atol=1e-15)
+
+
+def test_table_curves_run_compiled_and_match_numpy():
+    d = small_dict()
+    d["sensor"]["pd_true"] = {
+        "kind": "table",
+        "range_m": [0.0, 1000.0, 2000.0, 4000.0],
+        "pd": [0.95, 0.7, 0.1, 0.0],
+    }
+    d["sensor"]["pd_a"] = {
+        "kind": "table",
+        "range_m": [0.0, 1000.0, 2000.0, 4000.0],
+        "pd": [0.9, 0.5, 0.05, 0.0],
+    }
+    sc = from_dict(d)
+    for method in METHODS:
+        ra = fly(sc, method, seed=5, steps=25, engine="numba")
+        rb = fly(sc, method, seed=5, steps=25, engine="numpy")
+        assert ra.belief.engine == "numba"
+        np.testing.assert_array_equal(ra.columns["turn_rate_rad_s"], rb.columns["turn_rate_rad_s"])
+        np.testing.assert_allclose(ra.columns["ospa_m"], rb.columns["ospa_m"], rtol=1e-12)

@@ -7,9 +7,10 @@ the detection curves are ones the kernels know (eq. 18 or tables, their band edg
 mid-point); any other callable runs on the NumPy path. Tests check that both paths give
 the same rewards, maps and trajectories.
 
-Curves are passed as a *curve pair* ``(kind_a, h_a, table_a, kind_b, h_b, table_b,
-mode)``: each curve is eq. 18 tabulated for cubic Hermite interpolation to rounding level
-(``kind 0``, see :func:`hermite_table`) or a user table (``kind 1``, linear as ``np.interp``),
+Curves are passed as a *curve pair* ``(tab_a, h_a, nodes_a, tab_b, h_b, nodes_b, mode)``:
+each curve is eq. 18 tabulated for cubic Hermite interpolation to rounding level
+(``tab = None``, see :func:`hermite_table`) or a user table (``tab``, linear as
+``np.interp``),
 and ``mode`` says how the pair makes the curve: 0 = a alone, 1 = min(a, b), 2 = max(a, b),
 3 = (min + max) / 2. For the possibilistic maps the pair gives the band (min, max).
 """
@@ -59,28 +60,28 @@ def hermite_table(curve: GaussianCurve, max_range_m: float) -> tuple[float, np.n
 class CurvePair:
     """Kernel form of a curve or a pair of curves (see the module docstring)."""
 
-    kind_a: int
+    tab_a: np.ndarray | None  # None: eq. 18 tabulated in (ha, ta); else a user table
     ha: float
     ta: np.ndarray
-    kind_b: int
+    tab_b: np.ndarray | None
     hb: float
     tb: np.ndarray
     mode: int
 
     def args(self) -> tuple:
-        return (self.kind_a, self.ha, self.ta, self.kind_b, self.hb, self.tb, self.mode)
+        return (self.tab_a, self.ha, self.ta, self.tab_b, self.hb, self.tb, self.mode)
 
 
-def _single(c: Curve, max_range_m: float) -> tuple[int, float, np.ndarray] | None:
+def _single(c: Curve, max_range_m: float) -> tuple[np.ndarray | None, float, np.ndarray] | None:
     if isinstance(c, GaussianCurve):
         try:
             h, table = hermite_table(c, max_range_m)
         except OverflowError:
             return None
-        return 0, h, table
+        return None, h, table
     if isinstance(c, TableCurve):
         t = np.column_stack([np.asarray(c.range_m, float), np.asarray(c.pd, float)])
-        return 1, 0.0, t
+        return t, 1.0, np.zeros((2, 2))
     return None
 
 
@@ -108,9 +109,31 @@ def curve_pair(c: Curve, max_range_m: float) -> CurvePair | None:
     return None
 
 
+@njit(cache=True)
+def _interp(t, d):
+    """``np.interp(d, t[:, 0], t[:, 1])`` for one scalar (flat beyond both ends)."""
+    n = t.shape[0]
+    if d <= t[0, 0]:
+        return t[0, 1]
+    if d >= t[n - 1, 0]:
+        return t[n - 1, 1]
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if t[mid, 0] <= d:
+            lo = mid
+        else:
+            hi = mid
+    w = (d - t[lo, 0]) / (t[hi, 0] - t[lo, 0])
+    return t[lo, 1] + w * (t[hi, 1] - t[lo, 1])
+
+
 @njit(cache=True, inline="always")
-def _curve(kind, h, t, d):
-    if kind == 0:
+def _curve(tab, h, t, d):
+    # ``tab is None`` is resolved when numba compiles (branch pruning on the argument's
+    # type), so a kernel for Gaussian curves carries no table-lookup code and vice versa
+    if tab is None:
         # cubic Hermite on exact nodes of eq. 18 (see hermite_table)
         x = d / h
         i = int(x)
@@ -125,7 +148,7 @@ def _curve(kind, h, t, d):
             + (3.0 * u2 - 2.0 * u3) * t[i + 1, 0]
             + (u3 - u2) * t[i + 1, 1]
         )
-    return np.interp(d, t[:, 0], t[:, 1])
+    return _interp(tab, d)
 
 
 @njit(cache=True, inline="always")
@@ -236,6 +259,149 @@ def _cell_gain(
     pi0 = state[1, cell]
     n1, n0, _ = _poss_post(pi1, pi0, (pi1 - pi0) > zeta, d1, d0, f1, f0)
     return abs(n1 - n0) - abs(pi1 - pi0)
+
+
+@njit(cache=True, inline="always")
+def _bayes_gain(p, d, f, hf, zeta, exact):
+    """Expected entropy decrease of one cell (eq. 4 summand).
+
+    Exact mode uses the mutual-information identity ``h(P) - E[h(P')] = I(X; Z) =
+    h(q) - P h(D) - (1 - P) h(F)`` with ``q = D P + F (1 - P)`` - the same number as the
+    posterior form of :func:`possearch.belief.expected_entropy`, with two logarithms and
+    no division.
+    """
+    if exact:
+        q = d * p + f * (1.0 - p)
+        return _h(q) - p * _h(d) - (1.0 - p) * hf
+    pnew, _ = _bayes_post(p, p > zeta, d, f)
+    return _h(p) - _h(pnew)
+
+
+@njit(cache=True, inline="always")
+def _poss_gain(pi1, pi0, lo, hi, f1, f0, zeta):
+    """Decrease of ``1 - |Pi1 - Pi0|`` under the hypothesised measurement (eq. 17 summand).
+
+    With ``M = max(1 - lo, hi)``, ``D1 = hi/M`` and ``D0 = (1 - lo)/M``; scaling both
+    factors of eqs. 10-13 by ``M`` leaves the normalised result unchanged, and after
+    normalisation ``|Pi1' - Pi0'| = 1 - min/max`` of the two factors: one division.
+    """
+    m = max(1.0 - lo, hi)
+    if (pi1 - pi0) > zeta:
+        a1 = hi * pi1
+        a0 = m * f1 * pi0
+    else:
+        a1 = (1.0 - lo) * pi1
+        a0 = m * f0 * pi0
+    top = max(a1, a0)
+    if top <= 0.0:
+        return 0.0
+    return (1.0 - min(a1, a0) / top) - abs(pi1 - pi0)
+
+
+@njit(cache=True)
+def bayes_rewards(
+    ex,
+    ey,
+    admissible,
+    nx,
+    ny,
+    s,
+    radius,
+    alt,
+    state,
+    ka,
+    ha,
+    ta,
+    kb,
+    hb,
+    tb,
+    mode,
+    fa,
+    combined,
+    zeta,
+    exact,
+):
+    """Summed gains of a single scan at each end pose, Bayes (see :func:`pose_rewards`)."""
+    n = ex.shape[0]
+    out = np.zeros(n)
+    hf = _h(fa)
+    for a in range(n):
+        if not admissible[a]:
+            continue
+        x = ex[a]
+        y = ey[a]
+        ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
+        total = 0.0
+        for oy in range(sy):
+            iy = iy0 + oy
+            dy = (iy + 0.5) * s - y
+            row = iy * nx
+            for ox in range(sx):
+                ix = ix0 + ox
+                dx = (ix + 0.5) * s - x
+                r = math.sqrt(dx * dx + dy * dy + alt * alt)
+                if r > radius:
+                    continue
+                d, _, _ = _pair(ka, ha, ta, kb, hb, tb, mode, r)
+                if combined:
+                    d = 1.0 - (1.0 - d) * (1.0 - fa)
+                total += _bayes_gain(state[0, row + ix], d, fa, hf, zeta, exact)
+        out[a] = total
+    return out
+
+
+@njit(cache=True)
+def poss_rewards(
+    ex,
+    ey,
+    admissible,
+    nx,
+    ny,
+    s,
+    radius,
+    alt,
+    state,
+    ka,
+    ha,
+    ta,
+    kb,
+    hb,
+    tb,
+    fa_lo,
+    fa_hi,
+    f1,
+    f0,
+    combined,
+    zeta,
+):
+    """Summed gains of a single scan at each end pose, possibilistic maps."""
+    n = ex.shape[0]
+    out = np.zeros(n)
+    for a in range(n):
+        if not admissible[a]:
+            continue
+        x = ex[a]
+        y = ey[a]
+        ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
+        total = 0.0
+        for oy in range(sy):
+            iy = iy0 + oy
+            dy = (iy + 0.5) * s - y
+            row = iy * nx
+            for ox in range(sx):
+                ix = ix0 + ox
+                dx = (ix + 0.5) * s - x
+                r = math.sqrt(dx * dx + dy * dy + alt * alt)
+                if r > radius:
+                    continue
+                _, lo, hi = _pair(ka, ha, ta, kb, hb, tb, 1, r)
+                if combined:
+                    lo = 1.0 - (1.0 - lo) * (1.0 - fa_lo)
+                    hi = 1.0 - (1.0 - hi) * (1.0 - fa_hi)
+                c = row + ix
+                total += _poss_gain(state[0, c], state[1, c], lo, hi, f1, f0, zeta)
+        out[a] = total
+    return out
 
 
 @njit(cache=True, inline="always")
@@ -392,6 +558,19 @@ def apply_scan(
             now[nf] = e
             nf += 1
     return du, imp, flipped[:nf], now[:nf]
+
+
+@njit(cache=True)
+def mark_reports(cells, report_cells):
+    """True where ``cells[j]`` is in ``report_cells`` (both sorted, distinct): a merge."""
+    out = np.zeros(cells.shape[0], dtype=np.bool_)
+    j = 0
+    for i in range(cells.shape[0]):
+        while j < report_cells.shape[0] and report_cells[j] < cells[i]:
+            j += 1
+        if j < report_cells.shape[0] and report_cells[j] == cells[i]:
+            out[i] = True
+    return out
 
 
 @njit(cache=True)

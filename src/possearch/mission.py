@@ -22,7 +22,7 @@ from possearch.metrics import ospa
 from possearch.motion import coordinated_turn, wrap_angle
 from possearch.planner import GreedyPlanner, Planner, PlanView
 from possearch.scenario import Scenario
-from possearch.sensor import simulate_scan
+from possearch.sensor import scan_in_area
 
 #: per-step columns, in output order (SPEC §6; issue 2)
 STEP_COLUMNS: tuple[str, ...] = (
@@ -227,17 +227,21 @@ def run_mission(
         duration = float(actions.duration[a])
         info_before = belief.information
         n_reports = 0
-        for t_scan in actions.scan_times(duration):
-            sx, sy, _ = coordinated_turn(pose.x, pose.y, pose.theta, speed, omega, t_scan)
-            scan = simulate_scan(rng, grid, float(sx), float(sy), targets, truth)
+        sx, sy, sth = coordinated_turn(
+            pose.x, pose.y, pose.theta, speed, omega, actions.scan_times(duration)
+        )
+        for i in range(sx.shape[0]):
+            px, py = float(sx[i]), float(sy[i])
+            fov_cells, fov_ranges = belief.sensing_area(
+                grid, px, py, truth.max_range_m, truth.altitude_m
+            )
+            scan = scan_in_area(rng, grid, px, py, targets, truth, fov_cells, fov_ranges)
             detected |= scan.detected
             n_reports += scan.report_cells.size
-            reported = np.isin(scan.fov_cells, scan.report_cells, assume_unique=True)
-            flipped, now = belief.update(scan.fov_cells, scan.fov_ranges, reported)
+            flipped, now = belief.update_reports(fov_cells, fov_ranges, scan.report_cells)
             tracker.apply(flipped, now)
-            path.append((float(sx), float(sy)))
-        ex, ey, eth = coordinated_turn(pose.x, pose.y, pose.theta, speed, omega, duration)
-        pose = Pose(float(ex), float(ey), float(eth))
+            path.append((px, py))
+        pose = Pose(float(sx[-1]), float(sy[-1]), float(sth[-1]))
         time_s += duration
         n_est = len(tracker.cells)
         for c, v in (

@@ -191,14 +191,32 @@ def simulate_scan(
 ) -> Scan:
     """Simulate one 360-degree scan from ``(x, y)`` (SPEC §2.2, §2.3).
 
+    The sensing area is :meth:`Grid.disk`; see :func:`scan_in_area` for the rest.
+    """
+    fov_cells, fov_ranges = grid.disk(x, y, truth.max_range_m, truth.altitude_m)
+    return scan_in_area(rng, grid, x, y, targets, truth, fov_cells, fov_ranges)
+
+
+def scan_in_area(
+    rng: np.random.Generator,
+    grid: Grid,
+    x: float,
+    y: float,
+    targets: NDArray[np.float64],
+    truth: SensorTruth,
+    fov_cells: NDArray[np.int64],
+    fov_ranges: NDArray[np.float64],
+) -> Scan:
+    """One scan from ``(x, y)`` whose sensing area (sorted cells) is already known.
+
     Each target within ``max_range`` is detected with probability ``truth.pd(range)``
     and reported at range ``r + N(0, sigma_r^2)``, bearing ``b + N(0, sigma_b^2)``
     (range noise on the horizontal range). Each cell of the sensing area gets a false
     alarm with probability F; its position is uniform in the cell, so its cell is that
-    cell. The random draws per call have a fixed shape for a given pose, so a stream
+    cell. The draws per call have a fixed shape for a given pose (``n_targets`` uniforms,
+    ``2 x n_targets`` normals, ``len(fov_cells)`` uniforms, in that order), so a stream
     replays exactly.
     """
-    fov_cells, fov_ranges = grid.disk(x, y, truth.max_range_m, truth.altitude_m)
     n_t = targets.shape[0]
     dx = targets[:, 0] - x
     dy = targets[:, 1] - y

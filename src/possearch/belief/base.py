@@ -116,6 +116,35 @@ class GridBelief(ABC):
         """The same number summed afresh over every cell (an oracle for the running sum)."""
         return float(np.sum(self.uncertainty(self.state))) / self.n_cells
 
+    def sensing_area(
+        self, grid: Grid, x: float, y: float, radius_m: float, altitude_m: float = 0.0
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """The sorted cells within ``radius_m`` of ``(x, y)`` and their slant ranges."""
+        if self._kernel is not None:
+            from possearch import kernels
+
+            return kernels.disk(x, y, grid.nx, grid.ny, grid.cell_m, radius_m, altitude_m)
+        return grid.disk(x, y, radius_m, altitude_m)
+
+    def update_reports(
+        self,
+        cells: NDArray[np.int64],
+        ranges: NDArray[np.float64],
+        report_cells: NDArray[np.int64],
+    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """:meth:`update` with the measurement set given as sorted reporting cells.
+
+        Reports outside the sensing area are ignored (SPEC §2.4: cells outside L_k are not
+        updated).
+        """
+        if self._kernel is not None:
+            from possearch import kernels
+
+            reported = kernels.mark_reports(cells, report_cells)
+        else:
+            reported = np.isin(cells, report_cells, assume_unique=True)
+        return self.update(cells, ranges, reported)
+
     def update(
         self, cells: NDArray[np.int64], ranges: NDArray[np.float64], report: NDArray[np.bool_]
     ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
@@ -186,20 +215,14 @@ class GridBelief(ABC):
         if self._kernel is not None:
             from possearch import kernels
 
-            sums = kernels.pose_rewards(
-                ex,
-                ey,
-                admissible,
-                grid.nx,
-                grid.ny,
-                grid.cell_m,
-                radius_m,
-                altitude_m,
-                self.state,
-                *self._kernel,
-                self.zeta,
-                self.reward_exact,
-            )
+            k = self._kernel
+            geo = (ex, ey, admissible, grid.nx, grid.ny, grid.cell_m, radius_m, altitude_m)
+            if k[0] == 0:  # Bayes: curve pair, F, combined
+                sums = kernels.bayes_rewards(
+                    *geo, self.state, *k[1:8], k[8], k[13], self.zeta, self.reward_exact
+                )
+            else:  # possibilistic: band, F interval and its possibilities, combined
+                sums = kernels.poss_rewards(*geo, self.state, *k[1:7], *k[9:14], self.zeta)
             return sums / self.n_cells
         cells, ranges, valid = grid.disks(ex, ey, radius_m, altitude_m)
         valid &= admissible[:, None]
