@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from possearch.belief.base import GridBelief
 from possearch.grid import Grid
 from possearch.methods import make_belief
-from possearch.metrics import ospa
+from possearch.assignment import IncrementalOSPA
 from possearch.motion import coordinated_turn, wrap_angle
 from possearch.planner import GreedyPlanner, Planner, PlanView
 from possearch.scenario import Scenario
@@ -130,43 +130,41 @@ def _scalar(v: object) -> float | int:
 class EstimateTracker:
     """The estimate set, its true positives and its OSPA, kept incrementally.
 
-    OSPA is recomputed only when the estimate set changed (it is a function of the set).
+    OSPA follows the estimate set through :class:`~possearch.assignment.IncrementalOSPA`,
+    which repairs the optimal assignment after each change instead of solving it afresh.
     """
 
     def __init__(self, grid: Grid, targets: NDArray[np.float64], cutoff: float, order: float):
         self.grid = grid
         self.targets = targets
-        self.cutoff = cutoff
-        self.order = order
         self.target_cells = {int(c) for c in grid.cell_of(targets[:, 0], targets[:, 1])}
         self.cells: set[int] = set()
         self.tp = 0
-        self._ospa = ospa(np.zeros((0, 2)), targets, cutoff, order)
+        self._ospa = IncrementalOSPA(targets, cutoff, order)
 
     def reset_from(self, mask: NDArray[np.bool_]) -> None:
-        self.cells = {int(c) for c in np.nonzero(mask)[0]}
-        self.tp = len(self.cells & self.target_cells)
-        self._recompute()
+        on = np.nonzero(mask)[0]
+        self.apply(on, np.ones(on.size, dtype=bool))
 
     def apply(self, flipped: NDArray[np.int64], now: NDArray[np.bool_]) -> None:
         if flipped.size == 0:
             return
+        added = []
         for c, on in zip(flipped.tolist(), now.tolist(), strict=True):
             if on:
                 self.cells.add(c)
                 self.tp += c in self.target_cells
+                added.append(c)
             else:
                 self.cells.discard(c)
                 self.tp -= c in self.target_cells
-        self._recompute()
-
-    def _recompute(self) -> None:
-        est = self.grid.cell_centre(np.fromiter(sorted(self.cells), dtype=np.int64))
-        self._ospa = ospa(est, self.targets, self.cutoff, self.order)
+                self._ospa.remove(c)
+        if added:
+            self._ospa.add_many(added, self.grid.cell_centre(np.asarray(added, dtype=np.int64)))
 
     @property
     def ospa(self) -> float:
-        return self._ospa
+        return self._ospa.value
 
 
 def run_mission(
