@@ -165,8 +165,12 @@ class IncrementalOSPA:
     def add_many(self, keys: list[int], points: NDArray[np.float64]) -> None:
         if not keys:
             return
-        weights = _weights(np.asarray(points, dtype=np.float64).reshape(-1, 2), self.targets,
-                           self.cutoff, self.order)
+        weights = _weights(
+            np.asarray(points, dtype=np.float64).reshape(-1, 2),
+            self.targets,
+            self.cutoff,
+            self.order,
+        )
         for key, row in zip(keys, weights, strict=True):
             if not self.free:
                 self._grow()

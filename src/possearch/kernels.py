@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -85,8 +86,12 @@ def _single(c: Curve, max_range_m: float) -> tuple[np.ndarray | None, float, np.
     return None
 
 
+@lru_cache(maxsize=64)
 def curve_pair(c: Curve, max_range_m: float) -> CurvePair | None:
-    """The kernel form of a curve, or None when the kernels do not know it."""
+    """The kernel form of a curve, or None when the kernels do not know it.
+
+    Cached: missions of one experiment share their tables (curves are frozen values).
+    """
     s = _single(c, max_range_m)
     if s is not None:
         return CurvePair(*s, *s, 0)
@@ -614,3 +619,193 @@ def ospa_costs(x, y, cutoff, order):
                 near_r[i] = True
                 near_c[j] = True
     return cost, near_r, near_c
+
+
+@lru_cache(maxsize=64)
+def bayes_table(
+    pd, fa: float, combined: bool, max_range_m: float
+) -> tuple[float, np.ndarray] | None:
+    """Hermite nodes of the cell-level Pd ``d(r)`` and of its entropy ``h(d(r))``, or None.
+
+    For Bayes the reward needs, per cell, ``d`` and ``h(d)`` at the cell's range; both are
+    smooth functions of range when the curve is eq. 18, the mid-point of two eq. 18
+    curves, or an envelope of two that do not cross. Nodes carry exact values and slopes;
+    the table is accepted only if the interpolant matches the exact functions at every
+    mid-node (where cubic Hermite errs most) within 1e-13, else a finer step is tried,
+    else None (the kernels then evaluate the curves directly).
+    """
+    from scipy.stats import norm
+
+    parts = _smooth_parts(pd, max_range_m)
+    if parts is None:
+        return None
+    weights, curves = parts
+    sigma = min(c.sigma_m for c in curves)
+    f = fa if combined else 0.0
+
+    def exact(r):
+        dd = sum(w * ndtr_((c.mu_m - r) / c.sigma_m) for w, c in zip(weights, curves, strict=True))
+        ds = sum(
+            -w * norm.pdf((c.mu_m - r) / c.sigma_m) / c.sigma_m
+            for w, c in zip(weights, curves, strict=True)
+        )
+        d = 1.0 - (1.0 - dd) * (1.0 - f)
+        slope = (1.0 - f) * ds
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e = -(
+                np.where(d > 0, d * np.log2(np.where(d > 0, d, 1.0)), 0.0)
+                + np.where(d < 1, (1 - d) * np.log2(np.where(d < 1, 1 - d, 1.0)), 0.0)
+            )
+            de = (
+                np.where(
+                    (d > 0) & (d < 1),
+                    np.log2(np.where(d < 1, 1 - d, 1.0) / np.where(d > 0, d, 1.0)),
+                    0.0,
+                )
+                * slope
+            )
+        return d, slope, e, de
+
+    for per_sigma in (HERMITE_NODES_PER_SIGMA, 2 * HERMITE_NODES_PER_SIGMA):
+        h = sigma / per_sigma
+        n = int(math.ceil(max_range_m / h)) + 2
+        if n > MAX_TABLE:
+            return None
+        r = np.arange(n) * h
+        d, sd, e, de = exact(r)
+        table = np.column_stack([d, sd * h, e, de * h])
+        mid = r[:-1] + 0.5 * h
+        dm, _, em, _ = exact(mid)
+        got = _hermite_mid(table)
+        if np.max(np.abs(got[:, 0] - dm)) < 1e-13 and np.max(np.abs(got[:, 1] - em)) < 1e-13:
+            return h, table
+    return None
+
+
+def ndtr_(z):
+    from scipy.special import ndtr
+
+    return ndtr(z)
+
+
+def _hermite_mid(t: np.ndarray) -> np.ndarray:
+    """Cubic Hermite interpolants of columns (0, 1) and (2, 3) at every mid-node."""
+    # at u = 1/2 the basis is (1/2, 1/8, 1/2, -1/8)
+    a = 0.5 * (t[:-1, 0] + t[1:, 0]) + 0.125 * (t[:-1, 1] - t[1:, 1])
+    b = 0.5 * (t[:-1, 2] + t[1:, 2]) + 0.125 * (t[:-1, 3] - t[1:, 3])
+    return np.column_stack([a, b])
+
+
+def _smooth_parts(pd, max_range_m: float):
+    """``pd`` as a weighted sum of eq. 18 curves, when it is smooth; else None."""
+    if isinstance(pd, GaussianCurve):
+        return (1.0,), (pd,)
+    if isinstance(pd, MidpointCurve) and isinstance(pd.lo, EnvelopeCurve):
+        a, b = pd.lo.a, pd.lo.b
+        if isinstance(a, GaussianCurve) and isinstance(b, GaussianCurve):
+            return (0.5, 0.5), (a, b)  # (min + max)/2 = (a + b)/2: smooth
+        return None
+    if isinstance(pd, EnvelopeCurve):
+        a, b = pd.a, pd.b
+        if not (isinstance(a, GaussianCurve) and isinstance(b, GaussianCurve)):
+            return None
+        r = np.linspace(0.0, max_range_m, 20001)
+        diff = a(r) - b(r)
+        if np.all(diff < 0) or np.all(diff > 0):  # no crossing: the envelope is one curve
+            lower_is_a = diff[0] < 0
+            pick = a if (pd.kind == "min") == lower_is_a else b
+            return (1.0,), (pick,)
+    return None
+
+
+@njit(cache=True, inline="always")
+def _hermite2(h, t, r):
+    """Both Hermite interpolants of a ``bayes_table`` at range r: (d, h(d))."""
+    x = r / h
+    i = int(x)
+    if i >= t.shape[0] - 1:
+        i = t.shape[0] - 2
+        x = i + 1.0
+    u = x - i
+    u2 = u * u
+    u3 = u2 * u
+    b0 = 2.0 * u3 - 3.0 * u2 + 1.0
+    b1 = u3 - 2.0 * u2 + u
+    b2 = 3.0 * u2 - 2.0 * u3
+    b3 = u3 - u2
+    d = b0 * t[i, 0] + b1 * t[i, 1] + b2 * t[i + 1, 0] + b3 * t[i + 1, 1]
+    e = b0 * t[i, 2] + b1 * t[i, 3] + b2 * t[i + 1, 2] + b3 * t[i + 1, 3]
+    return d, e
+
+
+@njit(cache=True)
+def bayes_rewards_tab(ex, ey, admissible, nx, ny, s, radius, alt, state, h, t, fa, zeta, exact):
+    """:func:`bayes_rewards` with ``d`` and ``h(d)`` from a :func:`bayes_table`."""
+    n = ex.shape[0]
+    out = np.zeros(n)
+    hf = _h(fa)
+    for a in range(n):
+        if not admissible[a]:
+            continue
+        x = ex[a]
+        y = ey[a]
+        ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
+        total = 0.0
+        for oy in range(sy):
+            iy = iy0 + oy
+            dy = (iy + 0.5) * s - y
+            row = iy * nx
+            for ox in range(sx):
+                ix = ix0 + ox
+                dx = (ix + 0.5) * s - x
+                r = math.sqrt(dx * dx + dy * dy + alt * alt)
+                if r > radius:
+                    continue
+                d, hd = _hermite2(h, t, r)
+                p = state[0, row + ix]
+                if exact:
+                    q = d * p + fa * (1.0 - p)
+                    total += _h(q) - p * hd - (1.0 - p) * hf
+                else:
+                    pnew, _ = _bayes_post(p, p > zeta, d, fa)
+                    total += _h(p) - _h(pnew)
+        out[a] = total
+    return out
+
+
+@njit(cache=True)
+def scan_reports(
+    x, y, targets, tab, h, t, max_range, alt, sig_r, sig_b, u, noise, fa_u, fa, fov_cells, nx, ny, s
+):
+    """The compiled twin of :func:`possearch.sensor.scan_in_area`, given its random draws.
+
+    Returns the sorted distinct reporting cells and the per-target detection flags.
+    """
+    n_t = targets.shape[0]
+    detected = np.zeros(n_t, dtype=np.bool_)
+    cells = np.empty(n_t + fov_cells.shape[0], dtype=np.int64)
+    k = 0
+    width = nx * s
+    height = ny * s
+    for i in range(n_t):
+        dx = targets[i, 0] - x
+        dy = targets[i, 1] - y
+        horiz = math.hypot(dx, dy)
+        slant = math.sqrt(horiz * horiz + alt * alt)
+        p = _curve(tab, h, t, slant) if slant <= max_range else 0.0
+        if u[i] < p:
+            detected[i] = True
+            rr = horiz + sig_r * noise[0, i]
+            bb = math.atan2(dy, dx) + sig_b * noise[1, i]
+            xr = x + rr * math.cos(bb)
+            yr = y + rr * math.sin(bb)
+            if 0.0 <= xr <= width and 0.0 <= yr <= height:
+                ix = min(math.floor(xr / s), nx - 1)
+                iy = min(math.floor(yr / s), ny - 1)
+                cells[k] = int(iy) * nx + int(ix)
+                k += 1
+    for j in range(fov_cells.shape[0]):
+        if fa_u[j] < fa:
+            cells[k] = fov_cells[j]
+            k += 1
+    return np.unique(cells[:k]), detected

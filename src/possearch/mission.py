@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.assignment import IncrementalOSPA
 from possearch.belief.base import GridBelief
 from possearch.grid import Grid
 from possearch.methods import make_belief
-from possearch.assignment import IncrementalOSPA
 from possearch.motion import coordinated_turn, wrap_angle
 from possearch.planner import GreedyPlanner, Planner, PlanView
 from possearch.scenario import Scenario
@@ -167,6 +167,37 @@ class EstimateTracker:
         return self._ospa.value
 
 
+def _compiled_scan(rng, grid, x, y, targets, truth, true_pd, fov_cells):
+    """:func:`possearch.sensor.scan_in_area` with the same draws, in one compiled call."""
+    from possearch.kernels import scan_reports
+
+    n_t = targets.shape[0]
+    u = rng.random(n_t)
+    noise = rng.standard_normal((2, n_t))
+    fa_u = rng.random(fov_cells.shape[0])
+    tab, h, t = true_pd.tab_a, true_pd.ha, true_pd.ta
+    return scan_reports(
+        x,
+        y,
+        targets,
+        tab,
+        h,
+        t,
+        truth.max_range_m,
+        truth.altitude_m,
+        truth.sigma_range_m,
+        truth.sigma_bearing_rad,
+        u,
+        noise,
+        fa_u,
+        truth.false_alarm,
+        fov_cells,
+        grid.nx,
+        grid.ny,
+        grid.cell_m,
+    )
+
+
 def run_mission(
     scenario: Scenario,
     method: str,
@@ -203,6 +234,11 @@ def run_mission(
     tracker = EstimateTracker(grid, targets, scenario.ospa.cutoff_m, scenario.ospa.order)
     tracker.reset_from(belief.estimate_mask)
     detected = np.zeros(targets.shape[0], dtype=bool)
+    true_pd = None
+    if belief.engine == "numba":
+        from possearch.kernels import curve_pair
+
+        true_pd = curve_pair(truth.pd, truth.max_range_m)
     rows: dict[str, list] = {c: [] for c in STEP_COLUMNS}
     path = [(pose.x, pose.y)]
     time_s = 0.0
@@ -233,10 +269,16 @@ def run_mission(
             fov_cells, fov_ranges = belief.sensing_area(
                 grid, px, py, truth.max_range_m, truth.altitude_m
             )
-            scan = scan_in_area(rng, grid, px, py, targets, truth, fov_cells, fov_ranges)
-            detected |= scan.detected
-            n_reports += scan.report_cells.size
-            flipped, now = belief.update_reports(fov_cells, fov_ranges, scan.report_cells)
+            if true_pd is not None:
+                report_cells, seen = _compiled_scan(
+                    rng, grid, px, py, targets, truth, true_pd, fov_cells
+                )
+            else:
+                scan = scan_in_area(rng, grid, px, py, targets, truth, fov_cells, fov_ranges)
+                report_cells, seen = scan.report_cells, scan.detected
+            detected |= seen
+            n_reports += report_cells.size
+            flipped, now = belief.update_reports(fov_cells, fov_ranges, report_cells)
             tracker.apply(flipped, now)
             path.append((px, py))
         pose = Pose(float(sx[-1]), float(sy[-1]), float(sth[-1]))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -54,13 +55,19 @@ class ActionSet:
     durations: tuple[float, ...]
     scan_interval_s: float = 0.0
 
-    @property
+    @cached_property
     def omega(self) -> NDArray[np.float64]:
-        return np.repeat(np.asarray(self.turn_rates, dtype=np.float64), len(self.durations))
+        """Turn rate of each action (rad/s), read-only."""
+        w = np.repeat(np.asarray(self.turn_rates, dtype=np.float64), len(self.durations))
+        w.flags.writeable = False
+        return w
 
-    @property
+    @cached_property
     def duration(self) -> NDArray[np.float64]:
-        return np.tile(np.asarray(self.durations, dtype=np.float64), len(self.turn_rates))
+        """Duration of each action (s), read-only."""
+        t = np.tile(np.asarray(self.durations, dtype=np.float64), len(self.turn_rates))
+        t.flags.writeable = False
+        return t
 
     def __len__(self) -> int:
         return len(self.turn_rates) * len(self.durations)

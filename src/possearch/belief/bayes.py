@@ -102,14 +102,39 @@ class BayesMap(GridBelief):
         super().__init__(n_cells, (0.5,), tau, zeta)
 
     def kernel_args(self, max_range_m: float) -> tuple | None:
-        from possearch.kernels import curve_pair
+        from possearch.kernels import bayes_table, curve_pair
 
         pair = curve_pair(self.pd, max_range_m)
         if pair is None:
             return None
         combined = self.detection_model == "combined"
         f = self.false_alarm
+        self._table = bayes_table(self.pd, f, combined, max_range_m)
         return (0, *pair.args(), f, f, f, 0.0, 0.0, combined)
+
+    def pose_rewards(self, grid, ex, ey, admissible, radius_m, altitude_m=0.0):
+        table = getattr(self, "_table", None)
+        if self._kernel is None or table is None:
+            return super().pose_rewards(grid, ex, ey, admissible, radius_m, altitude_m)
+        from possearch.kernels import bayes_rewards_tab
+
+        sums = bayes_rewards_tab(
+            ex,
+            ey,
+            admissible,
+            grid.nx,
+            grid.ny,
+            grid.cell_m,
+            radius_m,
+            altitude_m,
+            self.state,
+            table[0],
+            table[1],
+            self.false_alarm,
+            self.zeta,
+            self.reward_exact,
+        )
+        return sums / self.n_cells
 
     def params(self, ranges: NDArray[np.float64]) -> Params:
         return (cell_detection(self.pd(ranges), self.false_alarm, self.detection_model),)
