@@ -69,3 +69,12 @@ def test_scan_times():
     assert ActionSet((0.0,), (120.0,)).scan_times(120.0).tolist() == [120.0]
     assert ActionSet((0.0,), (120.0,), 50.0).scan_times(120.0).tolist() == [50.0, 100.0, 120.0]
     assert ActionSet((0.0,), (120.0,), 60.0).scan_times(120.0).tolist() == [60.0, 120.0]
+
+
+def test_end_poses_are_the_coordinated_turn_bit_for_bit():
+    a = ActionSet(tuple(np.radians([-0.4, -0.1, 0.0, 0.3])), (60.0, 120.0))
+    for x, y, th in [(0.0, 0.0, 0.0), (5e4, 1.2e3, 1.3), (-7.0, 9e4, -2.9)]:
+        got = a.end_poses(x, y, th, 30.0)
+        want = coordinated_turn(x, y, th, 30.0, a.omega, a.duration)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)

@@ -35,6 +35,10 @@ HERMITE_NODES_PER_SIGMA = 500
 MAX_TABLE = 4_000_000
 
 
+def _normal_pdf(z: np.ndarray) -> np.ndarray:
+    return np.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi)
+
+
 def hermite_table(curve: GaussianCurve, max_range_m: float) -> tuple[float, np.ndarray]:
     """Nodes of eq. 18 for cubic Hermite interpolation: step h and rows (D, h dD/dd).
 
@@ -43,7 +47,6 @@ def hermite_table(curve: GaussianCurve, max_range_m: float) -> tuple[float, np.n
     h = sigma/500: the kernels evaluate eq. 18 to rounding level, faster than ``erfc``.
     """
     from scipy.special import ndtr
-    from scipy.stats import norm
 
     h = curve.sigma_m / HERMITE_NODES_PER_SIGMA
     n = int(math.ceil(max_range_m / h)) + 2
@@ -53,7 +56,7 @@ def hermite_table(curve: GaussianCurve, max_range_m: float) -> tuple[float, np.n
     z = (curve.mu_m - r) / curve.sigma_m
     table = np.empty((n, 2))
     table[:, 0] = ndtr(z)
-    table[:, 1] = -norm.pdf(z) / curve.sigma_m * h
+    table[:, 1] = -_normal_pdf(z) / curve.sigma_m * h
     return h, table
 
 
@@ -634,7 +637,6 @@ def bayes_table(
     mid-node (where cubic Hermite errs most) within 1e-13, else a finer step is tried,
     else None (the kernels then evaluate the curves directly).
     """
-    from scipy.stats import norm
 
     parts = _smooth_parts(pd, max_range_m)
     if parts is None:
@@ -646,7 +648,7 @@ def bayes_table(
     def exact(r):
         dd = sum(w * ndtr_((c.mu_m - r) / c.sigma_m) for w, c in zip(weights, curves, strict=True))
         ds = sum(
-            -w * norm.pdf((c.mu_m - r) / c.sigma_m) / c.sigma_m
+            -w * _normal_pdf((c.mu_m - r) / c.sigma_m) / c.sigma_m
             for w, c in zip(weights, curves, strict=True)
         )
         d = 1.0 - (1.0 - dd) * (1.0 - f)
@@ -809,3 +811,61 @@ def scan_reports(
             cells[k] = fov_cells[j]
             k += 1
     return np.unique(cells[:k]), detected
+
+
+@lru_cache(maxsize=64)
+def pair_table(a: Curve, b: Curve, max_range_m: float) -> tuple[float, np.ndarray] | None:
+    """Both spanning curves of a band on one Hermite node grid: rows ``(a, h a', b, h b')``.
+
+    Sharing the grid lets a kernel compute the interpolation basis once for both curves.
+    None unless both are eq. 18 curves.
+    """
+    if not (isinstance(a, GaussianCurve) and isinstance(b, GaussianCurve)):
+        return None
+    h = min(a.sigma_m, b.sigma_m) / HERMITE_NODES_PER_SIGMA
+    n = int(math.ceil(max_range_m / h)) + 2
+    if n > MAX_TABLE:
+        return None
+    r = np.arange(n) * h
+    table = np.empty((n, 4))
+    for col, c in ((0, a), (2, b)):
+        z = (c.mu_m - r) / c.sigma_m
+        table[:, col] = ndtr_(z)
+        table[:, col + 1] = -_normal_pdf(z) / c.sigma_m * h
+    return h, table
+
+
+@njit(cache=True)
+def poss_rewards_tab(
+    ex, ey, admissible, nx, ny, s, radius, alt, state, h, t, fa_lo, fa_hi, f1, f0, combined, zeta
+):
+    """:func:`poss_rewards` with the band's two curves from one :func:`pair_table`."""
+    n = ex.shape[0]
+    out = np.zeros(n)
+    for a in range(n):
+        if not admissible[a]:
+            continue
+        x = ex[a]
+        y = ey[a]
+        ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
+        total = 0.0
+        for oy in range(sy):
+            iy = iy0 + oy
+            dy = (iy + 0.5) * s - y
+            row = iy * nx
+            for ox in range(sx):
+                ix = ix0 + ox
+                dx = (ix + 0.5) * s - x
+                r = math.sqrt(dx * dx + dy * dy + alt * alt)
+                if r > radius:
+                    continue
+                va, vb = _hermite2(h, t, r)
+                lo = min(va, vb)
+                hi = max(va, vb)
+                if combined:
+                    lo = 1.0 - (1.0 - lo) * (1.0 - fa_lo)
+                    hi = 1.0 - (1.0 - hi) * (1.0 - fa_hi)
+                c = row + ix
+                total += _poss_gain(state[0, c], state[1, c], lo, hi, f1, f0, zeta)
+        out[a] = total
+    return out

@@ -243,6 +243,7 @@ def run_mission(
     path = [(pose.x, pose.y)]
     time_s = 0.0
     speed = scenario.drone.speed_mps
+    single_scan = actions.scan_interval_s <= 0.0
     for k in range(1, k_max + 1):
         view = PlanView(
             grid,
@@ -261,9 +262,13 @@ def run_mission(
         duration = float(actions.duration[a])
         info_before = belief.information
         n_reports = 0
-        sx, sy, sth = coordinated_turn(
-            pose.x, pose.y, pose.theta, speed, omega, actions.scan_times(duration)
-        )
+        if single_scan:
+            ex, ey, eth = actions.end_poses(pose.x, pose.y, pose.theta, speed)
+            sx, sy, sth = ex[a : a + 1], ey[a : a + 1], eth[a : a + 1]
+        else:
+            sx, sy, sth = coordinated_turn(
+                pose.x, pose.y, pose.theta, speed, omega, actions.scan_times(duration)
+            )
         for i in range(sx.shape[0]):
             px, py = float(sx[i]), float(sy[i])
             fov_cells, fov_ranges = belief.sensing_area(

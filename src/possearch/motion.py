@@ -94,5 +94,18 @@ class ActionSet:
     def end_poses(
         self, x: float, y: float, theta: float, speed: float
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """End pose of every action, arrays of shape ``(len(self),)``."""
-        return coordinated_turn(x, y, theta, speed, self.omega, self.duration)
+        """End pose of every action, arrays of shape ``(len(self),)``.
+
+        The same operations as :func:`coordinated_turn`, with the pose-independent half
+        angle and chord of each action computed once per speed.
+        """
+        half, chord = self._turn_constants(float(speed))
+        mid = theta + half
+        return x + chord * np.cos(mid), y + chord * np.sin(mid), theta + 2.0 * half
+
+    def _turn_constants(self, speed: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        cache = self.__dict__.setdefault("_constants", {})
+        if speed not in cache:
+            half = 0.5 * self.omega * self.duration
+            cache[speed] = (half, speed * self.duration * np.sinc(half / np.pi))
+        return cache[speed]

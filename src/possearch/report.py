@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
+from scipy.special import stdtrit
 
 from possearch.errors import ExperimentError
 from possearch.mission import STEP_COLUMNS
@@ -37,7 +37,8 @@ def mean_band(values: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
     mean = values.mean(axis=0)
     if n < 2:
         return mean, mean.copy(), mean.copy()
-    half = stats.t.ppf(0.975, n - 1) * values.std(axis=0, ddof=1) / math.sqrt(n)
+    # stdtrit is the Student-t quantile (scipy.stats.t.ppf without importing scipy.stats)
+    half = stdtrit(n - 1, 0.975) * values.std(axis=0, ddof=1) / math.sqrt(n)
     return mean, mean - half, mean + half
 
 
@@ -82,8 +83,7 @@ def load(out: Path) -> ExperimentData:
                 f"{out}: run {r['run']} of {r['method']} has {r['n_steps']} steps, "
                 f"the experiment {steps}"
             )
-    cols = [c for c in STEP_COLUMNS if c != "k"]
-    metric = {m: {c: store.metric(m, c, runs, steps) for c in cols} for m in methods}
+    metric = {m: store.metrics(m, runs, steps) for m in methods}
     return ExperimentData(scenario, meta, methods, runs, steps, metric, rows, store)
 
 
@@ -116,14 +116,10 @@ def write_diff_ospa(data: ExperimentData, path: Path) -> None:
 
 
 def write_steps(data: ExperimentData, path: Path) -> None:
+    # str() of a float is its shortest round-trip repr: the values read back exactly
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(["method", "run", *STEP_COLUMNS]) + "\n")
-        for row in data.store.steps():
-            fh.write(",".join(_cell(v) for v in row) + "\n")
-
-
-def _cell(v: object) -> str:
-    return repr(v) if isinstance(v, float) else str(v)
+        fh.writelines(",".join(map(str, row)) + "\n" for row in data.store.steps())
 
 
 def checkpoints(steps: int) -> list[int]:

@@ -190,17 +190,26 @@ class Store:
             return self.conn.execute(sql + " WHERE method = ? ORDER BY run, k", (method,))
         return self.conn.execute(sql + " ORDER BY method, run, k")
 
-    def metric(self, method: str, column: str, runs: list[int], steps: int) -> np.ndarray:
-        """``(len(runs), steps)`` array of one per-step column for one method."""
-        if column not in STEP_COLUMNS:
-            raise ValueError(column)
-        out = np.full((len(runs), steps), np.nan)
+    def metrics(self, method: str, runs: list[int], steps: int) -> dict[str, np.ndarray]:
+        """Every per-step column of one method as ``(len(runs), steps)`` arrays.
+
+        Missing (run, k) cells are NaN.
+        """
+        cols = [c for c in STEP_COLUMNS if c != "k"]
+        rows = self.conn.execute(
+            f"SELECT run, k, {', '.join(cols)} FROM steps WHERE method = ? ORDER BY run, k",
+            (method,),
+        ).fetchall()
+        out = {c: np.full((len(runs), steps), np.nan) for c in cols}
+        if not rows:
+            return out
+        data = np.asarray(rows, dtype=np.float64)
         index = {r: i for i, r in enumerate(runs)}
-        for run, k, v in self.conn.execute(
-            f"SELECT run, k, {column} FROM steps WHERE method = ?", (method,)
-        ):
-            if run in index and 1 <= k <= steps:
-                out[index[run], k - 1] = v
+        run_idx = np.array([index.get(int(r), -1) for r in data[:, 0]], dtype=np.int64)
+        k = data[:, 1].astype(np.int64)
+        keep = (run_idx >= 0) & (k >= 1) & (k <= steps)
+        for j, c in enumerate(cols):
+            out[c][run_idx[keep], k[keep] - 1] = data[keep, j + 2]
         return out
 
     def close(self) -> None:

@@ -97,7 +97,7 @@ class PossibilisticMap(GridBelief):
         super().__init__(n_cells, (1.0, 1.0), tau, zeta)
 
     def kernel_args(self, max_range_m: float) -> tuple | None:
-        from possearch.kernels import curve_pair
+        from possearch.kernels import curve_pair, pair_table
         from possearch.sensor import EnvelopeCurve
 
         lo, hi = self.band.lo, self.band.hi
@@ -108,8 +108,33 @@ class PossibilisticMap(GridBelief):
         pair = curve_pair(lo, max_range_m)
         if pair is None:
             return None
+        self._table = pair_table(lo.a, lo.b, max_range_m)
         combined = self.detection_model == "combined"
         return (1, *pair.args(), 0.0, self.fa_lo, self.fa_hi, self.f1, self.f0, combined)
+
+    def pose_rewards(self, grid, ex, ey, admissible, radius_m, altitude_m=0.0):
+        table = getattr(self, "_table", None)
+        if self._kernel is None or table is None:
+            return super().pose_rewards(grid, ex, ey, admissible, radius_m, altitude_m)
+        from possearch.kernels import poss_rewards_tab
+
+        k = self._kernel
+        sums = poss_rewards_tab(
+            ex,
+            ey,
+            admissible,
+            grid.nx,
+            grid.ny,
+            grid.cell_m,
+            radius_m,
+            altitude_m,
+            self.state,
+            table[0],
+            table[1],
+            *k[9:14],
+            self.zeta,
+        )
+        return sums / self.n_cells
 
     def params(self, ranges: NDArray[np.float64]) -> Params:
         pd_lo, pd_hi = self.band.bounds(ranges)
