@@ -22,8 +22,10 @@ METHODS = ["possibilistic", "bayes-true", "bayes-mid", "bayes-lo", "bayes-hi"]
 
 def main() -> int:
     seeds = [1, 2, 3, 4, 5]
-    print("| method | median wall of `possearch run` (s) | median mission (s) | "
-          "final OSPA km / TP / FP, seeds 1-5 |")
+    print(
+        "| method | median wall of `possearch run` (s) | median mission (s) | "
+        "final OSPA km / TP / FP, seeds 1-5 |"
+    )
     print("|---|---|---|---|")
     for m in METHODS:
         walls, missions, finals = [], [], []
@@ -32,17 +34,35 @@ def main() -> int:
                 out = Path(tmp) / "run"
                 t = time.perf_counter()
                 r = subprocess.run(
-                    [sys.executable, "-m", "possearch", "run", "--preset", "paper", "--method",
-                     m, "--seed", str(seed), "--out", str(out)],
-                    cwd=ROOT, capture_output=True, text=True, check=True,
+                    [
+                        sys.executable,
+                        "-m",
+                        "possearch",
+                        "run",
+                        "--preset",
+                        "paper",
+                        "--method",
+                        m,
+                        "--seed",
+                        str(seed),
+                        "--out",
+                        str(out),
+                    ],
+                    cwd=ROOT,
+                    capture_output=True,
+                    text=True,
+                    check=True,
                 )
                 walls.append(time.perf_counter() - t)
                 missions.append(float(r.stdout.split(" steps in ")[1].split(" s;")[0]))
                 f = json.loads((out / "summary.json").read_text())["final"]
-                finals.append(f"{f['ospa_m'] / 1e3:.1f}/{f['true_positives']}/"
-                              f"{f['false_positives']}")
-        print(f"| {m} | {statistics.median(walls):.2f} | {statistics.median(missions):.3f} | "
-              f"{', '.join(finals)} |")
+                finals.append(
+                    f"{f['ospa_m'] / 1e3:.1f}/{f['true_positives']}/{f['false_positives']}"
+                )
+        print(
+            f"| {m} | {statistics.median(walls):.2f} | {statistics.median(missions):.3f} | "
+            f"{', '.join(finals)} |"
+        )
     return 0
 
 

@@ -68,7 +68,7 @@ class NaiveMission:
         return np.mean(_h(state))
 
     def _cell(self, d):
-        return 1 - (1 - d) * (1 - self.F) if self.combined else d
+        return d + self.F * (1 - d) if self.combined else d
 
     def _updated(self, state, r, report, inside):
         F = self.F

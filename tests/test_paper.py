@@ -10,8 +10,9 @@ from tests.helpers import cli
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method", ["possibilistic", "bayes-true", "bayes-mid", "bayes-lo",
-                                    "bayes-hi"])
+@pytest.mark.parametrize(
+    "method", ["possibilistic", "bayes-true", "bayes-mid", "bayes-lo", "bayes-hi"]
+)
 def test_paper_preset_220_steps(tmp_path, method):
     out = tmp_path / method
     r = cli("run", "--preset", "paper", "--method", method, "--seed", "1", "--out", str(out))
@@ -27,8 +28,7 @@ def test_paper_preset_220_steps(tmp_path, method):
         x, y = float(row["x_m"]), float(row["y_m"])
         assert -leg <= x <= g.width_m + leg and -leg <= y <= g.height_m + leg
         assert 0.0 <= float(row["ospa_m"]) <= 50_000.0
-        assert int(row["true_positives"]) + int(row["false_positives"]) == int(
-            row["n_estimates"])
+        assert int(row["true_positives"]) + int(row["false_positives"]) == int(row["n_estimates"])
         assert int(row["targets_detected"]) <= 80
         assert int(row["impossible"]) == 0
     info = [float(r["information"]) for r in rows]

@@ -250,7 +250,7 @@ def _cell_gain(
     if kind == 0:
         d = val
         if combined:
-            d = 1.0 - (1.0 - d) * (1.0 - fa)
+            d = d + fa * (1.0 - d)
         p = state[0, cell]
         if exact:
             q = d * p + fa * (1.0 - p)
@@ -260,8 +260,8 @@ def _cell_gain(
         pnew, _ = _bayes_post(p, p > zeta, d, fa)
         return _h(p) - _h(pnew)
     if combined:
-        lo = 1.0 - (1.0 - lo) * (1.0 - fa_lo)
-        hi = 1.0 - (1.0 - hi) * (1.0 - fa_hi)
+        lo = lo + fa_lo * (1.0 - lo)
+        hi = hi + fa_hi * (1.0 - hi)
     d1, d0 = _x10(lo, hi)
     pi1 = state[0, cell]
     pi0 = state[1, cell]
@@ -352,7 +352,7 @@ def bayes_rewards(
                     continue
                 d, _, _ = _pair(ka, ha, ta, kb, hb, tb, mode, r)
                 if combined:
-                    d = 1.0 - (1.0 - d) * (1.0 - fa)
+                    d = d + fa * (1.0 - d)
                 total += _bayes_gain(state[0, row + ix], d, fa, hf, zeta, exact)
         out[a] = total
     return out
@@ -404,8 +404,8 @@ def poss_rewards(
                     continue
                 _, lo, hi = _pair(ka, ha, ta, kb, hb, tb, 1, r)
                 if combined:
-                    lo = 1.0 - (1.0 - lo) * (1.0 - fa_lo)
-                    hi = 1.0 - (1.0 - hi) * (1.0 - fa_hi)
+                    lo = lo + fa_lo * (1.0 - lo)
+                    hi = hi + fa_hi * (1.0 - hi)
                 c = row + ix
                 total += _poss_gain(state[0, c], state[1, c], lo, hi, f1, f0, zeta)
         out[a] = total
@@ -540,7 +540,7 @@ def apply_scan(
         if kind == 0:
             d = val
             if combined:
-                d = 1.0 - (1.0 - d) * (1.0 - fa)
+                d = d + fa * (1.0 - d)
             p = state[0, c]
             pn, bad = _bayes_post(p, reported[j], d, fa)
             du += _h(pn) - _h(p)
@@ -548,8 +548,8 @@ def apply_scan(
             e = pn > tau
         else:
             if combined:
-                lo = 1.0 - (1.0 - lo) * (1.0 - fa_lo)
-                hi = 1.0 - (1.0 - hi) * (1.0 - fa_hi)
+                lo = lo + fa_lo * (1.0 - lo)
+                hi = hi + fa_hi * (1.0 - hi)
             d1, d0 = _x10(lo, hi)
             pi1 = state[0, c]
             pi0 = state[1, c]
@@ -651,7 +651,7 @@ def bayes_table(
             -w * _normal_pdf((c.mu_m - r) / c.sigma_m) / c.sigma_m
             for w, c in zip(weights, curves, strict=True)
         )
-        d = 1.0 - (1.0 - dd) * (1.0 - f)
+        d = dd + f * (1.0 - dd)
         slope = (1.0 - f) * ds
         with np.errstate(divide="ignore", invalid="ignore"):
             e = -(
@@ -863,8 +863,8 @@ def poss_rewards_tab(
                 lo = min(va, vb)
                 hi = max(va, vb)
                 if combined:
-                    lo = 1.0 - (1.0 - lo) * (1.0 - fa_lo)
-                    hi = 1.0 - (1.0 - hi) * (1.0 - fa_hi)
+                    lo = lo + fa_lo * (1.0 - lo)
+                    hi = hi + fa_hi * (1.0 - hi)
                 c = row + ix
                 total += _poss_gain(state[0, c], state[1, c], lo, hi, f1, f0, zeta)
         out[a] = total

@@ -295,7 +295,7 @@ class Scenario:
                 "sensor.pd_true",
                 f"true curve leaves the band [min(pd_a, pd_b), max(pd_a, pd_b)] at {out:g} m",
                 float(s.pd_true.curve()(dd)[0]),
-                f"within [{float(s.band.lo(dd)[0]):.4g}, {float(s.band.hi(dd)[0]):.4g}]",
+                f"within [{float(s.band.lo(dd)[0]):.6g}, {float(s.band.hi(dd)[0]):.6g}]",
             )
         tail = float(s.pd_true.curve()(np.array([s.max_range_m]))[0])
         if tail > 0.01:

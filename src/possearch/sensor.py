@@ -144,10 +144,11 @@ def cell_detection(pd: NDArray[np.float64], fa: float, model: str) -> NDArray[np
     """Cell-level probability of a report from a cell that holds a target (SPEC §2.4).
 
     ``model="combined"``: ``1 - (1 - D)(1 - F)`` (the target is detected or a false alarm
-    occurs); ``model="paper"``: ``D`` as written in the paper.
+    occurs), computed as ``D + F (1 - D)`` so that a tiny D is not lost to rounding;
+    ``model="paper"``: ``D`` as written in the paper.
     """
     if model == "combined":
-        return 1.0 - (1.0 - pd) * (1.0 - fa)
+        return pd + fa * (1.0 - pd)
     return pd
 
 
