@@ -224,52 +224,6 @@ def _x10(lo, hi):
 
 
 @njit(cache=True, inline="always")
-def _cell_gain(
-    state,
-    cell,
-    r,
-    kind,
-    ka,
-    ha,
-    ta,
-    kb,
-    hb,
-    tb,
-    mode,
-    fa,
-    fa_lo,
-    fa_hi,
-    f1,
-    f0,
-    combined,
-    zeta,
-    exact,
-):
-    """u(cell) - E[u(cell after one scan at range r)] for one belief kind."""
-    val, lo, hi = _pair(ka, ha, ta, kb, hb, tb, mode, r)
-    if kind == 0:
-        d = val
-        if combined:
-            d = d + fa * (1.0 - d)
-        p = state[0, cell]
-        if exact:
-            q = d * p + fa * (1.0 - p)
-            pr, _ = _bayes_post(p, True, d, fa)
-            pn, _ = _bayes_post(p, False, d, fa)
-            return _h(p) - (q * _h(pr) + (1.0 - q) * _h(pn))
-        pnew, _ = _bayes_post(p, p > zeta, d, fa)
-        return _h(p) - _h(pnew)
-    if combined:
-        lo = lo + fa_lo * (1.0 - lo)
-        hi = hi + fa_hi * (1.0 - hi)
-    d1, d0 = _x10(lo, hi)
-    pi1 = state[0, cell]
-    pi0 = state[1, cell]
-    n1, n0, _ = _poss_post(pi1, pi0, (pi1 - pi0) > zeta, d1, d0, f1, f0)
-    return abs(n1 - n0) - abs(pi1 - pi0)
-
-
-@njit(cache=True, inline="always")
 def _bayes_gain(p, d, f, hf, zeta, exact):
     """Expected entropy decrease of one cell (eq. 4 summand).
 
@@ -329,7 +283,11 @@ def bayes_rewards(
     zeta,
     exact,
 ):
-    """Summed gains of a single scan at each end pose, Bayes (see :func:`pose_rewards`)."""
+    """Summed gains (divide by n_c for the reward) of a single scan at each end pose, Bayes.
+
+    The sensing area is the cells whose centre is within ``radius`` (slant), found in the
+    same bounding box as :meth:`possearch.grid.Grid.disks` so the cell sets agree exactly.
+    """
     n = ex.shape[0]
     out = np.zeros(n)
     hf = _h(fa)
@@ -422,82 +380,6 @@ def _box(x, y, nx, ny, s, radius):
     ix0 = min(max(int(math.floor(x / s - 0.5)) - half + 1, 0), nx - sx)
     iy0 = min(max(int(math.floor(y / s - 0.5)) - half + 1, 0), ny - sy)
     return ix0, iy0, sx, sy
-
-
-@njit(cache=True)
-def pose_rewards(
-    ex,
-    ey,
-    admissible,
-    nx,
-    ny,
-    s,
-    radius,
-    alt,
-    state,
-    kind,
-    ka,
-    ha,
-    ta,
-    kb,
-    hb,
-    tb,
-    mode,
-    fa,
-    fa_lo,
-    fa_hi,
-    f1,
-    f0,
-    combined,
-    zeta,
-    exact,
-):
-    """Reward (sum of per-cell gains; divide by n_c) of a single scan at each end pose.
-
-    The sensing area is the cells whose centre is within ``radius`` (slant), found in the
-    same bounding box as :meth:`possearch.grid.Grid.disks` so the cell sets agree exactly.
-    """
-    n = ex.shape[0]
-    out = np.zeros(n)
-    for a in range(n):
-        if not admissible[a]:
-            continue
-        x = ex[a]
-        y = ey[a]
-        ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
-        total = 0.0
-        for oy in range(sy):
-            iy = iy0 + oy
-            dy = (iy + 0.5) * s - y
-            for ox in range(sx):
-                ix = ix0 + ox
-                dx = (ix + 0.5) * s - x
-                r = math.sqrt(dx * dx + dy * dy + alt * alt)
-                if r > radius:
-                    continue
-                total += _cell_gain(
-                    state,
-                    iy * nx + ix,
-                    r,
-                    kind,
-                    ka,
-                    ha,
-                    ta,
-                    kb,
-                    hb,
-                    tb,
-                    mode,
-                    fa,
-                    fa_lo,
-                    fa_hi,
-                    f1,
-                    f0,
-                    combined,
-                    zeta,
-                    exact,
-                )
-        out[a] = total
-    return out
 
 
 @njit(cache=True)
