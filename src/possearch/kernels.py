@@ -13,6 +13,11 @@ each curve is eq. 18 tabulated for cubic Hermite interpolation to rounding level
 ``np.interp``),
 and ``mode`` says how the pair makes the curve: 0 = a alone, 1 = min(a, b), 2 = max(a, b),
 3 = (min + max) / 2. For the possibilistic maps the pair gives the band (min, max).
+
+The loop over the sensing areas is written out in each reward kernel on purpose: passing the
+per-cell gain as a function argument (or closing over it) was measured 1.6x slower, because
+numba does not inline such calls, and it is not cached across processes, so every worker
+would compile it again.
 """
 
 from __future__ import annotations
