@@ -213,6 +213,12 @@ class Store:
         return out
 
     def close(self) -> None:
+        """Close; a writer first folds the WAL journal into the database file and drops it."""
+        try:
+            if not self.conn.execute("PRAGMA query_only").fetchone()[0]:
+                self.conn.execute("PRAGMA journal_mode=DELETE")  # folds in and removes the WAL
+        except sqlite3.Error:
+            pass  # read-only or busy: the journal stays and is replayed on next open
         self.conn.close()
 
 
