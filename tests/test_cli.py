@@ -138,3 +138,57 @@ def test_run_refuses_a_non_empty_directory(tmp_path):
     (tmp_path / "keep.txt").write_text("precious")
     _one_error_line(cli("run", "--out", str(tmp_path)), "not empty")
     assert (tmp_path / "keep.txt").read_text() == "precious"
+
+
+def test_progress_bar_on_a_terminal_and_one_line_otherwise(tmp_path):
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    from tests.helpers import ROOT
+
+    cfg = write_small(tmp_path / "s.toml")
+    argv = [
+        sys.executable,
+        "-m",
+        "possearch",
+        "experiment",
+        "--config",
+        str(cfg),
+        "--runs",
+        "3",
+        "--steps",
+        "5",
+        "--workers",
+        "1",
+        "--no-figures",
+    ]
+    # stderr a terminal: a tqdm bar with the count, the rate and the ETA
+    leader, follower = pty.openpty()
+    p = subprocess.Popen(
+        [*argv, "--out", str(tmp_path / "tty")],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=follower,
+        stdin=subprocess.DEVNULL,
+    )
+    os.close(follower)
+    chunks = []
+    while True:
+        try:
+            data = os.read(leader, 4096)
+        except OSError:
+            break
+        if not data:
+            break
+        chunks.append(data)
+    p.wait(timeout=300)
+    os.close(leader)
+    bar = b"".join(chunks).decode(errors="replace")
+    assert p.returncode == 0
+    assert "missions" in bar and "9/9" in bar and "run/s" in bar
+    # not a terminal: no bar, one summary line on stdout
+    r = cli(*argv[3:], "--out", str(tmp_path / "pipe"))
+    assert r.returncode == 0 and r.stderr == ""
+    assert len(r.stdout.strip().splitlines()) == 1 and "9 runs computed" in r.stdout
