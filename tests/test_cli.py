@@ -165,7 +165,12 @@ def test_progress_bar_on_a_terminal_and_one_line_otherwise(tmp_path):
         "--no-figures",
     ]
     # stderr a terminal: a tqdm bar with the count, the rate and the ETA
+    import fcntl
+    import struct
+    import termios
+
     leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))
     p = subprocess.Popen(
         [*argv, "--out", str(tmp_path / "tty")],
         cwd=ROOT,
