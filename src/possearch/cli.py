@@ -172,7 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="continue the experiment in --out: finished runs are kept",
     )
     e.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    e.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
+    e.add_argument(
+        "--quiet", action="store_true", help="no progress bar, only the one-line summary at the end"
+    )
 
     rep = sub.add_parser(
         "report", help="re-create tables, figures and report.md of an experiment from its database"
@@ -355,12 +357,11 @@ def cmd_experiment(a: argparse.Namespace) -> int:
             bar.close()
     wall = time.perf_counter() - t0
     written = write_outputs(a.out, figures=not a.no_figures)
-    if not a.quiet:
-        print(
-            f"experiment {sc.name}: {outcome.computed} runs computed, {outcome.skipped} "
-            f"resumed, {len(outcome.failures)} failed, {wall:.1f} s; wrote "
-            f"{', '.join(written)} to {a.out}"
-        )
+    print(
+        f"experiment {sc.name}: {outcome.computed} runs computed, {outcome.skipped} "
+        f"resumed, {len(outcome.failures)} failed, {wall:.1f} s; wrote "
+        f"{', '.join(written)} to {a.out}"
+    )
     return 1 if outcome.failures else 0
 
 
