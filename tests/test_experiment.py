@@ -324,3 +324,26 @@ def test_full_disk_fails_cleanly_and_keeps_finished_runs(tmp_path, monkeypatch):
     assert n_runs > 0 and n_steps == 40 * n_runs
     # the saved runs report fine
     write_outputs(tmp_path / "saved", figures=False)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_cleanly_and_resume_completes(tmp_path):
+    cfg = write_small(tmp_path / "s.toml")
+    runs = 15
+    rc, err = _finish(_start(cfg, tmp_path / "ref", runs))
+    assert rc == 0, err
+    out = tmp_path / "int"
+    p = _start(cfg, out, runs)
+    deadline = time.time() + 300
+    while _committed(out / "runs.sqlite") < 3 and p.poll() is None and time.time() < deadline:
+        time.sleep(0.005)
+    os.killpg(p.pid, signal.SIGINT)  # what Ctrl-C sends to the foreground group
+    rc, err = _finish(p, timeout=120)
+    assert rc == 130, err  # 30 runs, interrupted after 3: it cannot have finished
+    assert err.strip().splitlines() == [
+        "error: interrupted; every finished run is saved (continue with --resume)"
+    ]
+    assert 3 <= _committed(out / "runs.sqlite") < 2 * runs
+    rc, err = _finish(_start(cfg, out, runs, ("--resume",)))
+    assert rc == 0, err
+    assert dump(out / "runs.sqlite") == dump(tmp_path / "ref" / "runs.sqlite")
