@@ -212,18 +212,11 @@ class GridBelief(ABC):
         altitude_m: float = 0.0,
     ) -> NDArray[np.float64]:
         """Reward of one scan at each end pose ``(ex[a], ey[a])``; 0 where not admissible."""
-        if self._kernel is not None:
-            from possearch import kernels
-
-            k = self._kernel
-            geo = (ex, ey, admissible, grid.nx, grid.ny, grid.cell_m, radius_m, altitude_m)
-            if k[0] == 0:  # Bayes: curve pair, F, combined
-                sums = kernels.bayes_rewards(
-                    *geo, self.state, *k[1:8], k[8], k[13], self.zeta, self.reward_exact
-                )
-            else:  # possibilistic: band, F interval and its possibilities, combined
-                sums = kernels.poss_rewards(*geo, self.state, *k[1:7], *k[9:14], self.zeta)
-            return sums / self.n_cells
+        spec = self._reward_kernel() if self._kernel is not None else None
+        if spec is not None:
+            kernel, args = spec
+            geometry = (grid.nx, grid.ny, grid.cell_m, radius_m, altitude_m)
+            return kernel(ex, ey, admissible, *geometry, *args) / self.n_cells
         cells, ranges, valid = grid.disks(ex, ey, radius_m, altitude_m)
         valid &= admissible[:, None]
         group, slot = np.nonzero(valid)
@@ -231,6 +224,25 @@ class GridBelief(ABC):
 
     #: Bayes: exact expectation (True) or single hypothesis; unused by other beliefs
     reward_exact = True
+
+    def _reward_kernel(self) -> tuple | None:
+        """``(kernel, args)``: the compiled reward and its arguments after the geometry."""
+        from possearch import kernels
+
+        k = self._kernel
+        if k is None:
+            return None
+        if k[0] == 0:  # Bayes: curve pair, F, combined
+            return kernels.bayes_rewards, (
+                self.state,
+                *k[1:8],
+                k[8],
+                k[13],
+                self.zeta,
+                self.reward_exact,
+            )
+        # possibilistic: band, F interval and its possibilities, combined
+        return kernels.poss_rewards, (self.state, *k[1:7], *k[9:14], self.zeta)
 
     def reward_of_scans(self, scans: list[tuple[NDArray[np.int64], NDArray[np.float64]]]) -> float:
         """Reward of one action with several scans, applied in order (SPEC §5).

@@ -112,29 +112,14 @@ class BayesMap(GridBelief):
         self._table = bayes_table(self.pd, f, combined, max_range_m)
         return (0, *pair.args(), f, f, f, 0.0, 0.0, combined)
 
-    def pose_rewards(self, grid, ex, ey, admissible, radius_m, altitude_m=0.0):
+    def _reward_kernel(self) -> tuple | None:
         table = getattr(self, "_table", None)
         if self._kernel is None or table is None:
-            return super().pose_rewards(grid, ex, ey, admissible, radius_m, altitude_m)
+            return super()._reward_kernel()
         from possearch.kernels import bayes_rewards_tab
 
-        sums = bayes_rewards_tab(
-            ex,
-            ey,
-            admissible,
-            grid.nx,
-            grid.ny,
-            grid.cell_m,
-            radius_m,
-            altitude_m,
-            self.state,
-            table[0],
-            table[1],
-            self.false_alarm,
-            self.zeta,
-            self.reward_exact,
-        )
-        return sums / self.n_cells
+        args = (self.state, table[0], table[1], self.false_alarm, self.zeta, self.reward_exact)
+        return bayes_rewards_tab, args
 
     def params(self, ranges: NDArray[np.float64]) -> Params:
         return (cell_detection(self.pd(ranges), self.false_alarm, self.detection_model),)

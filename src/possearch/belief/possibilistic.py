@@ -112,29 +112,13 @@ class PossibilisticMap(GridBelief):
         combined = self.detection_model == "combined"
         return (1, *pair.args(), 0.0, self.fa_lo, self.fa_hi, self.f1, self.f0, combined)
 
-    def pose_rewards(self, grid, ex, ey, admissible, radius_m, altitude_m=0.0):
+    def _reward_kernel(self) -> tuple | None:
         table = getattr(self, "_table", None)
         if self._kernel is None or table is None:
-            return super().pose_rewards(grid, ex, ey, admissible, radius_m, altitude_m)
+            return super()._reward_kernel()
         from possearch.kernels import poss_rewards_tab
 
-        k = self._kernel
-        sums = poss_rewards_tab(
-            ex,
-            ey,
-            admissible,
-            grid.nx,
-            grid.ny,
-            grid.cell_m,
-            radius_m,
-            altitude_m,
-            self.state,
-            table[0],
-            table[1],
-            *k[9:14],
-            self.zeta,
-        )
-        return sums / self.n_cells
+        return poss_rewards_tab, (self.state, table[0], table[1], *self._kernel[9:14], self.zeta)
 
     def params(self, ranges: NDArray[np.float64]) -> Params:
         pd_lo, pd_hi = self.band.bounds(ranges)
