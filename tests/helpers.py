@@ -33,3 +33,30 @@ def write_small(path: Path, **over) -> Path:
         d[section].update(values)
     path.write_text(tomli_w.dumps(d), encoding="utf-8")
     return path
+
+
+def start_experiment(cfg: Path, out: Path, *args: str) -> subprocess.Popen:
+    """``possearch experiment --config cfg --out out ARGS`` in the background, own session.
+
+    stdout is dropped; stderr is kept for the caller's ``communicate()``.
+    """
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "possearch",
+            "experiment",
+            "--config",
+            str(cfg),
+            "--out",
+            str(out),
+            "--quiet",
+            "--no-figures",
+            *args,
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )

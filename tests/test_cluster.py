@@ -14,7 +14,7 @@ from possearch.experiment import run_experiment
 from possearch.methods import _METHODS, register_method
 from possearch.scenario import from_dict
 from tests.conftest import small_dict
-from tests.helpers import ROOT, cli, write_small
+from tests.helpers import ROOT, cli, start_experiment, write_small
 from tests.test_experiment import _committed, dump
 
 BIN = Path(sys.executable).parent
@@ -130,29 +130,8 @@ def test_killed_worker_is_survived(tmp_path, cluster):
     cfg = write_small(tmp_path / "s.toml")
     out = tmp_path / "dask"
     runs = 30
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "possearch",
-            "experiment",
-            "--config",
-            str(cfg),
-            "--runs",
-            str(runs),
-            "--steps",
-            "40",
-            "--scheduler",
-            cluster.address,
-            "--out",
-            str(out),
-            "--no-figures",
-            "--quiet",
-        ],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
+    p = start_experiment(
+        cfg, out, "--runs", str(runs), "--steps", "40", "--scheduler", cluster.address
     )
     db = out / "runs.sqlite"
     deadline = time.time() + 300

@@ -3,7 +3,6 @@ import shutil
 import signal
 import sqlite3
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -15,7 +14,7 @@ from possearch.experiment import run_experiment
 from possearch.report import mean_band, write_outputs
 from possearch.scenario import from_dict
 from tests.conftest import small_dict
-from tests.helpers import ROOT, cli, write_small
+from tests.helpers import cli, start_experiment, write_small
 
 METHODS = ["possibilistic", "bayes-true"]
 
@@ -126,35 +125,20 @@ def test_non_empty_directory_is_refused_and_resume_refuses_other_config(tmp_path
 
 
 def _start(cfg, out, runs, extra=()):
-    return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "possearch",
-            "experiment",
-            "--config",
-            str(cfg),
-            "--methods",
-            ",".join(METHODS),
-            "--runs",
-            str(runs),
-            "--steps",
-            "40",
-            "--seed",
-            "2",
-            "--workers",
-            "2",
-            "--out",
-            str(out),
-            "--quiet",
-            "--no-figures",
-            *extra,
-        ],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
+    return start_experiment(
+        cfg,
+        out,
+        "--methods",
+        ",".join(METHODS),
+        "--runs",
+        str(runs),
+        "--steps",
+        "40",
+        "--seed",
+        "2",
+        "--workers",
+        "2",
+        *extra,
     )
 
 
