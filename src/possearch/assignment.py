@@ -153,6 +153,7 @@ class IncrementalOSPA:
         self.all_cols = np.ones(n, dtype=bool)
         self.slot: dict[int, int] = {}
         self.free: list[int] = list(range(cap - 1, -1, -1))
+        self._value: float | None = None  # cached until the next change
 
     def _grow(self) -> None:
         cap = self.w.shape[0]
@@ -165,6 +166,7 @@ class IncrementalOSPA:
     def add_many(self, keys: list[int], points: NDArray[np.float64]) -> None:
         if not keys:
             return
+        self._value = None
         weights = _weights(
             np.asarray(points, dtype=np.float64).reshape(-1, 2),
             self.targets,
@@ -182,6 +184,7 @@ class IncrementalOSPA:
                 _add_row(self.w, self.u, self.v, self.rmatch, self.cmatch, self.all_cols, r)
 
     def remove(self, key: int) -> None:
+        self._value = None
         r = self.slot.pop(key)
         j = int(self.rmatch[r])
         self.active[r] = False
@@ -198,6 +201,11 @@ class IncrementalOSPA:
 
     @property
     def value(self) -> float:
+        if self._value is None:
+            self._value = self._compute()
+        return self._value
+
+    def _compute(self) -> float:
         m, n = self.m, self.n
         if m == 0 and n == 0:
             return 0.0

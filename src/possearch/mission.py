@@ -19,7 +19,7 @@ from possearch.assignment import IncrementalOSPA
 from possearch.belief.base import GridBelief
 from possearch.grid import Grid
 from possearch.methods import make_belief
-from possearch.motion import coordinated_turn, wrap_angle
+from possearch.motion import coordinated_turn
 from possearch.planner import GreedyPlanner, Planner, PlanView
 from possearch.scenario import Scenario
 from possearch.sensor import scan_in_area
@@ -294,7 +294,7 @@ def run_mission(
             ("time_s", time_s),
             ("x_m", pose.x),
             ("y_m", pose.y),
-            ("heading_rad", float(wrap_angle(pose.theta))),
+            ("heading_rad", (pose.theta + math.pi) % (2.0 * math.pi) - math.pi),
             ("turn_rate_rad_s", omega),
             ("duration_s", duration),
             ("n_reports", n_reports),
