@@ -1,4 +1,6 @@
 import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
 
 from possearch.planner import choose_action
 
@@ -27,3 +29,26 @@ def test_tie_band_is_relative_for_large_rewards():
 def test_no_admissible_action_falls_back_to_nearest_centre():
     r = np.array([0.9, 0.1, 0.5])
     assert choose_action(r, np.zeros(3, dtype=bool), np.array([5.0, 2.0, 2.0])) == 1
+
+
+@given(
+    st.lists(st.floats(-1.0, 1.0), min_size=1, max_size=20),
+    st.data(),
+)
+def test_compiled_choice_is_the_same_rule(rewards, data):
+    from possearch import kernels
+
+    n = len(rewards)
+    r = np.array(rewards)
+    # near-ties on purpose: copies of the best shifted by less and more than the band
+    if n > 2:
+        r[1] = r[0] + data.draw(st.sampled_from([0.0, 4e-10, 2e-9, -4e-10]))
+    adm = np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n)))
+    ex = np.array(data.draw(st.lists(st.floats(-1e5, 2e5), min_size=n, max_size=n)))
+    ey = np.array(data.draw(st.lists(st.floats(-1e5, 2e5), min_size=n, max_size=n)))
+    cx, cy = 5e4, 4.5e4
+    want = choose_action(r, adm, np.hypot(ex - cx, ey - cy))
+    assert kernels.choose(r, adm, ex, ey, cx, cy, 1e-9) == want
+    np.testing.assert_array_equal(
+        kernels.inside(ex, ey, 1e5, 9e4), (ex >= 0) & (ex <= 1e5) & (ey >= 0) & (ey <= 9e4)
+    )

@@ -756,3 +756,88 @@ def poss_rewards_tab(
                 total += _poss_gain(state[0, c], state[1, c], lo, hi, f1, f0, zeta)
         out[a] = total
     return out
+
+
+@njit(cache=True)
+def inside(ex, ey, width, height):
+    """``Grid.contains`` for the end poses: the closed rectangle S."""
+    out = np.empty(ex.shape[0], dtype=np.bool_)
+    for i in range(ex.shape[0]):
+        out[i] = (ex[i] >= 0.0) and (ex[i] <= width) and (ey[i] >= 0.0) and (ey[i] <= height)
+    return out
+
+
+@njit(cache=True)
+def choose(rewards, admissible, ex, ey, cx, cy, tie_tolerance):
+    """:func:`possearch.planner.choose_action` compiled (same rule, same result)."""
+    n = rewards.shape[0]
+    best = -np.inf
+    any_ok = False
+    for i in range(n):
+        if admissible[i]:
+            any_ok = True
+            if rewards[i] > best:
+                best = rewards[i]
+    if not any_ok:
+        k = 0
+        dmin = np.inf
+        for i in range(n):
+            d = np.hypot(ex[i] - cx, ey[i] - cy)
+            if d < dmin:
+                dmin = d
+                k = i
+        return k
+    tol = tie_tolerance * max(1.0, abs(best))
+    for i in range(n):
+        if admissible[i] and rewards[i] >= best - tol:
+            return i
+    return 0
+
+
+@njit(cache=True)
+def apply_report_cells(
+    cells,
+    ranges,
+    report_cells,
+    state,
+    est,
+    kind,
+    ka,
+    ha,
+    ta,
+    kb,
+    hb,
+    tb,
+    mode,
+    fa,
+    fa_lo,
+    fa_hi,
+    f1,
+    f0,
+    combined,
+    tau,
+):
+    """:func:`apply_scan` with the measurement set as sorted reporting cells (one call)."""
+    reported = mark_reports(cells, report_cells)
+    return apply_scan(
+        cells,
+        ranges,
+        reported,
+        state,
+        est,
+        kind,
+        ka,
+        ha,
+        ta,
+        kb,
+        hb,
+        tb,
+        mode,
+        fa,
+        fa_lo,
+        fa_hi,
+        f1,
+        f0,
+        combined,
+        tau,
+    )

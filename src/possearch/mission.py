@@ -239,7 +239,7 @@ def run_mission(
         from possearch.kernels import curve_pair
 
         true_pd = curve_pair(truth.pd, truth.max_range_m)
-    rows: dict[str, list] = {c: [] for c in STEP_COLUMNS}
+    records: list[tuple] = []  # one tuple per step, in STEP_COLUMNS order
     path = [(pose.x, pose.y)]
     time_s = 0.0
     speed = scenario.drone.speed_mps
@@ -289,30 +289,32 @@ def run_mission(
         pose = Pose(float(sx[-1]), float(sy[-1]), float(sth[-1]))
         time_s += duration
         n_est = len(tracker.cells)
-        for c, v in (
-            ("k", k),
-            ("time_s", time_s),
-            ("x_m", pose.x),
-            ("y_m", pose.y),
-            ("heading_rad", (pose.theta + math.pi) % (2.0 * math.pi) - math.pi),
-            ("turn_rate_rad_s", omega),
-            ("duration_s", duration),
-            ("n_reports", n_reports),
-            ("n_estimates", n_est),
-            ("true_positives", tracker.tp),
-            ("false_positives", n_est - tracker.tp),
-            ("targets_detected", int(np.count_nonzero(detected))),
-            ("information", belief.information),
-            ("ospa_m", tracker.ospa),
-            ("impossible", belief.impossible),
-        ):
-            rows[c].append(v)
+        records.append(
+            (
+                k,
+                time_s,
+                pose.x,
+                pose.y,
+                (pose.theta + math.pi) % (2.0 * math.pi) - math.pi,
+                omega,
+                duration,
+                n_reports,
+                n_est,
+                tracker.tp,
+                n_est - tracker.tp,
+                int(np.count_nonzero(detected)),
+                belief.information,
+                tracker.ospa,
+                belief.impossible,
+            )
+        )
         if on_step is not None:
             on_step(k, belief, pose)
         if eps > 0 and info_before - belief.information < eps:
             break
+    by_column = list(zip(*records, strict=True)) if records else [()] * len(STEP_COLUMNS)
     columns = {
         c: np.asarray(v, dtype=np.int64 if c in INT_COLUMNS else np.float64)
-        for c, v in rows.items()
+        for c, v in zip(STEP_COLUMNS, by_column, strict=True)
     }
     return MissionResult(method, columns, targets, start_copy, belief, grid, np.asarray(path))

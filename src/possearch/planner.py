@@ -69,6 +69,20 @@ def candidate_scans(view: PlanView) -> tuple[list, NDArray[np.bool_], NDArray[np
     return poses, admissible, dist
 
 
+def _plan_compiled(view: PlanView, ex: NDArray[np.float64], ey: NDArray[np.float64]) -> int:
+    """The single-scan greedy choice with compiled admissibility and tie rule."""
+    from possearch import kernels
+
+    g = view.grid
+    admissible = kernels.inside(ex, ey, g.width_m, g.height_m)
+    if admissible.any():
+        rewards = view.belief.pose_rewards(g, ex, ey, admissible, view.max_range_m, view.altitude_m)
+    else:
+        rewards = np.zeros(ex.shape[0])
+    cx, cy = g.centre
+    return int(kernels.choose(rewards, admissible, ex, ey, cx, cy, view.tie_tolerance))
+
+
 class GreedyPlanner:
     """One-step-ahead planner (paper): fly the action with the largest reward."""
 
@@ -77,6 +91,8 @@ class GreedyPlanner:
         if view.actions.scan_interval_s <= 0.0:
             # one scan per action: all sensing areas and rewards in one batch
             ex, ey, _ = view.actions.end_poses(view.x, view.y, view.theta, view.speed)
+            if view.belief.engine == "numba":
+                return _plan_compiled(view, ex, ey)
             admissible = view.grid.contains(ex, ey)
             cx, cy = view.grid.centre
             dist = np.hypot(ex - cx, ey - cy)

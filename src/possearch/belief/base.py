@@ -140,10 +140,29 @@ class GridBelief(ABC):
         if self._kernel is not None:
             from possearch import kernels
 
-            reported = kernels.mark_reports(cells, report_cells)
-        else:
-            reported = np.isin(cells, report_cells, assume_unique=True)
+            du, imp, flipped, now = kernels.apply_report_cells(
+                cells,
+                ranges,
+                report_cells,
+                self.state,
+                self.estimate_mask,
+                *self._kernel,
+                self.tau,
+            )
+            return self._account(du, imp, flipped, now)
+        reported = np.isin(cells, report_cells, assume_unique=True)
         return self.update(cells, ranges, reported)
+
+    def _account(
+        self, du: float, imp: int, flipped: NDArray[np.int64], now: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """Book a compiled update: uncertainty sum, impossible count, estimate count."""
+        self.u_sum += du
+        self.impossible += imp
+        if flipped.size:
+            on = int(np.count_nonzero(now))
+            self.n_estimates += on - (flipped.size - on)
+        return flipped, now
 
     def update(
         self, cells: NDArray[np.int64], ranges: NDArray[np.float64], report: NDArray[np.bool_]
@@ -167,10 +186,7 @@ class GridBelief(ABC):
             du, imp, flipped, now = kernels.apply_scan(
                 cells, ranges, report, self.state, self.estimate_mask, *self._kernel, self.tau
             )
-            self.u_sum += du
-            self.impossible += imp
-            self.n_estimates += int(np.count_nonzero(now)) - int(np.count_nonzero(~now))
-            return flipped, now
+            return self._account(du, imp, flipped, now)
         old = self.state[:, cells]
         new, impossible = self.posterior(old, report, self.params(ranges))
         self.impossible += int(np.count_nonzero(impossible))
