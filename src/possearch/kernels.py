@@ -14,10 +14,10 @@ each curve is eq. 18 tabulated for cubic Hermite interpolation to rounding level
 and ``mode`` says how the pair makes the curve: 0 = a alone, 1 = min(a, b), 2 = max(a, b),
 3 = (min + max) / 2. For the possibilistic maps the pair gives the band (min, max).
 
-The loop over the sensing areas is written out in each reward kernel on purpose: passing the
-per-cell gain as a function argument (or closing over it) was measured 1.6x slower, because
-numba does not inline such calls, and it is not cached across processes, so every worker
-would compile it again.
+Each reward kernel gathers a sensing area with :func:`_gather` and then sums its own per-cell
+gain in a plain loop. Passing the gain as a function argument (or closing over it) instead
+was measured 1.6x slower, because numba does not inline such calls, and it is not cached
+across processes, so every worker would compile it again.
 """
 
 from __future__ import annotations
@@ -296,27 +296,19 @@ def bayes_rewards(
     n = ex.shape[0]
     out = np.zeros(n)
     hf = _h(fa)
+    cells, ranges = _buffers(nx, ny, s, radius)
     for a in range(n):
         if not admissible[a]:
             continue
-        x = ex[a]
-        y = ey[a]
-        ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
+        m = _gather(ex[a], ey[a], nx, ny, s, radius, alt, cells, ranges)
         total = 0.0
-        for oy in range(sy):
-            iy = iy0 + oy
-            dy = (iy + 0.5) * s - y
-            row = iy * nx
-            for ox in range(sx):
-                ix = ix0 + ox
-                dx = (ix + 0.5) * s - x
-                r = math.sqrt(dx * dx + dy * dy + alt * alt)
-                if r > radius:
-                    continue
-                d, _, _ = _pair(ka, ha, ta, kb, hb, tb, mode, r)
-                if combined:
-                    d = d + fa * (1.0 - d)
-                total += _bayes_gain(state[0, row + ix], d, fa, hf, zeta, exact)
+        for j in range(m):
+            r = ranges[j]
+            c = cells[j]
+            d, _, _ = _pair(ka, ha, ta, kb, hb, tb, mode, r)
+            if combined:
+                d = d + fa * (1.0 - d)
+            total += _bayes_gain(state[0, c], d, fa, hf, zeta, exact)
         out[a] = total
     return out
 
@@ -348,31 +340,54 @@ def poss_rewards(
     """Summed gains of a single scan at each end pose, possibilistic maps."""
     n = ex.shape[0]
     out = np.zeros(n)
+    cells, ranges = _buffers(nx, ny, s, radius)
     for a in range(n):
         if not admissible[a]:
             continue
-        x = ex[a]
-        y = ey[a]
-        ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
+        m = _gather(ex[a], ey[a], nx, ny, s, radius, alt, cells, ranges)
         total = 0.0
-        for oy in range(sy):
-            iy = iy0 + oy
-            dy = (iy + 0.5) * s - y
-            row = iy * nx
-            for ox in range(sx):
-                ix = ix0 + ox
-                dx = (ix + 0.5) * s - x
-                r = math.sqrt(dx * dx + dy * dy + alt * alt)
-                if r > radius:
-                    continue
-                _, lo, hi = _pair(ka, ha, ta, kb, hb, tb, 1, r)
-                if combined:
-                    lo = lo + fa_lo * (1.0 - lo)
-                    hi = hi + fa_hi * (1.0 - hi)
-                c = row + ix
-                total += _poss_gain(state[0, c], state[1, c], lo, hi, f1, f0, zeta)
+        for j in range(m):
+            r = ranges[j]
+            c = cells[j]
+            _, lo, hi = _pair(ka, ha, ta, kb, hb, tb, 1, r)
+            if combined:
+                lo = lo + fa_lo * (1.0 - lo)
+                hi = hi + fa_hi * (1.0 - hi)
+            total += _poss_gain(state[0, c], state[1, c], lo, hi, f1, f0, zeta)
         out[a] = total
     return out
+
+
+@njit(cache=True, inline="always")
+def _buffers(nx, ny, s, radius):
+    """Scratch arrays that can hold the cells and ranges of any one sensing area."""
+    _, _, sx, sy = _box(0.0, 0.0, nx, ny, s, radius)
+    return np.empty(sx * sy, dtype=np.int64), np.empty(sx * sy)
+
+
+@njit(cache=True, inline="always")
+def _gather(x, y, nx, ny, s, radius, alt, cells, ranges):
+    """Write the sensing area of ``(x, y)`` into ``cells``/``ranges``; return its size.
+
+    Cells come in row-major order (the order :meth:`Grid.disks` and the sums use), from the
+    same bounding box, so the cell set agrees exactly. Gathering first and summing in a
+    second loop lets the processor overlap the gains of consecutive cells.
+    """
+    ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
+    m = 0
+    for oy in range(sy):
+        iy = iy0 + oy
+        dy = (iy + 0.5) * s - y
+        row = iy * nx
+        for ox in range(sx):
+            ix = ix0 + ox
+            dx = (ix + 0.5) * s - x
+            r = math.sqrt(dx * dx + dy * dy + alt * alt)
+            if r <= radius:
+                cells[m] = row + ix
+                ranges[m] = r
+                m += 1
+    return m
 
 
 @njit(cache=True, inline="always")
@@ -471,22 +486,9 @@ def mark_reports(cells, report_cells):
 @njit(cache=True)
 def disk(x, y, nx, ny, s, radius, alt):
     """Sorted cells of the sensing area of one pose and their slant ranges."""
-    ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
-    cells = np.empty(sx * sy, dtype=np.int64)
-    ranges = np.empty(sx * sy)
-    n = 0
-    for oy in range(sy):
-        iy = iy0 + oy
-        dy = (iy + 0.5) * s - y
-        for ox in range(sx):
-            ix = ix0 + ox
-            dx = (ix + 0.5) * s - x
-            r = math.sqrt(dx * dx + dy * dy + alt * alt)
-            if r <= radius:
-                cells[n] = iy * nx + ix
-                ranges[n] = r
-                n += 1
-    return cells[:n], ranges[:n]
+    cells, ranges = _buffers(nx, ny, s, radius)
+    m = _gather(x, y, nx, ny, s, radius, alt, cells, ranges)
+    return cells[:m], ranges[:m]
 
 
 @njit(cache=True)
@@ -633,31 +635,23 @@ def bayes_rewards_tab(ex, ey, admissible, nx, ny, s, radius, alt, state, h, t, f
     n = ex.shape[0]
     out = np.zeros(n)
     hf = _h(fa)
+    cells, ranges = _buffers(nx, ny, s, radius)
     for a in range(n):
         if not admissible[a]:
             continue
-        x = ex[a]
-        y = ey[a]
-        ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
+        m = _gather(ex[a], ey[a], nx, ny, s, radius, alt, cells, ranges)
         total = 0.0
-        for oy in range(sy):
-            iy = iy0 + oy
-            dy = (iy + 0.5) * s - y
-            row = iy * nx
-            for ox in range(sx):
-                ix = ix0 + ox
-                dx = (ix + 0.5) * s - x
-                r = math.sqrt(dx * dx + dy * dy + alt * alt)
-                if r > radius:
-                    continue
-                d, hd = _hermite2(h, t, r)
-                p = state[0, row + ix]
-                if exact:
-                    q = d * p + fa * (1.0 - p)
-                    total += _h(q) - p * hd - (1.0 - p) * hf
-                else:
-                    pnew, _ = _bayes_post(p, p > zeta, d, fa)
-                    total += _h(p) - _h(pnew)
+        for j in range(m):
+            r = ranges[j]
+            c = cells[j]
+            d, hd = _hermite2(h, t, r)
+            p = state[0, c]
+            if exact:
+                q = d * p + fa * (1.0 - p)
+                total += _h(q) - p * hd - (1.0 - p) * hf
+            else:
+                pnew, _ = _bayes_post(p, p > zeta, d, fa)
+                total += _h(p) - _h(pnew)
         out[a] = total
     return out
 
@@ -729,31 +723,22 @@ def poss_rewards_tab(
     """:func:`poss_rewards` with the band's two curves from one :func:`pair_table`."""
     n = ex.shape[0]
     out = np.zeros(n)
+    cells, ranges = _buffers(nx, ny, s, radius)
     for a in range(n):
         if not admissible[a]:
             continue
-        x = ex[a]
-        y = ey[a]
-        ix0, iy0, sx, sy = _box(x, y, nx, ny, s, radius)
+        m = _gather(ex[a], ey[a], nx, ny, s, radius, alt, cells, ranges)
         total = 0.0
-        for oy in range(sy):
-            iy = iy0 + oy
-            dy = (iy + 0.5) * s - y
-            row = iy * nx
-            for ox in range(sx):
-                ix = ix0 + ox
-                dx = (ix + 0.5) * s - x
-                r = math.sqrt(dx * dx + dy * dy + alt * alt)
-                if r > radius:
-                    continue
-                va, vb = _hermite2(h, t, r)
-                lo = min(va, vb)
-                hi = max(va, vb)
-                if combined:
-                    lo = lo + fa_lo * (1.0 - lo)
-                    hi = hi + fa_hi * (1.0 - hi)
-                c = row + ix
-                total += _poss_gain(state[0, c], state[1, c], lo, hi, f1, f0, zeta)
+        for j in range(m):
+            r = ranges[j]
+            c = cells[j]
+            va, vb = _hermite2(h, t, r)
+            lo = min(va, vb)
+            hi = max(va, vb)
+            if combined:
+                lo = lo + fa_lo * (1.0 - lo)
+                hi = hi + fa_hi * (1.0 - hi)
+            total += _poss_gain(state[0, c], state[1, c], lo, hi, f1, f0, zeta)
         out[a] = total
     return out
 
