@@ -4,18 +4,28 @@ Implements the possibilistic search of Chen, Ristic & Kim, "A Possibilistic Form
 of Autonomous Search for Targets" (Entropy 26(6):520, 2024) and its Bayesian baselines.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("possearch")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
-
-from possearch.errors import ConfigError, ExperimentError, PossearchError  # noqa: E402
-from possearch.methods import make_belief, method_names, register_method  # noqa: E402
-from possearch.mission import MissionResult, place_targets, run_mission, start_pose  # noqa: E402
-from possearch.presets import load_preset, preset_names  # noqa: E402
-from possearch.scenario import Scenario, from_dict, load_toml, loads_toml  # noqa: E402
+from possearch.config.presets import preset_names
+from possearch.config.scenario import (
+    Scenario,
+    from_dict,
+    load_config,
+    load_preset,
+    load_toml,
+    loads_toml,
+)
+from possearch.errors import ConfigError, ExperimentError, PossearchError
+from possearch.methods import (
+    make_belief,
+    make_planner,
+    method_names,
+    parse_method,
+    register_belief,
+    register_method,
+    register_planner,
+)
+from possearch.mission import fly, place_targets, run_mission, start_pose, start_poses
+from possearch.records import MissionResult
+from possearch.version import __version__
 
 __all__ = [
     "ConfigError",
@@ -24,15 +34,22 @@ __all__ = [
     "PossearchError",
     "Scenario",
     "__version__",
+    "fly",
     "from_dict",
+    "load_config",
     "load_preset",
     "load_toml",
     "loads_toml",
     "make_belief",
+    "make_planner",
     "method_names",
+    "parse_method",
     "place_targets",
     "preset_names",
+    "register_belief",
     "register_method",
+    "register_planner",
     "run_mission",
     "start_pose",
+    "start_poses",
 ]

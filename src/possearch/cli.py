@@ -19,8 +19,8 @@ from typing import NoReturn
 
 import numpy as np
 
-from possearch import __version__
-from possearch.errors import ConfigError, ExperimentError, PossearchError
+from possearch.errors import ExperimentError, PossearchError
+from possearch.version import __version__
 
 
 class _Parser(argparse.ArgumentParser):
@@ -70,11 +70,18 @@ def _add_scenario(p: argparse.ArgumentParser) -> None:
         help="scenario TOML file (a full config, or 'preset = \"NAME\"' plus "
         "overrides); lengths in metres, angles in degrees as the key names say",
     )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        dest="sets",
+        help="override one config key after the preset or file, e.g. "
+        "--set sensor.false_alarm=0.001 (VALUE is TOML; repeatable)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from possearch.methods import method_names
-
     p = _Parser(
         prog="possearch",
         description="Autonomous area search for targets with a partly known sensor "
@@ -93,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--method",
         default="possibilistic",
-        help="search method: " + ", ".join(method_names()) + " (default: %(default)s)",
+        help="search method BELIEF[:PLANNER] (see 'possearch methods'; default: %(default)s)",
     )
     r.add_argument(
         "--seed",
@@ -137,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument(
         "--methods",
         default="possibilistic,bayes-true,bayes-mid",
-        help="comma-separated methods (default: %(default)s)",
+        help="comma-separated methods BELIEF[:PLANNER] (default: %(default)s)",
     )
     e.add_argument(
         "--runs",
@@ -183,19 +190,20 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
     sub.add_parser("presets", help="list the preset scenarios")
-    sub.add_parser("methods", help="list the search methods")
+    sub.add_parser("methods", help="list the belief models and planners")
     c = sub.add_parser("config", help="print a scenario as TOML that --config accepts")
     _add_scenario(c)
     return p
 
 
-def load_scenario(preset: str | None, config: Path | None):
-    from possearch.presets import load_preset
-    from possearch.scenario import load_toml
+def load_scenario(preset: str | None, config: Path | None, sets: Sequence[str] = ()):
+    from possearch.config.scenario import load_config
+    from possearch.methods import check_tau_keys
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sc = load_toml(config) if config is not None else load_preset(preset or "paper")
+        sc = load_config(preset, config, sets)
+        check_tau_keys(sc)
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     return sc
@@ -206,7 +214,7 @@ def _check_out(out: Path, force: bool) -> None:
         raise ExperimentError(f"{out}: exists and is not a directory")
     if out.exists() and any(out.iterdir()) and not force:
         raise ExperimentError(f"{out}: directory is not empty (pass --force to write into it)")
-    from possearch.experiment import check_writable
+    from possearch.experiment.runner import check_writable
 
     check_writable(out)
 
@@ -220,24 +228,25 @@ def _write_csv(path: Path, header: Sequence[str], rows) -> None:
 
 
 def cmd_run(a: argparse.Namespace) -> int:
-    from possearch.experiment import fly, git_commit
-    from possearch.methods import check_method
-    from possearch.mission import STEP_COLUMNS
+    from possearch.experiment.runner import git_commit
+    from possearch.methods import parse_method, tau_for
+    from possearch.mission import fly
+    from possearch.records import STEP_COLUMNS
 
-    sc = load_scenario(a.preset, a.config)
-    check_method(a.method)
+    sc = load_scenario(a.preset, a.config, a.sets)
+    method = parse_method(a.method).name
     _check_out(a.out, a.force)
     frames: list[np.ndarray] = []
-    poses: list[tuple[float, float]] = []
+    poses: list[np.ndarray] = []
 
-    def on_step(k, belief, pose):
+    def on_step(k, belief, now):
         frames.append(belief.presence(belief.state).astype(np.float32))
-        poses.append((pose.x, pose.y))
+        poses.append(now[:, :2].copy())
 
     t0 = time.perf_counter()
     res = fly(
         sc,
-        a.method,
+        method,
         a.seed,
         0,
         a.steps,
@@ -248,39 +257,44 @@ def cmd_run(a: argparse.Namespace) -> int:
     cols = [res.columns[c].tolist() for c in STEP_COLUMNS]
     _write_csv(a.out / "steps.csv", STEP_COLUMNS, zip(*cols, strict=True))
     _write_csv(a.out / "targets.csv", ("x_m", "y_m"), res.targets.tolist())
+    tau = tau_for(sc, method)
     summary = {
         "possearch_version": __version__,
         "git_commit": git_commit(),
-        "method": a.method,
+        "method": method,
         "seed": a.seed,
         "run": 0,
         "steps": res.n_steps,
-        "start": {"x_m": res.start.x, "y_m": res.start.y, "heading_rad": res.start.theta},
+        "drones": res.n_drones,
+        "starts": [
+            {"x_m": float(x), "y_m": float(y), "heading_rad": float(h)} for x, y, h in res.starts
+        ],
         "echo": {
-            "tau": sc.search.tau_for(a.method),
+            "tau": tau,
             "zeta": sc.search.zeta,
             "detection_model": sc.sensor.detection_model,
-            "tie_rule": f"rewards within {sc.search.tie_tolerance:g} * max(1, |best|) tie; "
+            "tie_rule": f"rewards within {sc.search.tie_tolerance:g} * |best| tie; "
             "first in (turn rate, duration) order wins",
         },
         "final": res.final(),
+        "per_drone": [_drone_summary(res, i) for i in range(res.n_drones)],
         "impossible_observations": res.belief.impossible,
         "config": sc.to_dict(),
     }
     (a.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     written = ["steps.csv", "targets.csv", "summary.json"]
     if not a.no_figures:
-        from possearch import plotting
+        from possearch.report import plotting
 
         if plotting.available():
             written += plotting.mission_figures(res, sc, a.out)
             if a.animate:
                 plotting.animate(
                     frames,
-                    [(res.start.x, res.start.y), *poses],
+                    [res.starts[:, :2], *poses],
                     sc,
                     res.targets,
-                    f"{a.method} presence",
+                    f"{method} presence",
                     a.out / "mission.gif",
                 )
                 written.append("mission.gif")
@@ -288,33 +302,37 @@ def cmd_run(a: argparse.Namespace) -> int:
             print("warning: figures skipped: pip install 'possearch[plot]'", file=sys.stderr)
     if not a.quiet:
         f = res.final()
+        fleet = f" with {res.n_drones} drones" if res.n_drones > 1 else ""
         print(
-            f"{a.method} on {sc.name}, seed {a.seed}: {res.n_steps} steps in {wall:.2f} s; "
+            f"{method} on {sc.name}{fleet}, seed {a.seed}: {res.n_steps} steps in {wall:.2f} s; "
             f"OSPA {f['ospa_m'] / 1e3:.2f} km, {f['true_positives']} true / "
             f"{f['false_positives']} false positives, {f['targets_detected']} of "
-            f"{res.targets.shape[0]} targets detected (tau {summary['echo']['tau']:g}, "
+            f"{res.targets.shape[0]} targets detected (tau {tau:g}, "
             f"zeta {sc.search.zeta:g}, {sc.sensor.detection_model} model)"
         )
         print(f"wrote {', '.join(written)} to {a.out}")
     return 0
 
 
+def _drone_summary(res, i: int) -> dict:
+    rows = res.columns["drone"] == i
+    return {
+        "drone": i,
+        "reports": int(res.columns["n_reports"][rows].sum()),
+        "flight_time_s": float(res.columns["time_s"][rows][-1]) if rows.any() else 0.0,
+        "planner_evaluations": int(res.columns["planner_evaluations"][rows].sum()),
+    }
+
+
 def cmd_experiment(a: argparse.Namespace) -> int:
-    from possearch.experiment import run_experiment
-    from possearch.methods import check_method
-    from possearch.report import write_outputs
+    from possearch.experiment.executors import check_scheduler
+    from possearch.experiment.runner import run_experiment
+    from possearch.methods import parse_methods
+    from possearch.report.tables import write_outputs
 
-    sc = load_scenario(a.preset, a.config)
-    methods = [m.strip() for m in a.methods.split(",") if m.strip()]
-    if not methods:
-        raise ConfigError("--methods", "empty", a.methods, "one or more method names")
-    if len(set(methods)) != len(methods):
-        raise ConfigError("--methods", "a method is listed twice", a.methods, "distinct names")
-    for m in methods:
-        check_method(m, "--methods")
+    sc = load_scenario(a.preset, a.config, a.sets)
+    methods = parse_methods(a.methods)
     if a.scheduler:
-        from possearch.cluster import check_scheduler
-
         check_scheduler(a.scheduler)
     steps = a.steps or sc.search.max_steps
     bar = None
@@ -366,7 +384,7 @@ def cmd_experiment(a: argparse.Namespace) -> int:
 
 
 def cmd_report(a: argparse.Namespace) -> int:
-    from possearch.report import write_outputs
+    from possearch.report.tables import write_outputs
 
     written = write_outputs(a.dir, figures=not a.no_figures)
     print(f"wrote {', '.join(written)} to {a.dir}")
@@ -374,7 +392,7 @@ def cmd_report(a: argparse.Namespace) -> int:
 
 
 def cmd_presets(a: argparse.Namespace) -> int:
-    from possearch.presets import PRESETS
+    from possearch.config.presets import PRESETS
 
     for name, d in PRESETS.items():
         print(f"{name:<14} {d['description']}")
@@ -382,15 +400,25 @@ def cmd_presets(a: argparse.Namespace) -> int:
 
 
 def cmd_methods(a: argparse.Namespace) -> int:
-    from possearch.methods import method_description, method_names
+    from possearch.methods import (
+        DEFAULT_PLANNER,
+        belief_description,
+        belief_names,
+        planner_description,
+        planner_names,
+    )
 
-    for name in method_names():
-        print(f"{name:<14} {method_description(name)}")
+    print("belief models (a method is BELIEF or BELIEF:PLANNER):")
+    for name in belief_names():
+        print(f"  {name:<16} {belief_description(name)}")
+    print(f"planners (default {DEFAULT_PLANNER}):")
+    for name in planner_names():
+        print(f"  {name:<16} {planner_description(name)}")
     return 0
 
 
 def cmd_config(a: argparse.Namespace) -> int:
-    sc = load_scenario(a.preset, a.config)
+    sc = load_scenario(a.preset, a.config, a.sets)
     sys.stdout.write(sc.to_toml())
     return 0
 

@@ -1,98 +1,231 @@
-"""Search methods by name: which information state, with which sensor knowledge.
+"""Methods are a belief model and a planner, written ``BELIEF`` or ``BELIEF:PLANNER``.
 
-A method is a factory ``(scenario, method_name) -> GridBelief``. Register a new one with
-:func:`register_method`; nothing else in the core needs to change.
+``greedy`` is the default planner, so every 0.1 name (``bayes-true``, ...) keeps its meaning
+and, through its canonical name, its random streams (SPEC §10.2). Beliefs and planners are
+registered by name; one call makes a new one selectable in configs and on the command
+line, and nothing else in the core needs to change::
+
+    from possearch.methods import register_belief, register_planner
+    register_belief("bayes-optimist", lambda sc, name: ..., "Bayes with a generous curve")
+    register_planner("straight", lambda sc, name: StraightPlanner(), "never turn")
+
+Packages can also declare entry points in the groups ``possearch.beliefs`` and
+``possearch.planners`` (``name = "module:factory"``); they are loaded on first lookup.
 """
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from importlib.metadata import entry_points
 
 from possearch.belief import BayesMap, GridBelief, PossibilisticMap
+from possearch.config.scenario import Scenario
 from possearch.errors import ConfigError
-from possearch.sensor import Curve
+from possearch.planning.base import Planner
+from possearch.planning.greedy import GreedyPlanner
+from possearch.world.sensor import Curve
 
-if TYPE_CHECKING:
-    from possearch.scenario import Scenario
+BeliefFactory = Callable[[Scenario, str], GridBelief]
+PlannerFactory = Callable[[Scenario, str], Planner]
 
-Factory = Callable[["Scenario", str], GridBelief]
+DEFAULT_PLANNER = "greedy"
 
-_METHODS: dict[str, tuple[Factory, str]] = {}
+_BELIEFS: dict[str, tuple[BeliefFactory, str]] = {}
+_PLANNERS: dict[str, tuple[PlannerFactory, str]] = {}
+_ENTRY_POINTS_LOADED = False
 
 
-def register_method(name: str, factory: Factory, description: str = "") -> None:
-    """Make ``name`` selectable in configs and on the command line."""
-    _METHODS[name] = (factory, description)
+def register_belief(name: str, factory: BeliefFactory, description: str = "") -> None:
+    """Make belief model ``name`` selectable; ``factory(scenario, name)`` builds it."""
+    _check_name(name, "belief")
+    _BELIEFS[name] = (factory, description)
+
+
+def register_planner(name: str, factory: PlannerFactory, description: str = "") -> None:
+    """Make planner ``name`` selectable; ``factory(scenario, name)`` builds it."""
+    _check_name(name, "planner")
+    _PLANNERS[name] = (factory, description)
+
+
+#: the 0.1 name of :func:`register_belief`
+register_method = register_belief
+
+
+def _check_name(name: str, what: str) -> None:
+    if not name or ":" in name or "," in name or not name.isprintable() or name != name.strip():
+        raise ValueError(f"{what} name {name!r}: must be non-empty, without ':' ',' or spaces")
+
+
+def _load_entry_points() -> None:
+    global _ENTRY_POINTS_LOADED
+    if _ENTRY_POINTS_LOADED:
+        return
+    _ENTRY_POINTS_LOADED = True
+    for group, table in (("possearch.beliefs", _BELIEFS), ("possearch.planners", _PLANNERS)):
+        for ep in entry_points(group=group):
+            if ep.name not in table:
+                table[ep.name] = (ep.load(), f"from {ep.value}")
+
+
+def belief_names() -> list[str]:
+    _load_entry_points()
+    return list(_BELIEFS)
+
+
+def planner_names() -> list[str]:
+    _load_entry_points()
+    return list(_PLANNERS)
+
+
+def belief_description(name: str) -> str:
+    return _BELIEFS[name][1]
+
+
+def planner_description(name: str) -> str:
+    return _PLANNERS[name][1]
 
 
 def method_names() -> list[str]:
-    return list(_METHODS)
+    """The belief models (each is a method with the default planner)."""
+    return belief_names()
 
 
-def method_description(name: str) -> str:
-    return _METHODS[name][1]
+@dataclass(frozen=True)
+class Method:
+    """A parsed method: belief model and planner names."""
+
+    belief: str
+    planner: str = DEFAULT_PLANNER
+
+    @property
+    def name(self) -> str:
+        """Canonical name: ``BELIEF`` for the default planner, else ``BELIEF:PLANNER``."""
+        return self.belief if self.planner == DEFAULT_PLANNER else f"{self.belief}:{self.planner}"
+
+    def __str__(self) -> str:
+        return self.name
 
 
-def check_method(name: str, key: str = "--method") -> str:
-    if name not in _METHODS:
-        import difflib
-
-        close = difflib.get_close_matches(name, _METHODS, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(key, "unknown method" + hint, name, "one of " + ", ".join(_METHODS))
-    return name
+def _unknown(key: str, what: str, name: str, options: list[str], full: str) -> ConfigError:
+    close = difflib.get_close_matches(name, options, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return ConfigError(key, f"unknown {what}{hint}", full, "one of " + ", ".join(options))
 
 
-def make_belief(scenario: Scenario, name: str, engine: str = "auto") -> GridBelief:
-    """The information state of method ``name`` for ``scenario``, in its initial state.
+def parse_method(text: str, key: str = "--method") -> Method:
+    """``BELIEF`` or ``BELIEF:PLANNER`` -> :class:`Method`, both parts checked."""
+    if not isinstance(text, str):
+        raise ConfigError(key, "wrong type", text, "a method name BELIEF[:PLANNER]")
+    belief, sep, planner = text.strip().partition(":")
+    if sep and not planner:
+        raise ConfigError(key, "empty planner after ':'", text, "BELIEF or BELIEF:PLANNER")
+    planner = planner or DEFAULT_PLANNER
+    beliefs, planners = belief_names(), planner_names()
+    if belief not in beliefs:
+        raise _unknown(key, "belief model", belief, beliefs, text)
+    if planner not in planners:
+        raise _unknown(key, "planner", planner, planners, text)
+    return Method(belief, planner)
 
-    ``engine``: ``"auto"`` (compiled kernels where the curves allow), ``"numba"`` or
-    ``"numpy"`` (the reference path); both give the same results up to rounding.
-    """
-    check_method(name)
-    belief = _METHODS[name][0](scenario, name)
-    return belief.use_engine(engine, scenario.sensor.max_range_m)
+
+def canonical(text: str, key: str = "--method") -> str:
+    """The canonical name of a method text (checked)."""
+    return parse_method(text, key).name
 
 
+def check_method(text: str, key: str = "--method") -> str:
+    """Raise a one-line error unless ``text`` names a method; return its canonical name."""
+    return canonical(text, key)
+
+
+def parse_methods(text: str, key: str = "--methods") -> list[str]:
+    """A comma-separated list of methods -> canonical names (distinct, non-empty)."""
+    names = [m.strip() for m in text.split(",") if m.strip()]
+    if not names:
+        raise ConfigError(key, "empty", text, "one or more methods BELIEF[:PLANNER]")
+    out = [canonical(m, key) for m in names]
+    if len(set(out)) != len(out):
+        raise ConfigError(key, "a method is listed twice", text, "distinct methods")
+    return out
+
+
+def check_tau_keys(scenario: Scenario) -> None:
+    """Every ``search.tau_by_method`` key must name a method."""
+    for name in sorted(scenario.search.tau_by_method):
+        key = f"search.tau_by_method.{name}"
+        parse_method(name, key)
+
+
+def tau_for(scenario: Scenario, method: str) -> float:
+    """The estimate threshold of a method: its own, its belief's, or ``search.tau``."""
+    by = scenario.search.tau_by_method
+    m = parse_method(method)
+    for name in (m.name, m.belief):
+        if name in by:
+            return by[name]
+    return scenario.search.tau
+
+
+def make_belief(scenario: Scenario, method: str | Method) -> GridBelief:
+    """The information state of ``method`` for ``scenario``, in its initial state."""
+    m = method if isinstance(method, Method) else parse_method(method)
+    return _BELIEFS[m.belief][0](scenario, m.name)
+
+
+def make_planner(scenario: Scenario, method: str | Method) -> Planner:
+    m = method if isinstance(method, Method) else parse_method(method)
+    return _PLANNERS[m.planner][0](scenario, m.name)
+
+
+# -- the built-in beliefs and planners -----------------------------------------------------------
 def _possibilistic(sc: Scenario, name: str) -> GridBelief:
-    band = sc.sensor.band
-    lo, hi = sc.sensor.fa_interval
+    s = sc.sensor
+    lo, hi = s.fa_interval
     return PossibilisticMap(
-        sc.grid.n_cells,
-        band,
+        sc.grid,
+        s.band,
         lo,
         hi,
-        sc.sensor.detection_model,
-        sc.search.tau_for(name),
+        s.detection_model,
+        tau_for(sc, name),
         sc.search.zeta,
+        s.max_range_m,
+        s.altitude_m,
+        sc.prior_interval,
     )
 
 
-def _bayes(which: str) -> Factory:
+def _bayes(which: str) -> BeliefFactory:
     def factory(sc: Scenario, name: str) -> GridBelief:
         band = sc.sensor.band
         curves: dict[str, Curve] = {
-            "true": sc.sensor.pd_true.curve(),
+            "true": sc.true_curve,
             "mid": band.mid,
             "lo": band.lo,
             "hi": band.hi,
         }
+        s = sc.sensor
         return BayesMap(
-            sc.grid.n_cells,
+            sc.grid,
             curves[which],
-            0.5 * sum(sc.sensor.fa_interval),  # F itself when precise (the paper)
-            sc.sensor.detection_model,
-            sc.search.tau_for(name),
+            0.5 * sum(s.fa_interval),  # F itself when precise (the paper)
+            s.detection_model,
+            tau_for(sc, name),
             sc.search.zeta,
             sc.search.bayes_reward,
+            s.max_range_m,
+            s.altitude_m,
+            sc.prior_interval,
         )
 
     return factory
 
 
-register_method("possibilistic", _possibilistic, "possibility maps on the Pd band (the paper)")
-register_method("bayes-true", _bayes("true"), "Bayes with the true Pd curve (matched)")
-register_method("bayes-mid", _bayes("mid"), "Bayes with the mid-point of the band (mismatched)")
-register_method("bayes-lo", _bayes("lo"), "Bayes with the lower edge of the band")
-register_method("bayes-hi", _bayes("hi"), "Bayes with the upper edge of the band")
+register_belief("possibilistic", _possibilistic, "possibility maps on the Pd band (the paper)")
+register_belief("bayes-true", _bayes("true"), "Bayes with the true Pd curve (matched)")
+register_belief("bayes-mid", _bayes("mid"), "Bayes with the mid-point of the band (mismatched)")
+register_belief("bayes-lo", _bayes("lo"), "Bayes with the lower edge of the band")
+register_belief("bayes-hi", _bayes("hi"), "Bayes with the upper edge of the band")
+register_planner("greedy", lambda sc, name: GreedyPlanner(), "one step ahead (the paper)")

@@ -1,130 +1,61 @@
-"""One search mission: plan -> move -> sense -> update -> estimate (SPEC §1).
+"""One search mission: plan -> move -> sense -> update -> estimate (SPEC §1, §10.5).
 
-:func:`run_mission` composes the models; it holds no equation of its own. Its cost per
-step depends on the sensing area and the number of estimates, never on the number of
-cells of S (issue 6): the information measure, the estimate set and the true-positive
-count are all kept incrementally.
+:func:`run_mission` composes the models; it holds no equation of its own. A fleet of N
+drones shares one belief: in each decision step the drones, in index order, plan on the
+shared state as it is then, fly one action and scan, and each scan updates the state
+before the next drone plans (sequential greedy, SPEC §10.5). Estimates and OSPA are
+computed once per step, after all drones. With one drone this is the 0.1 mission.
+
+Its cost per step depends on the sensing area and the number of estimates, never on the
+number of cells: the information measure, the estimate set and the true-positive count
+are all kept incrementally.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 from possearch.assignment import IncrementalOSPA
 from possearch.belief.base import GridBelief
-from possearch.grid import Grid
-from possearch.methods import make_belief
-from possearch.motion import coordinated_turn
-from possearch.planner import GreedyPlanner, Planner, PlanView
-from possearch.scenario import Scenario
-from possearch.sensor import scan_in_area
-
-#: per-step columns, in output order (SPEC §6; issue 2)
-STEP_COLUMNS: tuple[str, ...] = (
-    "k",
-    "time_s",
-    "x_m",
-    "y_m",
-    "heading_rad",
-    "turn_rate_rad_s",
-    "duration_s",
-    "n_reports",
-    "n_estimates",
-    "true_positives",
-    "false_positives",
-    "targets_detected",
-    "information",
-    "ospa_m",
-    "impossible",
-)
-INT_COLUMNS = frozenset(
-    {
-        "k",
-        "n_reports",
-        "n_estimates",
-        "true_positives",
-        "false_positives",
-        "targets_detected",
-        "impossible",
-    }
-)
+from possearch.config.scenario import Scenario
+from possearch.methods import check_tau_keys, make_belief, make_planner, parse_method
+from possearch.planning.base import Planner, PlanView
+from possearch.records import INT_COLUMNS, STEP_COLUMNS, MissionResult, Pose
+from possearch.seeding import streams
+from possearch.world import targets as world_targets
+from possearch.world.grid import Grid
+from possearch.world.motion import coordinated_turn
+from possearch.world.sensor import Simulator
 
 
 def place_targets(rng: np.random.Generator, scenario: Scenario) -> NDArray[np.float64]:
-    """True target positions, shape ``(count, 2)``, metres (SPEC §7).
-
-    ``corners``: ``ceil(count/2)`` in the north-west and the rest in the south-east corner
-    square of side ``corner_m``; ``uniform``: anywhere in S. Distinct cells, positions
-    uniform inside their cells.
-    """
-    g = scenario.grid
+    """True target positions of a scenario, shape ``(count, 2)`` (SPEC §7, §10.3)."""
     t = scenario.targets
-    if t.placement == "uniform":
-        cells = rng.choice(g.n_cells, size=t.count, replace=False)
-    else:
-        k = round(t.corner_m / g.cell_m)
-        n_nw = math.ceil(t.count / 2)
-        parts = []
-        for n, ix0, iy0 in ((n_nw, 0, g.ny - k), (t.count - n_nw, g.nx - k, 0)):
-            local = rng.choice(k * k, size=n, replace=False)
-            parts.append((iy0 + local // k) * g.nx + ix0 + local % k)
-        cells = np.concatenate(parts)
-    cells = np.asarray(cells, dtype=np.int64)
-    offset = rng.random((cells.size, 2))
-    ix, iy = cells % g.nx, cells // g.nx
-    return np.column_stack([(ix + offset[:, 0]) * g.cell_m, (iy + offset[:, 1]) * g.cell_m])
+    return world_targets.place(rng, scenario.grid, t.count, t.placement, t.corner_m)
 
 
-@dataclass
-class Pose:
-    x: float
-    y: float
-    theta: float
+def start_poses(
+    scenario: Scenario, jitter_rng: np.random.Generator | None = None
+) -> NDArray[np.float64]:
+    """Every drone's start ``(x, y, heading)``, jittered when ``start_jitter_*`` are set."""
+    d = scenario.drone
+    return world_targets.jitter(
+        scenario.start_poses(),
+        scenario.grid,
+        d.start_jitter_m,
+        math.radians(d.start_jitter_deg),
+        jitter_rng,
+    )
 
 
 def start_pose(scenario: Scenario, jitter_rng: np.random.Generator | None = None) -> Pose:
-    """The configured start pose, jittered when ``start_jitter_m/deg`` are set (SPEC §7).
-
-    A jittered position is clipped into S so the mission can start.
-    """
-    d = scenario.drone
-    x, y, th = d.start_x_m, d.start_y_m, math.radians(d.start_heading_deg)
-    if jitter_rng is not None and (d.start_jitter_m > 0 or d.start_jitter_deg > 0):
-        z = jitter_rng.standard_normal(3)
-        g = scenario.grid
-        x = float(np.clip(x + d.start_jitter_m * z[0], 0.0, g.width_m))
-        y = float(np.clip(y + d.start_jitter_m * z[1], 0.0, g.height_m))
-        th = th + math.radians(d.start_jitter_deg) * float(z[2])
-    return Pose(x, y, th)
-
-
-@dataclass
-class MissionResult:
-    """What one mission produced: per-step columns, the trajectory, the final belief."""
-
-    method: str
-    columns: dict[str, NDArray]
-    targets: NDArray[np.float64]
-    start: Pose
-    belief: GridBelief
-    grid: Grid
-    path: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
-
-    @property
-    def n_steps(self) -> int:
-        return int(self.columns["k"].size)
-
-    def final(self) -> dict[str, float | int]:
-        return {c: _scalar(self.columns[c][-1]) for c in STEP_COLUMNS} if self.n_steps else {}
-
-
-def _scalar(v: object) -> float | int:
-    return int(v) if isinstance(v, np.integer) else float(v)  # type: ignore[arg-type]
+    """The first drone's start pose (the 0.1 single-drone API)."""
+    x, y, th = start_poses(scenario, jitter_rng)[0]
+    return Pose(float(x), float(y), float(th))
 
 
 class EstimateTracker:
@@ -167,35 +98,7 @@ class EstimateTracker:
         return self._ospa.value
 
 
-def _compiled_scan(rng, grid, x, y, targets, truth, true_pd, fov_cells):
-    """:func:`possearch.sensor.scan_in_area` with the same draws, in one compiled call."""
-    from possearch.kernels import scan_reports
-
-    n_t = targets.shape[0]
-    u = rng.random(n_t)
-    noise = rng.standard_normal((2, n_t))
-    fa_u = rng.random(fov_cells.shape[0])
-    tab, h, t = true_pd.tab_a, true_pd.ha, true_pd.ta
-    return scan_reports(
-        x,
-        y,
-        targets,
-        tab,
-        h,
-        t,
-        truth.max_range_m,
-        truth.altitude_m,
-        truth.sigma_range_m,
-        truth.sigma_bearing_rad,
-        u,
-        noise,
-        fa_u,
-        truth.false_alarm,
-        fov_cells,
-        grid.nx,
-        grid.ny,
-        grid.cell_m,
-    )
+OnStep = Callable[[int, GridBelief, NDArray[np.float64]], None]
 
 
 def run_mission(
@@ -203,113 +106,100 @@ def run_mission(
     method: str,
     targets: NDArray[np.float64],
     rng: np.random.Generator,
-    start: Pose | None = None,
+    starts: NDArray[np.float64] | Pose | None = None,
     steps: int | None = None,
     planner: Planner | None = None,
+    planner_rng: np.random.Generator | None = None,
     stop_epsilon: float | None = None,
-    on_step: Callable[[int, GridBelief, Pose], None] | None = None,
-    engine: str = "auto",
+    on_step: OnStep | None = None,
 ) -> MissionResult:
-    """Fly one mission of ``method`` against the given true ``targets``.
+    """Fly one mission of ``method`` (``BELIEF[:PLANNER]``) against the given ``targets``.
 
     Parameters
     ----------
     rng : the sensing stream (detections, noise, false alarms)
-    start : start pose (default: the configured one, no jitter)
+    starts : ``(n_drones, 3)`` start poses (default: the configured ones, no jitter); a
+        :class:`Pose` for one drone
     steps : number of decision steps (default ``search.max_steps``)
+    planner : overrides the method's planner; ``planner_rng`` is its stream
     stop_epsilon : stop when the information gain of a step is below it (SPEC §4.4);
         default ``search.stop_epsilon``; 0 turns the rule off
-    on_step : called after each step with ``(k, belief, pose)`` (figures, animation)
-    engine : ``"auto"``, ``"numba"`` or ``"numpy"`` (see :func:`possearch.make_belief`)
+    on_step : called after each step with ``(k, belief, poses)`` (figures, animation)
     """
+    m = parse_method(method)
+    check_tau_keys(scenario)
     grid = scenario.grid
-    truth = scenario.truth
     actions = scenario.drone.actions
-    belief = make_belief(scenario, method, engine)
-    planner = planner or GreedyPlanner()
-    pose = start or start_pose(scenario)
-    start_copy = Pose(pose.x, pose.y, pose.theta)
+    speed = scenario.drone.speed_mps
+    belief = make_belief(scenario, m)
+    planner = planner or make_planner(scenario, m)
+    planner_rng = planner_rng or np.random.default_rng(0)
+    simulator = Simulator(grid, scenario.truth)
+    if starts is None:
+        starts = scenario.start_poses()
+    elif isinstance(starts, Pose):
+        starts = np.array([[starts.x, starts.y, starts.theta]])
+    poses = np.array(starts, dtype=np.float64).reshape(-1, 3)
+    start_copy = poses.copy()
+    n_drones = poses.shape[0]
     k_max = steps if steps is not None else scenario.search.max_steps
     eps = scenario.search.stop_epsilon if stop_epsilon is None else stop_epsilon
     tracker = EstimateTracker(grid, targets, scenario.ospa.cutoff_m, scenario.ospa.order)
     tracker.reset_from(belief.estimate_mask)
     detected = np.zeros(targets.shape[0], dtype=bool)
-    true_pd = None
-    if belief.engine == "numba":
-        from possearch.kernels import curve_pair
-
-        true_pd = curve_pair(truth.pd, truth.max_range_m)
-    records: list[tuple] = []  # one tuple per step, in STEP_COLUMNS order
-    path = [(pose.x, pose.y)]
-    time_s = 0.0
-    speed = scenario.drone.speed_mps
+    records: list[tuple] = []  # one tuple per drone per step, in STEP_COLUMNS order
+    paths: list[list[tuple[float, float]]] = [[(float(x), float(y))] for x, y, _ in poses]
+    clock = np.zeros(n_drones)
     single_scan = actions.scan_interval_s <= 0.0
+    tie = scenario.search.tie_tolerance
     for k in range(1, k_max + 1):
-        view = PlanView(
-            grid,
-            pose.x,
-            pose.y,
-            pose.theta,
-            speed,
-            actions,
-            belief,
-            truth.max_range_m,
-            truth.altitude_m,
-            scenario.search.tie_tolerance,
-        )
-        a = planner.plan(view)
-        omega = float(actions.omega[a])
-        duration = float(actions.duration[a])
         info_before = belief.information
-        n_reports = 0
-        if single_scan:
-            ex, ey, eth = actions.end_poses(pose.x, pose.y, pose.theta, speed)
-            sx, sy, sth = ex[a : a + 1], ey[a : a + 1], eth[a : a + 1]
-        else:
-            sx, sy, sth = coordinated_turn(
-                pose.x, pose.y, pose.theta, speed, omega, actions.scan_times(duration)
-            )
-        for i in range(sx.shape[0]):
-            px, py = float(sx[i]), float(sy[i])
-            fov_cells, fov_ranges = belief.sensing_area(
-                grid, px, py, truth.max_range_m, truth.altitude_m
-            )
-            if true_pd is not None:
-                report_cells, seen = _compiled_scan(
-                    rng, grid, px, py, targets, truth, true_pd, fov_cells
-                )
+        drone_rows = []
+        for i in range(n_drones):
+            view_poses = poses.copy()
+            view_poses.flags.writeable = False
+            view = PlanView(grid, view_poses, i, speed, actions, belief, tie)
+            plan = planner.plan(view, planner_rng)
+            a = plan.action
+            x, y, th = (float(v) for v in poses[i])
+            omega = float(actions.omega[a])
+            duration = float(actions.duration[a])
+            if single_scan:
+                ex, ey, eth = actions.end_poses(x, y, th, speed)
+                sx, sy, sth = ex[a : a + 1], ey[a : a + 1], eth[a : a + 1]
             else:
-                scan = scan_in_area(rng, grid, px, py, targets, truth, fov_cells, fov_ranges)
-                report_cells, seen = scan.report_cells, scan.detected
-            detected |= seen
-            n_reports += report_cells.size
-            flipped, now = belief.update_reports(fov_cells, fov_ranges, report_cells)
-            tracker.apply(flipped, now)
-            path.append((px, py))
-        pose = Pose(float(sx[-1]), float(sy[-1]), float(sth[-1]))
-        time_s += duration
-        n_est = len(tracker.cells)
-        records.append(
-            (
-                k,
-                time_s,
-                pose.x,
-                pose.y,
-                (pose.theta + math.pi) % (2.0 * math.pi) - math.pi,
-                omega,
-                duration,
-                n_reports,
-                n_est,
-                tracker.tp,
-                n_est - tracker.tp,
-                int(np.count_nonzero(detected)),
-                belief.information,
-                tracker.ospa,
-                belief.impossible,
+                sx, sy, sth = coordinated_turn(x, y, th, speed, omega, actions.scan_times(duration))
+            n_reports = 0
+            for j in range(sx.shape[0]):
+                px, py = float(sx[j]), float(sy[j])
+                scan = simulator.scan(rng, px, py, targets)
+                detected |= scan.detected
+                n_reports += scan.report_cells.size
+                flipped, now = belief.update_reports(
+                    scan.fov_cells, scan.fov_ranges, scan.report_cells
+                )
+                tracker.apply(flipped, now)
+                paths[i].append((px, py))
+            poses[i] = (float(sx[-1]), float(sy[-1]), float(sth[-1]))
+            clock[i] += duration
+            heading = (float(sth[-1]) + math.pi) % (2.0 * math.pi) - math.pi
+            drone_rows.append(
+                (k, i, float(clock[i]), poses[i, 0], poses[i, 1], heading, omega, duration,
+                 n_reports, plan.evaluations)
             )
+        n_est = len(tracker.cells)
+        fleet = (
+            n_est,
+            tracker.tp,
+            n_est - tracker.tp,
+            int(np.count_nonzero(detected)),
+            belief.information,
+            tracker.ospa,
+            belief.impossible,
         )
+        records.extend(row + fleet for row in drone_rows)
         if on_step is not None:
-            on_step(k, belief, pose)
+            on_step(k, belief, poses.copy())
         if eps > 0 and info_before - belief.information < eps:
             break
     by_column = list(zip(*records, strict=True)) if records else [()] * len(STEP_COLUMNS)
@@ -317,4 +207,19 @@ def run_mission(
         c: np.asarray(v, dtype=np.int64 if c in INT_COLUMNS else np.float64)
         for c, v in zip(STEP_COLUMNS, by_column, strict=True)
     }
-    return MissionResult(method, columns, targets, start_copy, belief, grid, np.asarray(path))
+    return MissionResult(
+        m.name, columns, targets, start_copy, belief, grid, [np.asarray(p) for p in paths]
+    )
+
+
+def fly(
+    scenario: Scenario, method: str, seed: int, run: int = 0, steps: int | None = None, **kw
+) -> MissionResult:
+    """One mission of ``method`` on run ``run`` of seed ``seed``, with its own streams."""
+    name = parse_method(method).name
+    s = streams(seed, run, name)
+    targets = place_targets(s.targets, scenario)
+    starts = start_poses(scenario, s.jitter)
+    return run_mission(
+        scenario, name, targets, s.sensing, starts=starts, steps=steps, planner_rng=s.planner, **kw
+    )

@@ -2,85 +2,97 @@
 
 A belief holds per-cell state variables as rows of one array ``state`` of shape
 ``(n_vars, n_cells)`` (Bayes: ``P``; possibilistic: ``Pi1, Pi0``). Its information
-measure is the mean over all cells of a per-cell *uncertainty* ``u`` (entropy ``h(P)``
-for Bayes, ``1 - |Pi1 - Pi0|`` for the possibilistic maps), and the reward of an action
-is the decrease of that mean that the action is expected (or hypothesised) to bring.
+measure is the mean over the *active* cells of a per-cell uncertainty ``u`` (entropy
+``h(P)`` for Bayes, ``1 - |Pi1 - Pi0|`` for the possibilistic maps; SPEC §10.3), and the
+reward of a scan is the decrease of that mean that the scan is expected (or hypothesised)
+to bring.
+
+Production runs on compiled kernels (:mod:`possearch.belief._kernels`): a subclass names
+its parameter record in :meth:`kernel_form`. The subclass's NumPy functions (``params``,
+``posterior``, ``uncertainty``, ``presence``, ``expected_uncertainty``) are the readable
+reference that :meth:`reference_rewards` and :meth:`reference_update` run, for tests.
+Nothing above the belief knows which is which.
 
 Because an update only touches the cells of the sensing area, the sum of ``u``, the
 estimate mask and its count are kept incrementally: a step costs what the sensor sees,
-not what the area holds (issue 6). Subclasses provide five array functions: ``params``
-(cell-level sensor parameters from ranges), ``posterior``, ``uncertainty``,
-``presence`` and ``expected_uncertainty`` (the look-ahead used by the reward).
+not what the area holds.
 """
 
 from __future__ import annotations
 
+import copy
+import math
 from abc import ABC, abstractmethod
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.grid import Grid
+from possearch.belief._kernels import apply_report_cells, apply_scan, pose_rewards
+from possearch.world.grid import Grid
 
 Params = tuple[NDArray[np.float64], ...]
+Scans = list[tuple[NDArray[np.int64], NDArray[np.float64]]]
+
+
+def as_grid(grid: Grid | int) -> Grid:
+    """A grid, or ``n`` cells in a row of 1 m cells (for small hand-made tests)."""
+    return grid if isinstance(grid, Grid) else Grid(int(grid), 1, 1.0)
 
 
 class GridBelief(ABC):
-    """Base class: a map over ``n_cells`` cells with incremental summaries."""
+    """Base class: a map over the cells of a grid with incremental summaries.
+
+    Parameters
+    ----------
+    grid : the area (its active mask decides which cells count)
+    initial : ``(n_vars, n_cells)`` initial state (from the prior, SPEC §10.3)
+    tau : estimate threshold on :meth:`presence` (SPEC §6)
+    zeta : threshold of the hypothesised report (eq. 17)
+    max_range_m, altitude_m : the sensing geometry (known to every method, SPEC §2.2);
+        default: the grid's diagonal, no altitude
+    """
 
     #: names of the rows of ``state`` (for outputs and figures)
     variables: tuple[str, ...] = ()
 
-    def __init__(self, n_cells: int, initial: tuple[float, ...], tau: float, zeta: float) -> None:
-        self.n_cells = int(n_cells)
+    def __init__(
+        self,
+        grid: Grid | int,
+        initial: NDArray[np.float64],
+        tau: float,
+        zeta: float,
+        max_range_m: float | None = None,
+        altitude_m: float = 0.0,
+    ) -> None:
+        self.grid = as_grid(grid)
+        g = self.grid
+        self.n_cells = g.n_cells
+        self.n_active = g.n_active
         self.tau = float(tau)
         self.zeta = float(zeta)
-        self.state = np.empty((len(initial), self.n_cells), dtype=np.float64)
-        for i, v in enumerate(initial):
-            self.state[i] = v
-        u0 = float(self.uncertainty(self.state[:, :1])[0])
-        self.u_sum = u0 * self.n_cells
-        est0 = bool(self.is_estimate(self.state[:, :1])[0])
-        self.estimate_mask = np.full(self.n_cells, est0, dtype=bool)
-        self.n_estimates = self.n_cells if est0 else 0
+        self.max_range_m = float(
+            max_range_m if max_range_m is not None else math.hypot(g.width_m, g.height_m)
+        )
+        self.altitude_m = float(altitude_m)
+        self.state = np.array(initial, dtype=np.float64, order="C").reshape(-1, self.n_cells)
+        active = g.active
+        self.u_sum = float(np.sum(self.uncertainty(self.state[:, active])))
+        self.estimate_mask = self.is_estimate(self.state) & active
+        self.n_estimates = int(np.count_nonzero(self.estimate_mask))
         #: observations the model calls impossible (prior kept; SPEC §3, §4.2)
         self.impossible = 0
-        #: compiled-kernel arguments (see :mod:`possearch.kernels`), None for NumPy
-        self._kernel: tuple | None = None
-        self.engine = "numpy"
-
-    # -- engines -----------------------------------------------------------------------
-    def kernel_args(self, max_range_m: float) -> tuple | None:
-        """``(kind, *curve_pair, fa, fa_lo, fa_hi, f1, f0, combined)`` or None (NumPy only).
-
-        ``max_range_m``: the largest range the kernels will be asked about.
-        """
-        return None
-
-    def use_engine(self, engine: str = "auto", max_range_m: float = 0.0) -> GridBelief:
-        """Choose ``"numba"`` kernels, the ``"numpy"`` path, or ``"auto"`` (numba if it can).
-
-        Both give the same numbers up to rounding (tests check it); numba is faster.
-        """
-        if engine not in ("auto", "numba", "numpy"):
-            raise ValueError(f"engine: {engine!r} is not 'auto', 'numba' or 'numpy'")
-        args = None
-        if engine != "numpy":
-            try:
-                args = self.kernel_args(max_range_m)
-            except ImportError:
-                if engine == "numba":
-                    raise
-        if engine == "numba" and args is None:
-            raise ValueError("engine 'numba': this belief's curves have no compiled form")
-        self._kernel = args
-        self.engine = "numba" if args is not None else "numpy"
-        return self
+        self._form: Any = None
 
     # -- the science, per subclass -------------------------------------------------------
     @abstractmethod
+    def kernel_form(self) -> tuple[Any, NDArray, NDArray, NDArray]:
+        """``(record, ta, tb, tt)``: the NamedTuple of scalars the compiled kernels take and
+        its arrays (the curve's tables, the reward table); built once, then cached."""
+
+    @abstractmethod
     def params(self, ranges: NDArray[np.float64]) -> Params:
-        """Cell-level sensor parameters for cells at the given slant ranges."""
+        """Cell-level sensor parameters for cells at the given slant ranges (NumPy)."""
 
     @abstractmethod
     def posterior(
@@ -90,7 +102,7 @@ class GridBelief(ABC):
 
     @abstractmethod
     def uncertainty(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Per-cell uncertainty ``u`` whose mean over all cells is the information measure."""
+        """Per-cell uncertainty ``u`` whose mean over active cells is the information."""
 
     @abstractmethod
     def presence(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -106,25 +118,44 @@ class GridBelief(ABC):
     ) -> NDArray[np.float64]:
         """``u`` after one more scan of the cells, as the reward looks ahead (eq. 4 / 17)."""
 
-    # -- shared machinery ------------------------------------------------------------------
+    # -- production ------------------------------------------------------------------------
+    @property
+    def form(self) -> Any:
+        if self._form is None:
+            self._form = self.kernel_form()
+        return self._form
+
     @property
     def information(self) -> float:
         """``H_k`` (Bayes, eq. 1) or ``G_k`` (possibilistic, eq. 16): mean uncertainty."""
-        return self.u_sum / self.n_cells
+        return self.u_sum / self.n_active
 
     def full_information(self) -> float:
-        """The same number summed afresh over every cell (an oracle for the running sum)."""
-        return float(np.sum(self.uncertainty(self.state))) / self.n_cells
+        """The same number summed afresh over the active cells (an oracle for the sum)."""
+        return float(np.sum(self.uncertainty(self.state[:, self.grid.active]))) / self.n_active
 
-    def sensing_area(
-        self, grid: Grid, x: float, y: float, radius_m: float, altitude_m: float = 0.0
-    ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-        """The sorted cells within ``radius_m`` of ``(x, y)`` and their slant ranges."""
-        if self._kernel is not None:
-            from possearch import kernels
+    def copy(self) -> GridBelief:
+        """An independent copy (state and summaries), sharing the immutable tables."""
+        other = copy.copy(self)
+        other.state = self.state.copy()
+        other.estimate_mask = self.estimate_mask.copy()
+        return other
 
-            return kernels.disk(x, y, grid.nx, grid.ny, grid.cell_m, radius_m, altitude_m)
-        return grid.disk(x, y, radius_m, altitude_m)
+    def rewards_at(
+        self, ex: NDArray[np.float64], ey: NDArray[np.float64], admissible: NDArray[np.bool_]
+    ) -> NDArray[np.float64]:
+        """Reward of one scan at each end pose ``(ex[a], ey[a])``; 0 where not admissible."""
+        sums = pose_rewards(
+            *self.form,
+            self.state,
+            self.grid.form,
+            self.max_range_m,
+            self.altitude_m,
+            np.ascontiguousarray(ex, dtype=np.float64),
+            np.ascontiguousarray(ey, dtype=np.float64),
+            np.ascontiguousarray(admissible, dtype=np.bool_),
+        )
+        return sums / self.n_active
 
     def update_reports(
         self,
@@ -132,26 +163,30 @@ class GridBelief(ABC):
         ranges: NDArray[np.float64],
         report_cells: NDArray[np.int64],
     ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
-        """:meth:`update` with the measurement set given as sorted reporting cells.
+        """Apply one scan: the sensing area (sorted active cells, ranges) and the sorted
+        cells that hold a report. Reports outside the sensing area are ignored (SPEC §2.4).
 
-        Reports outside the sensing area are ignored (SPEC §2.4: cells outside L_k are not
-        updated).
+        Returns the cells whose estimate flag changed and their new flags.
         """
-        if self._kernel is not None:
-            from possearch import kernels
+        out = apply_report_cells(
+            *self.form, self.state, self.estimate_mask, cells, ranges, report_cells, self.tau
+        )
+        return self._account(*out)
 
-            du, imp, flipped, now = kernels.apply_report_cells(
-                cells,
-                ranges,
-                report_cells,
-                self.state,
-                self.estimate_mask,
-                *self._kernel,
-                self.tau,
-            )
-            return self._account(du, imp, flipped, now)
-        reported = np.isin(cells, report_cells, assume_unique=True)
-        return self.update(cells, ranges, reported)
+    def update(
+        self, cells: NDArray[np.int64], ranges: NDArray[np.float64], report: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """:meth:`update_reports` with the measurement as a flag per sensing-area cell."""
+        out = apply_scan(
+            *self.form,
+            self.state,
+            self.estimate_mask,
+            np.ascontiguousarray(cells, dtype=np.int64),
+            np.ascontiguousarray(ranges, dtype=np.float64),
+            np.ascontiguousarray(report, dtype=np.bool_),
+            self.tau,
+        )
+        return self._account(*out)
 
     def _account(
         self, du: float, imp: int, flipped: NDArray[np.int64], now: NDArray[np.bool_]
@@ -164,103 +199,7 @@ class GridBelief(ABC):
             self.n_estimates += on - (flipped.size - on)
         return flipped, now
 
-    def update(
-        self, cells: NDArray[np.int64], ranges: NDArray[np.float64], report: NDArray[np.bool_]
-    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
-        """Apply one scan to the cells of the sensing area.
-
-        Parameters
-        ----------
-        cells : distinct flat indices of the sensing area L_k
-        ranges : their slant ranges, metres
-        report : True where the cell holds at least one report
-
-        Returns
-        -------
-        flipped : cells whose estimate flag changed
-        now : their new flag
-        """
-        if self._kernel is not None:
-            from possearch import kernels
-
-            du, imp, flipped, now = kernels.apply_scan(
-                cells, ranges, report, self.state, self.estimate_mask, *self._kernel, self.tau
-            )
-            return self._account(du, imp, flipped, now)
-        old = self.state[:, cells]
-        new, impossible = self.posterior(old, report, self.params(ranges))
-        self.impossible += int(np.count_nonzero(impossible))
-        self.u_sum += float(np.sum(self.uncertainty(new)) - np.sum(self.uncertainty(old)))
-        self.state[:, cells] = new
-        est = self.is_estimate(new)
-        changed = est != self.estimate_mask[cells]
-        flipped = cells[changed]
-        now = est[changed]
-        self.estimate_mask[flipped] = now
-        self.n_estimates += int(np.count_nonzero(now)) - int(np.count_nonzero(~now))
-        return flipped, now
-
-    def rewards(
-        self,
-        group: NDArray[np.int64],
-        cells: NDArray[np.int64],
-        ranges: NDArray[np.float64],
-        n_groups: int,
-    ) -> NDArray[np.float64]:
-        """Reward of ``n_groups`` single-scan actions at once.
-
-        ``group[j]`` names the action whose sensing area holds ``cells[j]`` at range
-        ``ranges[j]``. The reward is the decrease of the mean uncertainty, ``(1/n_c) *
-        sum over the action's cells of (u - E[u'])`` (eq. 4 for Bayes, eq. 17 for the
-        possibilistic maps); cells outside the sensing area do not change.
-        """
-        state = self.state[:, cells]
-        gain = self.uncertainty(state) - self.expected_uncertainty(state, self.params(ranges))
-        return np.bincount(group, weights=gain, minlength=n_groups) / self.n_cells
-
-    def pose_rewards(
-        self,
-        grid: Grid,
-        ex: NDArray[np.float64],
-        ey: NDArray[np.float64],
-        admissible: NDArray[np.bool_],
-        radius_m: float,
-        altitude_m: float = 0.0,
-    ) -> NDArray[np.float64]:
-        """Reward of one scan at each end pose ``(ex[a], ey[a])``; 0 where not admissible."""
-        spec = self._reward_kernel() if self._kernel is not None else None
-        if spec is not None:
-            kernel, args = spec
-            geometry = (grid.nx, grid.ny, grid.cell_m, radius_m, altitude_m)
-            return kernel(ex, ey, admissible, *geometry, *args) / self.n_cells
-        cells, ranges, valid = grid.disks(ex, ey, radius_m, altitude_m)
-        valid &= admissible[:, None]
-        group, slot = np.nonzero(valid)
-        return self.rewards(group, cells[group, slot], ranges[group, slot], ex.shape[0])
-
-    #: Bayes: exact expectation (True) or single hypothesis; unused by other beliefs
-    reward_exact = True
-
-    def _reward_kernel(self) -> tuple | None:
-        """``(kernel, args)``: the compiled reward and its arguments after the geometry."""
-        from possearch import kernels
-
-        k = self._kernel
-        if k is None:
-            return None
-        if k[0] == 0:  # Bayes: curve pair, F, combined
-            return kernels.bayes_rewards, (
-                self.state,
-                *k[1:8],
-                k[8],
-                k[13],
-                self.zeta,
-                self.reward_exact,
-            )
-        # possibilistic: band, F interval and its possibilities, combined
-        return kernels.poss_rewards, (self.state, *k[1:7], *k[9:14], self.zeta)
-
-    def reward_of_scans(self, scans: list[tuple[NDArray[np.int64], NDArray[np.float64]]]) -> float:
+    def reward_of_scans(self, scans: Scans) -> float:
         """Reward of one action with several scans, applied in order (SPEC §5).
 
         The default looks ahead scan by scan with the hypothesised measurement of
@@ -274,7 +213,7 @@ class GridBelief(ABC):
             sub = state[:, pos]
             new, _ = self.posterior(sub, self.hypothesis(sub), self.params(ranges))
             state[:, pos] = new
-        return (before - float(np.sum(self.uncertainty(state)))) / self.n_cells
+        return (before - float(np.sum(self.uncertainty(state)))) / self.n_active
 
     def hypothesis(self, state: NDArray[np.float64]) -> NDArray[np.bool_]:
         """The single hypothesised measurement: a report where ``presence > zeta`` (eq. 17)."""
@@ -283,3 +222,31 @@ class GridBelief(ABC):
     def maps(self) -> dict[str, NDArray[np.float64]]:
         """Named full maps for figures and export."""
         return {name: self.state[i] for i, name in enumerate(self.variables)}
+
+    # -- the NumPy reference ------------------------------------------------------------------
+    def reference_rewards(
+        self, ex: NDArray[np.float64], ey: NDArray[np.float64], admissible: NDArray[np.bool_]
+    ) -> NDArray[np.float64]:
+        """:meth:`rewards_at` computed with the NumPy functions (an oracle for tests)."""
+        cells, ranges, valid = self.grid.disks(ex, ey, self.max_range_m, self.altitude_m)
+        valid &= np.asarray(admissible, dtype=bool)[:, None]
+        group, slot = np.nonzero(valid)
+        cells, ranges = cells[group, slot], ranges[group, slot]
+        state = self.state[:, cells]
+        gain = self.uncertainty(state) - self.expected_uncertainty(state, self.params(ranges))
+        return np.bincount(group, weights=gain, minlength=ex.shape[0]) / self.n_active
+
+    def reference_update(
+        self, cells: NDArray[np.int64], ranges: NDArray[np.float64], report: NDArray[np.bool_]
+    ) -> None:
+        """:meth:`update` computed with the NumPy functions (an oracle for tests)."""
+        old = self.state[:, cells]
+        new, impossible = self.posterior(old, report, self.params(ranges))
+        self.impossible += int(np.count_nonzero(impossible))
+        self.u_sum += float(np.sum(self.uncertainty(new)) - np.sum(self.uncertainty(old)))
+        self.state[:, cells] = new
+        est = self.is_estimate(new)
+        self.n_estimates += int(np.count_nonzero(est)) - int(
+            np.count_nonzero(self.estimate_mask[cells])
+        )
+        self.estimate_mask[cells] = est

@@ -1,15 +1,29 @@
 """Bayesian threat map (SPEC §3; paper eqs. 1-4).
 
-Plain functions on arrays, and :class:`BayesMap` which holds the map and calls them.
+Plain functions on arrays (the reference), the reward table of the compiled path, and
+:class:`BayesMap`, which holds the map.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.belief import _kernels as K
 from possearch.belief.base import GridBelief, Params
-from possearch.sensor import Curve, cell_detection
+from possearch.world._tables import NO_ARRAY, Hermite, hermite_at_midnodes, hermite_table
+from possearch.world.grid import Grid
+from possearch.world.sensor import (
+    HERMITE_NODES_PER_SIGMA,
+    Curve,
+    GaussianCurve,
+    cell_detection,
+    gaussian_nodes,
+    spanning_pair,
+    tabulate,
+)
 
 
 def binary_entropy(p: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -68,58 +82,147 @@ def expected_entropy(
     return q * binary_entropy(p_rep) + (1.0 - q) * binary_entropy(p_no)
 
 
+def _entropy_slope(d: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``dh/dd = log2((1 - d) / d)``, 0 at the ends (where h is not differentiable)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inside = (d > 0) & (d < 1)
+        return np.where(
+            inside, np.log2(np.where(d < 1, 1 - d, 1.0) / np.where(d > 0, d, 1.0)), 0.0
+        )
+
+
+def _smooth_parts(pd: Curve, max_range_m: float):
+    """``pd`` as a weighted sum of eq. 18 curves, when it is smooth; else None."""
+    if isinstance(pd, GaussianCurve):
+        return (1.0,), (pd,)
+    pair = spanning_pair(pd)
+    if pair is None:
+        return None
+    a, b, w = pair
+    if not (isinstance(a, GaussianCurve) and isinstance(b, GaussianCurve)):
+        return None
+    if w == 0.5:
+        return (0.5, 0.5), (a, b)  # (min + max)/2 = (a + b)/2: smooth
+    r = np.linspace(0.0, max_range_m, 20001)
+    diff = a(r) - b(r)
+    if not (np.all(diff < 0) or np.all(diff > 0)):
+        return None  # the curves cross: min and max have kinks
+    lower, upper = (a, b) if diff[0] < 0 else (b, a)
+    parts = [(wt, c) for wt, c in ((1.0 - w, lower), (w, upper)) if wt != 0.0]
+    return tuple(p[0] for p in parts), tuple(p[1] for p in parts)
+
+
+@lru_cache(maxsize=64)
+def reward_table(
+    pd: Curve, fa: float, combined: bool, max_range_m: float
+) -> tuple[Hermite, NDArray[np.float64]] | None:
+    """Hermite nodes of the cell-level Pd ``d(r)`` and of its entropy ``h(d(r))``, or None.
+
+    For Bayes the reward needs, per cell, ``d`` and ``h(d)`` at the cell's range; both are
+    smooth functions of range when the curve is eq. 18, the mid-point of two eq. 18
+    curves, or a mixture of two that do not cross. Nodes carry exact values and slopes;
+    the table is accepted only if the interpolant matches the exact functions at every
+    mid-node (where cubic Hermite errs most) within 1e-13, else a finer step is tried,
+    else None (the kernels then evaluate the curve and the entropy directly).
+    """
+    parts = _smooth_parts(pd, max_range_m)
+    if parts is None:
+        return None
+    weights, curves = parts
+    f = fa if combined else 0.0
+    nodes = [gaussian_nodes(c) for c in curves]
+
+    def detection(r):
+        dd = sum(w * n(r)[0] for w, n in zip(weights, nodes, strict=True))
+        ds = sum(w * n(r)[1] for w, n in zip(weights, nodes, strict=True))
+        return dd + f * (1.0 - dd), (1.0 - f) * ds
+
+    def entropy(r):
+        d, slope = detection(r)
+        return binary_entropy(d), _entropy_slope(d) * slope
+
+    sigma = min(c.sigma_m for c in curves)
+    for per_sigma in (HERMITE_NODES_PER_SIGMA, 2 * HERMITE_NODES_PER_SIGMA):
+        h = sigma / per_sigma
+        try:
+            form, table = hermite_table([detection, entropy], h, max_range_m)
+        except OverflowError:
+            return None
+        mid = np.arange(table.shape[0] - 1) * h + 0.5 * h
+        d_mid = detection(mid)[0]
+        e_mid = entropy(mid)[0]
+        if (
+            np.max(np.abs(hermite_at_midnodes(table, 0) - d_mid)) < 1e-13
+            and np.max(np.abs(hermite_at_midnodes(table, 2) - e_mid)) < 1e-13
+        ):
+            return form, table
+    return None
+
+
+def prior_state(
+    n_cells: int, prior: tuple[NDArray[np.float64], NDArray[np.float64]] | None
+) -> NDArray[np.float64]:
+    """Initial ``P``: the mid-point of the prior interval (SPEC §10.3); 0.5 for ignorance."""
+    if prior is None:
+        return np.full((1, n_cells), 0.5)
+    lo, hi = prior
+    return (0.5 * (np.asarray(lo, dtype=np.float64) + np.asarray(hi, dtype=np.float64)))[None, :]
+
+
 class BayesMap(GridBelief):
-    """The threat map ``P[n] = Pr{target in n | Z_1..k}``, initially 0.5 (SPEC §3).
+    """The threat map ``P[n] = Pr{target in n | Z_1..k}`` (SPEC §3).
 
     Parameters
     ----------
-    n_cells : number of cells of S
+    grid : the area (or a number of cells, for small tests)
     pd : the detection curve this searcher believes (true, mid-point, lo, hi or any)
     false_alarm : F per cell per scan
     detection_model : ``"combined"`` or ``"paper"`` (SPEC §2.4)
     tau : estimate threshold, ``P > tau`` (SPEC §6)
     zeta : threshold of the single-hypothesis reward
     reward : ``"exact"`` expectation (default) or ``"single"`` hypothesised realisation
+    max_range_m, altitude_m : sensing geometry
+    prior : ``(p_lo, p_hi)`` per cell, or None for ignorance (P = 0.5)
     """
 
     variables = ("P",)
 
     def __init__(
         self,
-        n_cells: int,
+        grid: Grid | int,
         pd: Curve,
         false_alarm: float,
         detection_model: str = "combined",
         tau: float = 0.8,
         zeta: float = 0.8,
         reward: str = "exact",
+        max_range_m: float | None = None,
+        altitude_m: float = 0.0,
+        prior: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
     ) -> None:
         self.pd = pd
         self.false_alarm = float(false_alarm)
         self.detection_model = detection_model
         self.reward_mode = reward
         self.reward_exact = reward == "exact"
-        super().__init__(n_cells, (0.5,), tau, zeta)
+        n = grid.n_cells if isinstance(grid, Grid) else int(grid)
+        super().__init__(grid, prior_state(n, prior), tau, zeta, max_range_m, altitude_m)
 
-    def kernel_args(self, max_range_m: float) -> tuple | None:
-        from possearch.kernels import bayes_table, curve_pair
-
-        pair = curve_pair(self.pd, max_range_m)
-        if pair is None:
-            return None
+    def kernel_form(self) -> tuple[K.BayesForm, NDArray, NDArray, NDArray]:
         combined = self.detection_model == "combined"
         f = self.false_alarm
-        self._table = bayes_table(self.pd, f, combined, max_range_m)
-        return (0, *pair.args(), f, f, f, 0.0, 0.0, combined)
-
-    def _reward_kernel(self) -> tuple | None:
-        table = getattr(self, "_table", None)
-        if self._kernel is None or table is None:
-            return super()._reward_kernel()
-        from possearch.kernels import bayes_rewards_tab
-
-        args = (self.state, table[0], table[1], self.false_alarm, self.zeta, self.reward_exact)
-        return bayes_rewards_tab, args
+        curve = tabulate(self.pd, self.max_range_m)
+        reward = reward_table(self.pd, f, combined, self.max_range_m)
+        form = K.BayesForm(
+            curve.form,
+            f,
+            float(binary_entropy(np.array(f))),
+            combined,
+            self.zeta,
+            self.reward_exact,
+            None if reward is None else reward[0],
+        )
+        return form, curve.ta, curve.tb, NO_ARRAY if reward is None else reward[1]
 
     def params(self, ranges: NDArray[np.float64]) -> Params:
         return (cell_detection(self.pd(ranges), self.false_alarm, self.detection_model),)
@@ -144,7 +247,7 @@ class BayesMap(GridBelief):
             return self.uncertainty(new)
         return expected_entropy(state[0], params[0], self.false_alarm)
 
-    def reward_of_scans(self, scans: list[tuple[NDArray[np.int64], NDArray[np.float64]]]) -> float:
+    def reward_of_scans(self, scans) -> float:
         """Exact expected entropy decrease over several scans of one action.
 
         Every cell carries the tree of its possible outcomes (``2**len(scans)`` leaves,
@@ -172,4 +275,4 @@ class BayesMap(GridBelief):
             prob = np.concatenate([prob * q, prob * (1.0 - q)], axis=1)
             post = np.concatenate([p_rep, p_no], axis=1)
         expected = np.sum(prob * binary_entropy(post))
-        return float(np.sum(binary_entropy(p0)) - expected) / self.n_cells
+        return float(np.sum(binary_entropy(p0)) - expected) / self.n_active

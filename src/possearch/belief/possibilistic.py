@@ -5,11 +5,30 @@ Plain functions on arrays, and :class:`PossibilisticMap` which holds the two map
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.belief import _kernels as K
 from possearch.belief.base import GridBelief, Params
-from possearch.sensor import Band, cell_detection
+from possearch.world._tables import (
+    HERMITE_NODES_PER_SIGMA,
+    NO_ARRAY,
+    CurveTable,
+    Hermite,
+    Mix,
+    hermite_table,
+)
+from possearch.world.grid import Grid
+from possearch.world.sensor import (
+    Band,
+    EnvelopeCurve,
+    GaussianCurve,
+    cell_detection,
+    gaussian_nodes,
+    tabulate,
+)
 
 
 def interval_possibilities(
@@ -62,31 +81,79 @@ def possibilistic_uncertainty(
     return 1.0 - np.abs(pi1 - pi0)
 
 
+def band_form(band: Band, max_range_m: float) -> CurveTable:
+    """The band as the kernels take it: ``min`` and ``max`` of two curve tables."""
+    lo, hi = band.lo, band.hi
+    if isinstance(lo, EnvelopeCurve) and isinstance(hi, EnvelopeCurve):
+        if lo.a is hi.a and lo.b is hi.b:
+            return tabulate(lo, max_range_m)  # Mix(a, b, 0): min and max of a, b
+    # any other band: lo <= hi, so min/max of the pair are (lo, hi)
+    a, b = tabulate(lo, max_range_m), tabulate(hi, max_range_m)
+    if isinstance(a.form, Mix) or isinstance(b.form, Mix):
+        raise ValueError("a band of band envelopes is not supported; give two curves")
+    return CurveTable(Mix(a.form, b.form, 0.0), a.ta, b.ta)
+
+
+@lru_cache(maxsize=64)
+def pair_table(band: Band, max_range_m: float) -> tuple[Hermite, NDArray[np.float64]] | None:
+    """Both spanning eq. 18 curves of a band on one Hermite node grid: columns (a, b).
+
+    Sharing the grid lets the reward compute the interpolation basis once for both curves.
+    None unless the band is the envelope of two eq. 18 curves.
+    """
+    lo = band.lo
+    if not isinstance(lo, EnvelopeCurve):
+        return None
+    a, b = lo.a, lo.b
+    if not (isinstance(a, GaussianCurve) and isinstance(b, GaussianCurve)):
+        return None
+    h = min(a.sigma_m, b.sigma_m) / HERMITE_NODES_PER_SIGMA
+    try:
+        return hermite_table([gaussian_nodes(a), gaussian_nodes(b)], h, max_range_m)
+    except OverflowError:
+        return None
+
+
+def prior_state(
+    n_cells: int, prior: tuple[NDArray[np.float64], NDArray[np.float64]] | None
+) -> NDArray[np.float64]:
+    """Initial ``(Pi1, Pi0)`` from a prior interval, as eqs. 8-9 (SPEC §10.3); 1 for ignorance."""
+    if prior is None:
+        return np.ones((2, n_cells))
+    pi1, pi0 = interval_possibilities(*prior)
+    return np.stack([pi1, pi0]).astype(np.float64)
+
+
 class PossibilisticMap(GridBelief):
-    """Possibility of presence ``Pi1`` and of absence ``Pi0``, both 1 initially (SPEC §4).
+    """Possibility of presence ``Pi1`` and of absence ``Pi0`` (SPEC §4).
 
     Parameters
     ----------
-    n_cells : number of cells of S
+    grid : the area (or a number of cells, for small tests)
     band : the band of detection curves ``[lo(d), hi(d)]``
     fa_lo, fa_hi : the false-alarm interval (equal for a precise F)
     detection_model : ``"combined"`` (cell-level ``1-(1-D)(1-F)`` on both bounds) or
         ``"paper"`` (SPEC §2.4)
     tau : estimate threshold on the necessity of presence ``Pi1 - Pi0`` (SPEC §6)
     zeta : threshold of the hypothesised report (paper eq. 17; paper 0.8)
+    max_range_m, altitude_m : sensing geometry
+    prior : ``(p_lo, p_hi)`` per cell, or None for ignorance (``Pi1 = Pi0 = 1``)
     """
 
     variables = ("Pi1", "Pi0")
 
     def __init__(
         self,
-        n_cells: int,
+        grid: Grid | int,
         band: Band,
         fa_lo: float,
         fa_hi: float,
         detection_model: str = "combined",
         tau: float = 0.8,
         zeta: float = 0.8,
+        max_range_m: float | None = None,
+        altitude_m: float = 0.0,
+        prior: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
     ) -> None:
         self.band = band
         self.fa_lo = float(fa_lo)
@@ -94,31 +161,23 @@ class PossibilisticMap(GridBelief):
         self.detection_model = detection_model
         f1, f0 = interval_possibilities(self.fa_lo, self.fa_hi)
         self.f1, self.f0 = float(f1), float(f0)
-        super().__init__(n_cells, (1.0, 1.0), tau, zeta)
+        n = grid.n_cells if isinstance(grid, Grid) else int(grid)
+        super().__init__(grid, prior_state(n, prior), tau, zeta, max_range_m, altitude_m)
 
-    def kernel_args(self, max_range_m: float) -> tuple | None:
-        from possearch.kernels import curve_pair, pair_table
-        from possearch.sensor import EnvelopeCurve
-
-        lo, hi = self.band.lo, self.band.hi
-        if not (isinstance(lo, EnvelopeCurve) and isinstance(hi, EnvelopeCurve)):
-            return None
-        if not (lo.a is hi.a and lo.b is hi.b and lo.kind == "min" and hi.kind == "max"):
-            return None
-        pair = curve_pair(lo, max_range_m)
-        if pair is None:
-            return None
-        self._table = pair_table(lo.a, lo.b, max_range_m)
-        combined = self.detection_model == "combined"
-        return (1, *pair.args(), 0.0, self.fa_lo, self.fa_hi, self.f1, self.f0, combined)
-
-    def _reward_kernel(self) -> tuple | None:
-        table = getattr(self, "_table", None)
-        if self._kernel is None or table is None:
-            return super()._reward_kernel()
-        from possearch.kernels import poss_rewards_tab
-
-        return poss_rewards_tab, (self.state, table[0], table[1], *self._kernel[9:14], self.zeta)
+    def kernel_form(self) -> tuple[K.PossForm, NDArray, NDArray, NDArray]:
+        band = band_form(self.band, self.max_range_m)
+        pair = pair_table(self.band, self.max_range_m)
+        form = K.PossForm(
+            band.form,
+            self.fa_lo,
+            self.fa_hi,
+            self.f1,
+            self.f0,
+            self.detection_model == "combined",
+            self.zeta,
+            None if pair is None else pair[0],
+        )
+        return form, band.ta, band.tb, NO_ARRAY if pair is None else pair[1]
 
     def params(self, ranges: NDArray[np.float64]) -> Params:
         pd_lo, pd_hi = self.band.bounds(ranges)

@@ -13,12 +13,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.grid import Grid
-from possearch.scenario import Scenario
-from possearch.sensor import range_grid
+from possearch.config.scenario import Scenario
+from possearch.stats import mean_band
+from possearch.world.grid import Grid
+from possearch.world.sensor import range_grid
 
 if TYPE_CHECKING:
-    from possearch.report import ExperimentData
+    from possearch.report.tables import ExperimentData
 
 COLOURS = {
     "possibilistic": "black",
@@ -142,8 +143,10 @@ def plot_ospa(
 
 
 def plot_map(ax: Any, grid: Grid, values: NDArray[np.float64], title: str) -> Any:
+    """A map over the cells; inactive cells are left blank."""
+    shown = np.where(grid.active, values, np.nan) if grid.mask is not None else values
     im = ax.imshow(
-        values.reshape(grid.ny, grid.nx),
+        shown.reshape(grid.ny, grid.nx),
         origin="lower",
         extent=(0, grid.width_m / 1e3, 0, grid.height_m / 1e3),
         vmin=0.0,
@@ -172,7 +175,12 @@ def mission_figures(result: Any, scenario: Scenario, out: Path) -> list[str]:
     """``scenario.png``, ``pd.png`` and ``maps.png`` of one mission."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 6.3))
-    plot_scenario(ax, scenario, result.targets, {result.method: result.path})
+    paths = (
+        {result.method: result.path}
+        if result.n_drones == 1
+        else {f"{result.method} drone {i}": path for i, path in enumerate(result.paths)}
+    )
+    plot_scenario(ax, scenario, result.targets, paths)
     ax.set_title(f"{scenario.name}: {result.method}, {result.n_steps} steps")
     fig.savefig(out / "scenario.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -184,7 +192,8 @@ def mission_figures(result: Any, scenario: Scenario, out: Path) -> list[str]:
     fig, axes = plt.subplots(1, len(maps), figsize=(6.5 * len(maps), 5.5), squeeze=False)
     for ax, (title, values) in zip(axes[0], maps.items(), strict=True):
         plot_map(ax, result.grid, values, title)
-        ax.plot(result.path[:, 0] / 1e3, result.path[:, 1] / 1e3, "w-", lw=0.8)
+        for path in result.paths:
+            ax.plot(path[:, 0] / 1e3, path[:, 1] / 1e3, "w-", lw=0.8)
         ax.scatter(result.targets[:, 0] / 1e3, result.targets[:, 1] / 1e3, s=6, c="r", marker="s")
     fig.savefig(out / "maps.png", dpi=100, bbox_inches="tight")
     plt.close(fig)
@@ -226,20 +235,16 @@ def animate(
 
 def experiment_figures(data: ExperimentData, out: Path) -> None:
     """``fig1_scenario.png``, ``fig2_pd.png`` and ``fig3_ospa.png`` of an experiment."""
-    from possearch.report import mean_band
-
     plt = _plt()
     sc = data.scenario
     run0 = data.runs[0]
     rows = {r["method"]: r for r in data.run_rows if r["run"] == run0}
     paths = {}
     for m in data.methods:
-        r = rows[m]
-        xs = data.metric[m]["x_m"][data.runs.index(run0)]
-        ys = data.metric[m]["y_m"][data.runs.index(run0)]
-        paths[m] = np.column_stack(
-            [np.concatenate([[r["start_x_m"]], xs]), np.concatenate([[r["start_y_m"]], ys])]
-        )
+        starts = rows[m]["starts"]
+        for d, xy in data.store.positions(m, run0).items():
+            name = m if starts.shape[0] == 1 else f"{m} drone {d}"
+            paths[name] = np.vstack([starts[d, :2], xy])
     fig, ax = plt.subplots(figsize=(7, 6.3))
     plot_scenario(ax, sc, rows[data.methods[0]]["targets"], paths)
     ax.set_title(f"{sc.name}: run {run0}, end poses of each step")

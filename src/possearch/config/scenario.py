@@ -14,27 +14,35 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import os
 import tomllib
 import types
 import typing
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 import tomli_w
 
+from possearch.config.overrides import MAX_DEPTH, merge, sets_to_dict
+from possearch.config.presets import preset_dict
 from possearch.errors import ConfigError
-from possearch.grid import Grid
-from possearch.motion import ActionSet
-from possearch.sensor import (
+from possearch.world import targets as world_targets
+from possearch.world._tables import MAX_TABLE
+from possearch.world.grid import Grid
+from possearch.world.motion import ActionSet
+from possearch.world.sensor import (
     Band,
     Curve,
     GaussianCurve,
     SensorTruth,
     TableCurve,
     first_outside_band,
+    gaussian_table_nodes,
     is_non_increasing,
 )
 
@@ -69,6 +77,20 @@ class AreaConfig:
     width_m: float = field(metadata=rule(gt=0, help="east-west extent of S"))
     height_m: float = field(metadata=rule(gt=0, help="north-south extent of S"))
     cell_size_m: float = field(metadata=rule(gt=0, help="side of a square cell"))
+    mask_file: str | None = field(
+        default=None,
+        metadata=rule(help=".npy boolean (ny, nx) array of active cells, row 0 southern"),
+    )
+
+
+@dataclass(frozen=True)
+class PriorConfig:
+    lo: float = field(default=0.0, metadata=rule(ge=0.0, le=1.0, help="lower prior of presence"))
+    hi: float = field(default=1.0, metadata=rule(ge=0.0, le=1.0, help="upper prior of presence"))
+    file: str | None = field(
+        default=None,
+        metadata=rule(help=".npy prior per cell: (ny, nx) precise or (2, ny, nx) [lo, hi]"),
+    )
 
 
 @dataclass(frozen=True)
@@ -180,6 +202,18 @@ class DroneConfig:
     )
     start_jitter_m: float = field(default=0.0, metadata=rule(ge=0, help="start position std"))
     start_jitter_deg: float = field(default=0.0, metadata=rule(ge=0, help="start heading std"))
+    count: int = field(default=1, metadata=rule(ge=1, le=64, help="drones in the fleet"))
+    formation: str = field(
+        default="line",
+        metadata=rule(choices=("line",), help="line: spread along the edge nearest the start"),
+    )
+    starts: tuple[tuple[float, ...], ...] = field(
+        default=(), metadata=rule(help="explicit start poses [[x_m, y_m, heading_deg], ...]")
+    )
+
+    @property
+    def n_drones(self) -> int:
+        return len(self.starts) if self.starts else self.count
 
     @property
     def actions(self) -> ActionSet:
@@ -208,9 +242,6 @@ class SearchConfig:
         default_factory=dict, metadata=rule(ge=0.0, le=1.0, help="per-method tau overrides")
     )
 
-    def tau_for(self, method: str) -> float:
-        return self.tau_by_method.get(method, self.tau)
-
 
 @dataclass(frozen=True)
 class OspaConfig:
@@ -228,28 +259,59 @@ class Scenario:
     drone: DroneConfig
     search: SearchConfig
     ospa: OspaConfig
+    prior: PriorConfig = field(default_factory=PriorConfig)
     name: str = field(default="custom", metadata=rule(help="scenario name"))
     description: str = field(default="", metadata=rule(help="free text"))
 
-    # -- derived objects ---------------------------------------------------------------
-    @property
+    # -- derived objects (built once per scenario) --------------------------------------
+    @cached_property
     def grid(self) -> Grid:
         return Grid(
             round(self.area.width_m / self.area.cell_size_m),
             round(self.area.height_m / self.area.cell_size_m),
             float(self.area.cell_size_m),
+            None if self.area.mask_file is None else _load_mask(self.area.mask_file, self),
         )
 
-    @property
+    @cached_property
+    def true_curve(self) -> Curve:
+        return self.sensor.pd_true.curve()
+
+    @cached_property
     def truth(self) -> SensorTruth:
         s = self.sensor
         return SensorTruth(
-            s.pd_true.curve(),
+            self.true_curve,
             float(s.false_alarm),
             float(s.max_range_m),
             float(s.sigma_range_m),
             math.radians(s.sigma_bearing_deg),
             float(s.altitude_m),
+        )
+
+    @cached_property
+    def prior_interval(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """``(p_lo, p_hi)`` per cell (flat), or None for ignorance everywhere (SPEC §10.3)."""
+        p = self.prior
+        n = self.grid.n_cells
+        if p.file is not None:
+            return _load_prior(p.file, self)
+        if p.lo == 0.0 and p.hi == 1.0:
+            return None
+        return np.full(n, float(p.lo)), np.full(n, float(p.hi))
+
+    def start_poses(self) -> NDArray[np.float64]:
+        """Every drone's configured start ``(x_m, y_m, heading_rad)``, shape ``(N, 3)``."""
+        d = self.drone
+        if d.starts:
+            return np.array([[x, y, math.radians(h)] for x, y, h in d.starts], dtype=np.float64)
+        return world_targets.formation(
+            self.grid,
+            d.start_x_m,
+            d.start_y_m,
+            math.radians(d.start_heading_deg),
+            d.count,
+            d.formation,
         )
 
     # -- cross-field rules -------------------------------------------------------------
@@ -264,7 +326,7 @@ class Scenario:
                     extent,
                     f"a positive multiple of area.cell_size_m = {a.cell_size_m:g}",
                 )
-        n_cells = round(a.width_m / a.cell_size_m) * round(a.height_m / a.cell_size_m)
+        n_cells = (a.width_m / a.cell_size_m) * (a.height_m / a.cell_size_m)
         if n_cells > MAX_CELLS:
             raise ConfigError(
                 "area.cell_size_m",
@@ -283,6 +345,16 @@ class Scenario:
         for key in ("pd_true", "pd_a", "pd_b"):
             curve_cfg: CurveConfig = getattr(s, key)
             curve_cfg.check(f"sensor.{key}")
+            if curve_cfg.kind == "gaussian" and curve_cfg.sigma_m is not None:
+                nodes = gaussian_table_nodes(curve_cfg.sigma_m, s.max_range_m)
+                if nodes > MAX_TABLE:
+                    raise ConfigError(
+                        f"sensor.{key}.sigma_m",
+                        f"too small for sensor.max_range_m = {s.max_range_m:g} (its eq. 18 "
+                        f"table would need {nodes:.3g} nodes)",
+                        curve_cfg.sigma_m,
+                        f">= {s.max_range_m * 500 / (MAX_TABLE - 2):.3g}",
+                    )
             at = is_non_increasing(curve_cfg.curve(), s.max_range_m)
             if at is not None:
                 raise ConfigError(
@@ -315,42 +387,71 @@ class Scenario:
                 s.false_alarm,
                 f"within [{lo:g}, {hi:g}]",
             )
+        self._check_prior()
         g = self.grid
-        if not bool(g.contains(np.array(d.start_x_m), np.array(d.start_y_m))):
+        if g.n_active == 0:
             raise ConfigError(
-                "drone.start_x_m",
-                "start outside the area",
-                (d.start_x_m, d.start_y_m),
-                f"0 <= x <= {g.width_m:g}, 0 <= y <= {g.height_m:g}",
+                "area.mask_file", "no active cell", self.area.mask_file, "at least one True cell"
             )
-        ex, ey, _ = d.actions.end_poses(
-            d.start_x_m, d.start_y_m, math.radians(d.start_heading_deg), d.speed_mps
-        )
-        if not np.any(g.contains(ex, ey)):
-            raise ConfigError(
-                "drone.start_heading_deg",
-                "no admissible first action: every action leaves the area",
-                d.start_heading_deg,
-                "a heading and start from which some action ends inside S",
-            )
+        self._check_starts(g, d)
         self._check_targets(g, t)
-        unknown = set(self.search.tau_by_method) - set(_known_methods())
-        if unknown:
-            name = sorted(unknown)[0]
-            raise ConfigError(
-                f"search.tau_by_method.{name}",
-                "unknown method" + _suggest(name, _known_methods()),
-                name,
-                "one of " + ", ".join(_known_methods()),
-            )
         return self
+
+    def _check_starts(self, g: Grid, d: DroneConfig) -> None:
+        if d.starts:
+            if d.count not in (1, len(d.starts)):
+                raise ConfigError(
+                    "drone.count",
+                    "differs from the number of drone.starts",
+                    d.count,
+                    f"{len(d.starts)} (or leave it out)",
+                )
+            for i, pose in enumerate(d.starts):
+                if len(pose) != 3:
+                    raise ConfigError(
+                        f"drone.starts[{i}]", "not a pose", list(pose), "[x_m, y_m, heading_deg]"
+                    )
+        key = "drone.starts" if d.starts else "drone.start_x_m"
+        poses = self.start_poses()
+        for i, (x, y, th) in enumerate(poses):
+            where = f"{key}[{i}]" if d.starts else key
+            if not bool(g.contains(np.array(x), np.array(y))):
+                raise ConfigError(
+                    where,
+                    "start outside the area",
+                    (float(x), float(y)),
+                    f"0 <= x <= {g.width_m:g}, 0 <= y <= {g.height_m:g}",
+                )
+            ex, ey, _ = d.actions.end_poses(float(x), float(y), float(th), d.speed_mps)
+            if not np.any(g.contains(ex, ey)):
+                raise ConfigError(
+                    "drone.starts" if d.starts else "drone.start_heading_deg",
+                    "no admissible first action: every action leaves the area",
+                    math.degrees(float(th)),
+                    "a heading and start from which some action ends inside S",
+                )
+        _, first = np.unique(np.round(poses[:, :2], 6), axis=0, return_index=True)
+        if first.size < poses.shape[0]:
+            dup = sorted(set(range(poses.shape[0])) - set(first.tolist()))[0]
+            raise ConfigError(
+                key, "two drones start at the same place", poses[dup, :2].tolist(), "distinct"
+            )
+
+    def _check_prior(self) -> None:
+        p = self.prior
+        if p.file is not None:
+            if (p.lo, p.hi) != (0.0, 1.0):
+                raise ConfigError("prior.file", "given with prior.lo / prior.hi", p.file, "one")
+            self.prior_interval  # noqa: B018 - loads and validates the file
+        elif p.lo > p.hi:
+            raise ConfigError("prior.lo", "above prior.hi", p.lo, f"<= {p.hi:g}")
 
     @staticmethod
     def _check_targets(g: Grid, t: TargetsConfig) -> None:
         if t.placement == "uniform":
-            if t.count > g.n_cells:
+            if t.count > g.n_active:
                 raise ConfigError(
-                    "targets.count", "more targets than cells", t.count, f"<= {g.n_cells}"
+                    "targets.count", "more targets than active cells", t.count, f"<= {g.n_active}"
                 )
             return
         side = t.corner_m / g.cell_m
@@ -369,13 +470,17 @@ class Scenario:
                 t.corner_m,
                 f"<= {min(g.width_m, g.height_m) / 2:g}",
             )
-        if math.ceil(t.count / 2) > k * k:
-            raise ConfigError(
-                "targets.count",
-                "too many targets for the corner squares (one per cell)",
-                t.count,
-                f"<= {2 * k * k}",
-            )
+        for (cells, n), corner in zip(
+            world_targets.corner_regions(g, t.corner_m, t.count), ("north-west", "south-east")
+        ):
+            if n > cells.size:
+                raise ConfigError(
+                    "targets.count",
+                    f"too many targets for the active cells of the {corner} corner square "
+                    "(one per cell)",
+                    t.count,
+                    f"at most {cells.size} there",
+                )
 
     # -- TOML --------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -387,12 +492,6 @@ class Scenario:
     def replace(self, **sections: Any) -> Scenario:
         """A copy with whole sections or top-level fields replaced, validated again."""
         return dataclasses.replace(self, **sections).validate()
-
-
-def _known_methods() -> list[str]:
-    from possearch.methods import method_names
-
-    return method_names()
 
 
 def _suggest(name: str, options: typing.Iterable[str]) -> str:
@@ -414,12 +513,6 @@ def _to_plain(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {k: _to_plain(v) for k, v in obj.items()}
     return obj
-
-
-def _type_name(tp: Any) -> str:
-    return {float: "a number", int: "a whole number", str: "a string", bool: "true or false"}.get(
-        tp, str(tp)
-    )
 
 
 def _check_scalar(key: str, value: Any, tp: Any, meta: dict[str, Any]) -> Any:
@@ -513,6 +606,8 @@ def _convert(key: str, value: Any, tp: Any, meta: dict[str, Any]) -> Any:
         if meta.get("nonempty") and not value:
             raise ConfigError(key, "empty", value, "at least one value")
         elem = typing.get_args(tp)[0]
+        if typing.get_origin(elem) is tuple:
+            return tuple(_convert(f"{key}[{i}]", v, elem, meta) for i, v in enumerate(value))
         return tuple(_check_scalar(f"{key}[{i}]", v, elem, meta) for i, v in enumerate(value))
     if origin is dict:
         if not isinstance(value, dict):
@@ -522,54 +617,158 @@ def _convert(key: str, value: Any, tp: Any, meta: dict[str, Any]) -> Any:
     return _check_scalar(key, value, tp, meta)
 
 
-def from_dict(data: dict[str, Any]) -> Scenario:
+def from_dict(
+    data: dict[str, Any],
+    overrides: dict[str, Any] | None = None,
+    base_dir: str | Path | None = None,
+) -> Scenario:
     """Build and validate a :class:`Scenario` from plain data (e.g. parsed TOML).
 
-    A top-level ``preset = "NAME"`` starts from that preset and overrides it key by key.
+    A top-level ``preset = "NAME"`` starts from that preset and overrides it key by key;
+    ``overrides`` (from ``--set``) come last. Relative file names (``area.mask_file``,
+    ``prior.file``) are resolved against ``base_dir`` (default: the working directory).
     """
-    from possearch.presets import preset_dict
-
+    _check_depth(data, "config", 0)
     data = dict(data)
     base = data.pop("preset", None)
     if base is not None:
         if not isinstance(base, str):
             raise ConfigError("preset", "wrong type", base, "a preset name")
-        data = _merge(preset_dict(base), data)
+        data = merge(preset_dict(base), data)
+    if overrides:
+        data = merge(data, overrides)
+    data = _resolve_files(data, Path(base_dir) if base_dir is not None else Path.cwd())
     return _build(Scenario, data, "").validate()
 
 
-def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = v
-    return out
+def load_preset(name: str) -> Scenario:
+    return from_dict(preset_dict(name))
 
 
-def load_toml(path: str | Path) -> Scenario:
-    """Read a scenario from a TOML file (a full config, or ``preset = ...`` plus overrides)."""
-    p = Path(path)
+def load_config(
+    preset: str | None = None, path: str | Path | None = None, sets: typing.Sequence[str] = ()
+) -> Scenario:
+    """The scenario of a preset (default ``paper``) or a TOML file, with ``--set`` overrides."""
+    over = sets_to_dict(sets)
+    if path is not None:
+        p = Path(path)
+        return loads_toml(_read(p), str(p), over, p.resolve().parent)
+    return from_dict({"preset": preset or "paper"}, over)
+
+
+def _check_depth(value: Any, key: str, depth: int) -> None:
+    if depth > MAX_DEPTH:
+        raise ConfigError(key, f"nested deeper than {MAX_DEPTH} levels", "...", "a flat config")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_depth(v, f"{key}.{k}" if depth else str(k), depth + 1)
+    elif isinstance(value, list):
+        for v in value:
+            _check_depth(v, key, depth + 1)
+
+
+_FILE_KEYS = (("area", "mask_file"), ("prior", "file"))
+
+
+def _resolve_files(data: dict[str, Any], base: Path) -> dict[str, Any]:
+    for section, key in _FILE_KEYS:
+        table = data.get(section)
+        if isinstance(table, dict) and isinstance(table.get(key), str):
+            value = table[key]
+            if value and not os.path.isabs(value):
+                data = merge(data, {section: {key: str((base / value).resolve())}})
+    return data
+
+
+def _load_array(key: str, path: str) -> NDArray:
     try:
-        text = p.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            arr = np.load(fh, allow_pickle=False)
+    except FileNotFoundError:
+        raise ConfigError(key, "file not found", path, "an existing .npy file") from None
+    except (OSError, ValueError, EOFError) as exc:
+        reason = " ".join(str(exc).split())[:120]
+        raise ConfigError(key, f"not a readable .npy array ({reason})", path, "") from None
+    if not isinstance(arr, np.ndarray) or arr.dtype.kind not in "biuf":
+        raise ConfigError(key, "not a numeric array", path, "bool, integer or float values")
+    return arr
+
+
+def _load_mask(path: str, sc: Scenario) -> NDArray[np.bool_]:
+    key = "area.mask_file"
+    arr = _load_array(key, path)
+    ny = round(sc.area.height_m / sc.area.cell_size_m)
+    nx = round(sc.area.width_m / sc.area.cell_size_m)
+    if arr.shape != (ny, nx):
+        raise ConfigError(key, f"shape {arr.shape} does not match the grid", path, f"({ny}, {nx})")
+    if arr.dtype.kind != "b" and not np.all((arr == 0) | (arr == 1)):
+        raise ConfigError(key, "values other than 0 / 1 (True / False)", path, "a boolean mask")
+    return arr.astype(bool)
+
+
+def _load_prior(path: str, sc: Scenario) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    key = "prior.file"
+    arr = _load_array(key, path).astype(np.float64)
+    g = sc.grid
+    if arr.shape == (g.ny, g.nx):
+        lo = hi = arr.reshape(-1)
+    elif arr.shape == (2, g.ny, g.nx):
+        lo, hi = arr[0].reshape(-1), arr[1].reshape(-1)
+    else:
+        raise ConfigError(
+            key,
+            f"shape {arr.shape} does not match the grid",
+            path,
+            f"({g.ny}, {g.nx}) or (2, {g.ny}, {g.nx})",
+        )
+    for name, v in (("value", lo), ("value", hi)):
+        bad = ~np.isfinite(v) | (v < 0.0) | (v > 1.0)
+        if bad.any():
+            n = int(np.argmax(bad))
+            raise ConfigError(
+                key,
+                f"probability outside [0, 1] at cell {n} (row {n // g.nx}, column {n % g.nx})",
+                float(v[n]),
+                f"0 <= {name} <= 1",
+            )
+    bad = lo > hi
+    if bad.any():
+        n = int(np.argmax(bad))
+        raise ConfigError(
+            key,
+            f"lower prior above the upper at cell {n} (row {n // g.nx}, column {n % g.nx})",
+            (float(lo[n]), float(hi[n])),
+            "p_lo <= p_hi",
+        )
+    return np.array(lo), np.array(hi)
+
+
+def _read(p: Path) -> str:
+    try:
+        return p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError("--config", "file not found", str(p), "an existing TOML file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(
             "--config", f"cannot read file: {exc}", str(p), "a readable UTF-8 file"
         ) from None
-    return loads_toml(text, str(p))
 
 
-def loads_toml(text: str, source: str = "<string>") -> Scenario:
+def load_toml(path: str | Path) -> Scenario:
+    """Read a scenario from a TOML file (a full config, or ``preset = ...`` plus overrides)."""
+    return load_config(path=path)
+
+
+def loads_toml(
+    text: str,
+    source: str = "<string>",
+    overrides: dict[str, Any] | None = None,
+    base_dir: str | Path | None = None,
+) -> Scenario:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(source, f"not valid TOML: {exc}", None, "") from None
-    return from_dict(data)
-
-
-def field_help(cls: type) -> dict[str, str]:
-    """The help text of each field (for docs and ``--help``)."""
-    return {f.name: f.metadata.get("help", "") for f in dataclasses.fields(cls)}
+    except RecursionError:
+        raise ConfigError(source, "nested too deeply", None, "a flat config") from None
+    return from_dict(data, overrides, base_dir)

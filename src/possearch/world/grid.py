@@ -1,32 +1,61 @@
-"""The search area S: a rectangle of square cells (SPEC §1).
+"""The search area S: a rectangle of square cells with an active mask (SPEC §1, §10.3).
 
 Cells are numbered row-major from the south-west corner: cell ``n = iy * nx + ix``
-has its centre at ``((ix + 0.5) * s, (iy + 0.5) * s)``. Nothing here loops over cells;
-the sensing-area functions work on a bounding box around each pose so that their cost
-grows with the sensor range, not with the area (issue 6).
+has its centre at ``((ix + 0.5) * s, (iy + 0.5) * s)``. Only *active* cells are searched:
+they alone enter a sensing area, hold targets, count in the information measure and
+appear in estimates. A rectangle is the all-active mask.
+
+The sensing-area functions here are the NumPy reference; the compiled production twin is
+:mod:`possearch.world._geometry`, which gathers the same cells in the same order.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.world._geometry import GridForm
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, eq=False)
 class Grid:
-    """A rectangular area of ``nx * ny`` square cells of side ``cell_m`` metres."""
+    """An area of ``nx * ny`` square cells of side ``cell_m`` metres.
+
+    ``mask``: boolean ``(ny, nx)`` array of active cells (row 0 southern), or None for the
+    all-active rectangle.
+    """
 
     nx: int
     ny: int
     cell_m: float
+    mask: NDArray[np.bool_] | None = field(default=None, repr=False)
 
     @property
     def n_cells(self) -> int:
         return self.nx * self.ny
+
+    @cached_property
+    def active(self) -> NDArray[np.bool_]:
+        """Active flag of every cell, flat, read-only."""
+        if self.mask is None:
+            a = np.ones(self.n_cells, dtype=bool)
+        else:
+            a = np.ascontiguousarray(self.mask, dtype=bool).reshape(-1).copy()
+        a.flags.writeable = False
+        return a
+
+    @cached_property
+    def active_cells(self) -> NDArray[np.int64]:
+        """Flat indices of the active cells, increasing."""
+        return np.nonzero(self.active)[0].astype(np.int64)
+
+    @property
+    def n_active(self) -> int:
+        return int(self.active_cells.size)
 
     @property
     def width_m(self) -> float:
@@ -39,6 +68,11 @@ class Grid:
     @property
     def centre(self) -> tuple[float, float]:
         return (0.5 * self.width_m, 0.5 * self.height_m)
+
+    @cached_property
+    def form(self) -> GridForm:
+        """The record the compiled kernels take."""
+        return GridForm(self.nx, self.ny, float(self.cell_m), self.active)
 
     @cached_property
     def centres(self) -> NDArray[np.float64]:
@@ -70,6 +104,15 @@ class Grid:
         cells = np.where(inside, iy * self.nx + ix, -1.0)
         return cells.astype(np.int64)
 
+    def active_cell_of(
+        self, x: NDArray[np.float64], y: NDArray[np.float64]
+    ) -> NDArray[np.int64]:
+        """:meth:`cell_of`, with -1 also for points in inactive cells (reports dropped)."""
+        cells = self.cell_of(x, y)
+        ok = cells >= 0
+        ok[ok] = self.active[cells[ok]]
+        return np.where(ok, cells, -1)
+
     def box_side(self, radius_m: float) -> int:
         """Side, in cells, of the square box that holds every disk of ``radius_m``."""
         return 2 * math.ceil(radius_m / self.cell_m) + 2
@@ -81,9 +124,9 @@ class Grid:
         radius_m: float,
         altitude_m: float = 0.0,
     ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.bool_]]:
-        """Sensing areas of several poses at once (SPEC §2.2).
+        """Sensing areas of several poses at once (SPEC §2.2, §10.3).
 
-        The sensing area of a pose is the set of cells whose centre lies within
+        The sensing area of a pose is the set of active cells whose centre lies within
         ``radius_m`` of it (slant range ``sqrt(d**2 + h**2)`` when ``altitude_m`` is set).
 
         Parameters
@@ -98,7 +141,7 @@ class Grid:
         ranges : float64 array (A, K)
             Slant range from the pose to the cell centre, metres.
         valid : bool array (A, K)
-            True for the slots that are cells of S inside the sensing area.
+            True for the slots that are active cells inside the sensing area.
         """
         x = np.atleast_1d(np.asarray(x, dtype=np.float64))
         y = np.atleast_1d(np.asarray(y, dtype=np.float64))
@@ -115,11 +158,11 @@ class Grid:
         dx = (ix + 0.5) * s - x[:, None, None]
         dy = (iy + 0.5) * s - y[:, None, None]
         ranges = np.sqrt(dx * dx + dy * dy + altitude_m * altitude_m)
-        valid = ranges <= radius_m
-        cells = iy * self.nx + ix
+        cells = np.broadcast_to(iy * self.nx + ix, ranges.shape)
+        valid = (ranges <= radius_m) & self.active[cells]
         a = x.shape[0]
         return (
-            np.broadcast_to(cells, ranges.shape).reshape(a, sx * sy),
+            cells.reshape(a, sx * sy),
             ranges.reshape(a, sx * sy),
             valid.reshape(a, sx * sy),
         )
@@ -140,5 +183,5 @@ class Grid:
         """Same as :meth:`disk`, computed over every cell (an oracle for tests)."""
         c = self.centres
         r = np.sqrt((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2 + altitude_m**2)
-        cells = np.nonzero(r <= radius_m)[0].astype(np.int64)
+        cells = np.nonzero((r <= radius_m) & self.active)[0].astype(np.int64)
         return cells, r[cells]

@@ -8,38 +8,20 @@ matplotlib version). Confidence bands are ``mean +- t(0.975, n-1) s / sqrt(n)`` 
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.special import stdtrit
 
+from possearch.config.scenario import Scenario, loads_toml
 from possearch.errors import ExperimentError
-from possearch.mission import STEP_COLUMNS
-from possearch.scenario import Scenario, loads_toml
-from possearch.store import DB_NAME, IDENTITY_KEYS, Store
+from possearch.experiment.store import DB_NAME, IDENTITY_KEYS, Store
+from possearch.methods import tau_for
+from possearch.records import STEP_COLUMNS
+from possearch.stats import mean_band
 
 CHECKPOINTS = (50, 100, 150, 220)
-
-
-def mean_band(values: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
-    """Per-column mean and 95 % band over rows (runs): ``mean -+ t(0.975, n-1) s/sqrt(n)``.
-
-    With fewer than two rows the band collapses to the mean (no spread to estimate).
-    """
-    values = np.asarray(values, dtype=np.float64)
-    n = values.shape[0]
-    if n == 0:
-        empty = np.full(values.shape[1:], np.nan)
-        return empty, empty.copy(), empty.copy()
-    mean = values.mean(axis=0)
-    if n < 2:
-        return mean, mean.copy(), mean.copy()
-    # stdtrit is the Student-t quantile (scipy.stats.t.ppf without importing scipy.stats)
-    half = stdtrit(n - 1, 0.975) * values.std(axis=0, ddof=1) / math.sqrt(n)
-    return mean, mean - half, mean + half
 
 
 @dataclass
@@ -152,7 +134,7 @@ def write_report(data: ExperimentData, path: Path) -> None:
         f"seed {data.meta['seed']}; possearch {data.meta['version']} "
         f"(commit {data.meta['git_commit'][:12]}). Estimates: presence above tau "
         f"(tau = {sc.search.tau:g}; per method: "
-        + ", ".join(f"{m} {sc.search.tau_for(m):g}" for m in data.methods)
+        + ", ".join(f"{m} {tau_for(sc, m):g}" for m in data.methods)
         + f"); zeta = {sc.search.zeta:g}; detection model '{sc.sensor.detection_model}'; "
         f"ties within {sc.search.tie_tolerance:g} relative go to the first action "
         "(SPEC §5). Bands are 95 % t-intervals over runs; differences are paired.\n"
@@ -287,6 +269,7 @@ ASSUMED = {
     "drone.start_x_m",
     "drone.start_y_m",
     "drone.start_heading_deg",
+    "drone.formation",
     "drone.scan_interval_s",
     "search.tau",
     "search.bayes_reward",

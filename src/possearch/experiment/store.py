@@ -4,9 +4,13 @@ Schema (``runs.sqlite``):
 
 - ``meta(key, value)``: provenance and the experiment's identity (resolved config TOML,
   package version, git commit, seed, runs, steps, methods);
-- ``runs(method, run, ...)``: one row per finished (method, run), with its start pose and
-  true targets;
-- ``steps(method, run, k, <per-step columns>)``: the per-step metrics of SPEC §6.
+- ``runs(method, run, ...)``: one row per finished (method, run), with its start poses
+  (JSON, one ``[x, y, heading]`` per drone) and true targets (JSON);
+- ``steps(method, run, k, drone, <per-step columns>)``: one row per drone per step
+  (:data:`possearch.records.STEP_COLUMNS`; the fleet columns repeat in each drone's row).
+
+``meta.schema`` is the layout version: 2 since possearch 0.2 (fleets); a schema-1
+database (possearch 0.1) is refused with a one-line message, never half-read.
 
 A run's ``runs`` row and all its ``steps`` rows are written in one transaction, so a run
 is either wholly in the database or absent, whatever kills the process (WAL journal).
@@ -20,21 +24,21 @@ import json
 import os
 import sqlite3
 from collections.abc import Iterable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from possearch.errors import ExperimentError
-from possearch.mission import INT_COLUMNS, STEP_COLUMNS
+from possearch.records import INT_COLUMNS, STEP_COLUMNS, RunRecord
 
 DB_NAME = "runs.sqlite"
-SCHEMA_VERSION = "1"
+SCHEMA_VERSION = "2"
 #: meta keys that must match for ``--resume`` (and for a report to read the database)
 IDENTITY_KEYS = (
     "schema",
     "config_toml",
+    "inputs_sha256",
     "version",
     "git_commit",
     "seed",
@@ -44,25 +48,9 @@ IDENTITY_KEYS = (
 )
 
 
-@dataclass
-class RunRecord:
-    """One finished mission, as the executor hands it back to the client."""
-
-    method: str
-    run: int
-    seed: int
-    start: tuple[float, float, float]
-    targets: list[list[float]]
-    columns: dict[str, list]
-
-    @property
-    def n_steps(self) -> int:
-        return len(self.columns["k"])
-
-
 def _column_sql() -> str:
     return ", ".join(
-        f"{c} {'INTEGER' if c in INT_COLUMNS else 'REAL'} NOT NULL" for c in STEP_COLUMNS[1:]
+        f"{c} {'INTEGER' if c in INT_COLUMNS else 'REAL'} NOT NULL" for c in STEP_COLUMNS[2:]
     )
 
 
@@ -83,7 +71,25 @@ class Store:
             conn.execute("SELECT count(*) FROM meta").fetchone()
         except sqlite3.Error as exc:
             raise ExperimentError(f"{path}: not a possearch database ({exc})") from None
-        return cls(path, conn)
+        store = cls(path, conn)
+        store.check_schema()
+        return store
+
+    def check_schema(self) -> None:
+        """Refuse a database of another layout (a 0.1 one, say) in one line."""
+        try:
+            have = self.meta().get("schema")
+        except sqlite3.Error as exc:
+            self.conn.close()
+            raise ExperimentError(f"{self.path}: not a possearch database ({exc})") from None
+        if have != SCHEMA_VERSION:
+            self.conn.close()
+            made = "possearch 0.1" if have == "1" else f"schema {have!r}"
+            raise ExperimentError(
+                f"{self.path}: made by {made}, whose layout (one drone, no drone column) this "
+                f"version does not read (schema {SCHEMA_VERSION}); start the experiment again "
+                "in a new directory"
+            )
 
     @classmethod
     def create(cls, path: Path, meta: dict[str, str]) -> Store:
@@ -104,13 +110,14 @@ class Store:
                 conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
                 conn.execute(
                     "CREATE TABLE runs (method TEXT NOT NULL, run INTEGER NOT NULL, "
-                    "seed INTEGER NOT NULL, start_x_m REAL NOT NULL, start_y_m REAL NOT NULL, "
-                    "start_heading_rad REAL NOT NULL, targets TEXT NOT NULL, "
-                    "n_steps INTEGER NOT NULL, PRIMARY KEY (method, run))"
+                    "seed INTEGER NOT NULL, starts TEXT NOT NULL, targets TEXT NOT NULL, "
+                    "n_steps INTEGER NOT NULL, n_drones INTEGER NOT NULL, "
+                    "PRIMARY KEY (method, run))"
                 )
                 conn.execute(
                     "CREATE TABLE steps (method TEXT NOT NULL, run INTEGER NOT NULL, "
-                    f"k INTEGER NOT NULL, {_column_sql()}, PRIMARY KEY (method, run, k)) "
+                    f"k INTEGER NOT NULL, drone INTEGER NOT NULL, {_column_sql()}, "
+                    "PRIMARY KEY (method, run, k, drone)) "
                     "WITHOUT ROWID"
                 )
                 conn.executemany("INSERT INTO meta VALUES (?, ?)", sorted(meta.items()))
@@ -128,11 +135,8 @@ class Store:
     def open_for_resume(cls, path: Path, meta: dict[str, str]) -> Store:
         conn = _connect(path)
         store = cls(path, conn)
-        try:
-            have = store.meta()
-        except sqlite3.Error as exc:
-            conn.close()
-            raise ExperimentError(f"{path}: not a possearch database ({exc})") from None
+        store.check_schema()
+        have = store.meta()
         for key in IDENTITY_KEYS:
             if have.get(key) != meta.get(key):
                 conn.close()
@@ -150,17 +154,18 @@ class Store:
         rows = list(zip(*(rec.columns[c] for c in STEP_COLUMNS), strict=True))
         with self.conn:
             self.conn.execute(
-                "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?)",
                 (
                     rec.method,
                     rec.run,
                     rec.seed,
-                    *rec.start,
+                    json.dumps(rec.starts),
                     json.dumps(rec.targets),
                     rec.n_steps,
+                    len(rec.starts),
                 ),
             )
-            marks = ", ".join("?" * (len(STEP_COLUMNS) + 2))
+            marks = ", ".join("?" * (len(STEP_COLUMNS) + 2))  # method, run, columns
             self.conn.executemany(
                 f"INSERT INTO steps VALUES ({marks})",
                 [(rec.method, rec.run, *row) for row in rows],
@@ -175,29 +180,43 @@ class Store:
 
     def runs(self) -> list[dict[str, Any]]:
         cur = self.conn.execute(
-            "SELECT method, run, seed, start_x_m, start_y_m, start_heading_rad, targets, "
-            "n_steps FROM runs ORDER BY method, run"
+            "SELECT method, run, seed, starts, targets, n_steps, n_drones "
+            "FROM runs ORDER BY method, run"
         )
         keys = [d[0] for d in cur.description]
         out = [dict(zip(keys, row, strict=True)) for row in cur]
         for r in out:
             r["targets"] = np.asarray(json.loads(r["targets"]), dtype=np.float64).reshape(-1, 2)
+            r["starts"] = np.asarray(json.loads(r["starts"]), dtype=np.float64).reshape(-1, 3)
         return out
 
     def steps(self, method: str | None = None) -> Iterable[tuple]:
         sql = f"SELECT method, run, {', '.join(STEP_COLUMNS)} FROM steps"
         if method is not None:
-            return self.conn.execute(sql + " WHERE method = ? ORDER BY run, k", (method,))
-        return self.conn.execute(sql + " ORDER BY method, run, k")
+            return self.conn.execute(sql + " WHERE method = ? ORDER BY run, k, drone", (method,))
+        return self.conn.execute(sql + " ORDER BY method, run, k, drone")
+
+    def positions(self, method: str, run: int) -> dict[int, np.ndarray]:
+        """Each drone's end-of-step positions ``(steps, 2)`` in one run."""
+        rows = self.conn.execute(
+            "SELECT drone, x_m, y_m FROM steps WHERE method = ? AND run = ? ORDER BY drone, k",
+            (method, run),
+        ).fetchall()
+        out: dict[int, list] = {}
+        for d, x, y in rows:
+            out.setdefault(int(d), []).append((x, y))
+        return {d: np.asarray(v, dtype=np.float64) for d, v in out.items()}
 
     def metrics(self, method: str, runs: list[int], steps: int) -> dict[str, np.ndarray]:
-        """Every per-step column of one method as ``(len(runs), steps)`` arrays.
+        """Every per-step column of one method as ``(len(runs), steps)`` arrays, from drone
+        0's rows (the fleet columns are the same in every drone's row of a step).
 
         Missing (run, k) cells are NaN.
         """
-        cols = [c for c in STEP_COLUMNS if c != "k"]
+        cols = [c for c in STEP_COLUMNS if c not in ("k", "drone")]
         rows = self.conn.execute(
-            f"SELECT run, k, {', '.join(cols)} FROM steps WHERE method = ? ORDER BY run, k",
+            f"SELECT run, k, {', '.join(cols)} FROM steps WHERE method = ? AND drone = 0 "
+            "ORDER BY run, k",
             (method,),
         ).fetchall()
         out = {c: np.full((len(runs), steps), np.nan) for c in cols}

@@ -7,6 +7,7 @@ publish are the documented assumptions of SPEC §7 (marked ``# assumption`` belo
 from __future__ import annotations
 
 import copy
+import difflib
 from typing import Any
 
 from possearch.errors import ConfigError
@@ -72,15 +73,7 @@ def preset_names() -> list[str]:
 def preset_dict(name: str) -> dict[str, Any]:
     """A deep copy of the preset's plain data."""
     if name not in PRESETS:
-        import difflib
-
         close = difflib.get_close_matches(name, PRESETS, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
         raise ConfigError("preset", "unknown preset" + hint, name, "one of " + ", ".join(PRESETS))
     return copy.deepcopy(PRESETS[name])
-
-
-def load_preset(name: str):  # -> Scenario (import cycle kept out of the signature)
-    from possearch.scenario import from_dict
-
-    return from_dict(preset_dict(name))

@@ -35,11 +35,6 @@ def coordinated_turn(
     )
 
 
-def wrap_angle(theta: NDArray[np.float64] | float) -> NDArray[np.float64]:
-    """Angle wrapped to ``[-pi, pi)``."""
-    return (np.asarray(theta) + np.pi) % (2.0 * np.pi) - np.pi
-
-
 @dataclass(frozen=True)
 class ActionSet:
     """The Cartesian product of turn rates (rad/s) and durations (s), in SPEC §5 order.

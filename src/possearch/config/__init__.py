@@ -1,0 +1,1 @@
+"""Configuration: validated scenarios, presets, overrides."""

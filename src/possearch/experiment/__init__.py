@@ -1,0 +1,1 @@
+"""Monte Carlo experiments: the runner, executors (local processes, Dask), the store."""

@@ -1,0 +1,167 @@
+"""Executors: where the tasks of an experiment run. They compute; only the client writes.
+
+Every executor has the same interface: :meth:`Executor.map_unordered` takes a function,
+the tasks and the scenario, and yields each task's result as it finishes (any order).
+``SerialExecutor`` runs in this process, ``ProcessExecutor`` in a local process pool,
+``DaskExecutor`` on a Dask cluster (optional extra ``cluster``): a worker that dies
+mid-task is handled by Dask (its tasks are rescheduled); a task that fails
+deterministically comes back as a :class:`~possearch.records.TaskFailure`.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+
+from possearch.config.scenario import Scenario
+from possearch.errors import ConfigError, PossearchError
+from possearch.records import RunRecord, Task, TaskFailure
+
+TaskFn = Callable[[Scenario, Task], RunRecord | TaskFailure]
+INSTALL = "pip install 'possearch[cluster]'"
+
+
+class Executor:
+    """Runs tasks and yields their results as they finish (any order)."""
+
+    def map_unordered(
+        self, fn: TaskFn, tasks: list[Task], scenario: Scenario
+    ) -> Iterator[RunRecord | TaskFailure]:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+class SerialExecutor(Executor):
+    def map_unordered(self, fn, tasks, scenario):
+        for t in tasks:
+            yield fn(scenario, t)
+
+
+class ProcessExecutor(Executor):
+    """Local process pool; keeps at most ``2 * workers`` tasks in flight."""
+
+    def __init__(self, workers: int) -> None:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork") if sys.platform.startswith("linux") else None
+        self.workers = workers
+        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+
+    def map_unordered(self, fn, tasks, scenario):
+        pending: set[Future] = set()
+        it = iter(tasks)
+        try:
+            while True:
+                while len(pending) < 2 * self.workers:
+                    try:
+                        t = next(it)
+                    except StopIteration:
+                        break
+                    pending.add(self.pool.submit(fn, scenario, t))
+                if not pending:
+                    return
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    yield f.result()
+        finally:
+            for f in pending:
+                f.cancel()
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def check_scheduler(address: str) -> None:
+    """Refuse a malformed address, or a missing extra, before any work."""
+    if address.startswith("local:"):
+        n = address.split(":", 1)[1]
+        if not n.isdigit() or int(n) < 1:
+            raise ConfigError(
+                "--scheduler",
+                "bad local cluster size",
+                address,
+                "local:N with N >= 1, or tcp://HOST:PORT",
+            )
+    elif not (address.startswith("tcp://") or address.startswith("tls://")):
+        raise ConfigError(
+            "--scheduler", "not a scheduler address", address, "tcp://HOST:PORT or local:N"
+        )
+    else:
+        host, _, port = address.split("://", 1)[1].rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ConfigError(
+                "--scheduler", "no host or port", address, "tcp://HOST:PORT, port 1-65535"
+            )
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise PossearchError(
+            f"--scheduler needs Dask distributed, which is not installed: {INSTALL}"
+        ) from None
+
+
+class DaskExecutor(Executor):
+    """Submit tasks to a Dask scheduler (``tcp://...``) or a ``LocalCluster`` (``local:N``)."""
+
+    def __init__(self, address: str, connect_timeout_s: float = 30.0) -> None:
+        check_scheduler(address)
+        from distributed import Client, LocalCluster
+
+        self.cluster = None
+        try:
+            if address.startswith("local:"):
+                n = int(address.split(":", 1)[1])
+                self.cluster = LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    host="127.0.0.1",
+                )
+                self.client = Client(self.cluster)
+            else:
+                self.client = Client(address, timeout=connect_timeout_s)
+        except (OSError, ValueError, TypeError) as exc:
+            if self.cluster is not None:
+                self.cluster.close()
+            reason = " ".join(str(exc).split())
+            raise PossearchError(f"--scheduler: cannot connect to {address} ({reason})") from None
+
+    def map_unordered(self, fn, tasks, scenario):
+        from distributed import as_completed
+
+        scenario_f = self.client.scatter(scenario, broadcast=True)
+        futures = [
+            self.client.submit(
+                fn, scenario_f, t, pure=False, key=f"possearch-{t.method}-{t.run}-{t.seed}"
+            )
+            for t in tasks
+        ]
+        keyed = {f.key: t for f, t in zip(futures, tasks, strict=True)}
+        try:
+            for fut in as_completed(futures):
+                try:
+                    yield fut.result()
+                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker after retries
+                    t = keyed[fut.key]
+                    reason = " ".join(f"{type(exc).__name__}: {exc}".split())
+                    yield TaskFailure(t.method, t.run, t.seed, reason)
+        finally:
+            for f in futures:
+                f.release()
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def make_executor(workers: int, scheduler: str | None) -> Executor:
+    if scheduler:
+        return DaskExecutor(scheduler)
+    if workers <= 1:
+        return SerialExecutor()
+    return ProcessExecutor(workers)

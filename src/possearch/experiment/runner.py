@@ -1,0 +1,197 @@
+"""Monte Carlo experiments (SPEC §7.1): tasks, provenance, the run loop.
+
+The random streams of a run are those of :mod:`possearch.seeding`; the executor (local
+processes, or Dask) only computes; the client alone writes the database, one transaction
+per finished run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import traceback
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+import sqlite3
+from pathlib import Path
+
+from possearch.version import __version__
+from possearch.config.scenario import Scenario
+from possearch.errors import ExperimentError
+from possearch.experiment.executors import make_executor
+from possearch.experiment.store import DB_NAME, SCHEMA_VERSION, Store, creating_path
+from possearch.methods import check_tau_keys, parse_methods
+from possearch.mission import fly
+from possearch.records import RunRecord, Task, TaskFailure, record_from_result
+
+DEFAULT_METHODS = ("possibilistic", "bayes-true", "bayes-mid")
+
+
+def run_task(scenario: Scenario, task: Task) -> RunRecord:
+    """The unit of work an executor runs: one (method, run), stopping rule off."""
+    res = fly(scenario, task.method, task.seed, task.run, task.steps, stop_epsilon=0.0)
+    return record_from_result(res, task.run, task.seed)
+
+
+def safe_task(scenario: Scenario, task: Task) -> RunRecord | TaskFailure:
+    """:func:`run_task`, turning a deterministic failure into a record (no retry)."""
+    try:
+        return run_task(scenario, task)
+    except Exception as exc:  # noqa: BLE001 - reported with its (method, run, seed)
+        last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        return TaskFailure(task.method, task.run, task.seed, " ".join(last.split()))
+
+
+def git_commit() -> str:
+    """The commit of the source tree possearch runs from, or 'unknown'."""
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    sha = out.stdout.strip()
+    return sha if out.returncode == 0 and len(sha) == 40 else "unknown"
+
+
+def input_digest(scenario: Scenario) -> str:
+    """SHA-256 of the files a scenario reads (mask, prior), so a resume sees them change."""
+    h = hashlib.sha256()
+    for path in (scenario.area.mask_file, scenario.prior.file):
+        if path is not None:
+            try:
+                h.update(Path(path).read_bytes())
+            except OSError as exc:
+                raise ExperimentError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    return h.hexdigest()
+
+
+def experiment_meta(
+    scenario: Scenario, methods: list[str], runs: int, steps: int, seed: int
+) -> dict[str, str]:
+    return {
+        "schema": SCHEMA_VERSION,
+        "config_toml": scenario.to_toml(),
+        "inputs_sha256": input_digest(scenario),
+        "version": __version__,
+        "git_commit": git_commit(),
+        "seed": str(seed),
+        "runs": str(runs),
+        "steps": str(steps),
+        "methods": ",".join(methods),
+    }
+
+
+@dataclass
+class ExperimentOutcome:
+    out_dir: Path
+    computed: int
+    skipped: int
+    failures: list[TaskFailure] = field(default_factory=list)
+
+
+def check_writable(out: Path) -> None:
+    """Fail before any work if ``out`` cannot hold results."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".possearch-write-test"
+        with open(probe, "wb") as fh:
+            fh.write(b"x" * 65536)
+            fh.flush()
+            os.fsync(fh.fileno())
+        probe.unlink()
+    except OSError as exc:
+        raise ExperimentError(f"{out}: cannot write results here ({exc.strerror or exc})") from None
+
+
+def prepare(
+    out: Path,
+    scenario: Scenario,
+    methods: list[str],
+    runs: int,
+    steps: int,
+    seed: int,
+    resume: bool,
+) -> Store:
+    """Open (``resume``) or create the experiment database in ``out``."""
+    check_tau_keys(scenario)
+    meta = experiment_meta(scenario, methods, runs, steps, seed)
+    db = out / DB_NAME
+    if resume and db.exists():
+        check_writable(out)
+        return Store.open_for_resume(db, meta)
+    leftovers = {creating_path(db).name, creating_path(db).name + "-journal"}
+    if out.exists() and any(p.name not in leftovers for p in out.iterdir()):
+        what = "holds no experiment database" if not db.exists() else "holds an experiment"
+        raise ExperimentError(
+            f"{out}: directory is not empty and {what}; "
+            + ("pass --resume to continue it" if db.exists() else "choose an empty or new one")
+        )
+    check_writable(out)
+    return Store.create(db, meta)
+
+
+def run_experiment(
+    scenario: Scenario,
+    out: Path,
+    methods: Iterable[str] = DEFAULT_METHODS,
+    runs: int = 100,
+    steps: int = 220,
+    seed: int = 0,
+    workers: int = 1,
+    resume: bool = False,
+    scheduler: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    on_failure: Callable[[TaskFailure], None] | None = None,
+) -> ExperimentOutcome:
+    """Run every (method, run) not yet in ``out/runs.sqlite`` and commit each as it ends.
+
+    ``progress(done, total)`` is called after every committed run.
+    """
+    methods = parse_methods(",".join(methods))
+    store = prepare(out, scenario, methods, runs, steps, seed, resume)
+    try:
+        done = store.done()
+        tasks = [
+            Task(m, r, seed, steps) for r in range(runs) for m in methods if (m, r) not in done
+        ]
+        outcome = ExperimentOutcome(out, 0, len(done))
+        if progress:
+            progress(0, len(tasks))
+        if tasks:
+            executor = make_executor(workers, scheduler)
+            try:
+                for i, res in enumerate(
+                    executor.map_unordered(safe_task, tasks, scenario), 1
+                ):
+                    if isinstance(res, TaskFailure):
+                        outcome.failures.append(res)
+                        if on_failure:
+                            on_failure(res)
+                    else:
+                        _commit(store, res)
+                        outcome.computed += 1
+                    if progress:
+                        progress(i, len(tasks))
+            finally:
+                executor.close()
+        return outcome
+    finally:
+        store.close()
+
+
+def _commit(store: Store, rec: RunRecord) -> None:
+    try:
+        store.commit_run(rec)
+    except sqlite3.Error as exc:
+        raise ExperimentError(
+            f"{store.path}: cannot commit run {rec.run} of {rec.method} ({exc}); "
+            "every run committed before it is safe, resume with --resume"
+        ) from None

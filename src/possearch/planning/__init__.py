@@ -1,0 +1,1 @@
+"""Choosing the next action: the planner interface and the planners."""

@@ -1,0 +1,41 @@
+"""One-step-ahead greedy planner (the paper): fly the action with the largest reward."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from possearch.planning.base import Plan, PlanView, end_poses, pick
+
+
+class GreedyPlanner:
+    """Score every admissible action by the belief's reward of its scans (SPEC §5)."""
+
+    def plan(self, view: PlanView, rng: np.random.Generator) -> Plan:
+        ex, ey, _, admissible = end_poses(view)
+        n_ok = int(np.count_nonzero(admissible))
+        actions = view.actions
+        if n_ok == 0:
+            rewards = np.zeros(len(actions))
+        elif actions.scan_interval_s <= 0.0:
+            # one scan per action: all sensing areas and rewards in one compiled call
+            rewards = view.belief.rewards_at(ex, ey, admissible)
+        else:
+            rewards, admissible = _multi_scan_rewards(view)
+            n_ok = int(np.count_nonzero(admissible))
+        return Plan(pick(view, rewards, ex, ey, admissible), n_ok)
+
+
+def _multi_scan_rewards(view: PlanView) -> tuple[np.ndarray, np.ndarray]:
+    """Rewards of actions with several scans each (every scan pose must be inside S)."""
+    g, b = view.grid, view.belief
+    poses = view.actions.scan_poses(view.x, view.y, view.theta, view.speed)
+    admissible = np.array([bool(np.all(g.contains(px, py))) for px, py, _ in poses])
+    rewards = np.zeros(len(poses))
+    for i, (px, py, _) in enumerate(poses):
+        if admissible[i]:
+            scans = [
+                g.disk(float(sx), float(sy), b.max_range_m, b.altitude_m)
+                for sx, sy in zip(px, py, strict=True)
+            ]
+            rewards[i] = b.reward_of_scans(scans)
+    return rewards, admissible

@@ -1,0 +1,168 @@
+"""What a mission and a run produce: step columns, poses, mission results, run records.
+
+A leaf module: everyone may import it, it imports nothing of possearch.
+
+Step records have one row per drone per decision step (SPEC §10.5). The per-drone columns
+(pose, action, reports, planner cost) describe that drone; the fleet columns (estimates,
+counts, information, OSPA) are computed once per step, after every drone has scanned, and
+repeat in each drone's row of that step, so any one drone's rows carry the fleet's curve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: columns that describe one drone in one step
+DRONE_COLUMNS: tuple[str, ...] = (
+    "time_s",
+    "x_m",
+    "y_m",
+    "heading_rad",
+    "turn_rate_rad_s",
+    "duration_s",
+    "n_reports",
+    "planner_evaluations",
+)
+#: columns computed once per step for the whole fleet (SPEC §6)
+FLEET_COLUMNS: tuple[str, ...] = (
+    "n_estimates",
+    "true_positives",
+    "false_positives",
+    "targets_detected",
+    "information",
+    "ospa_m",
+    "impossible",
+)
+#: per-step columns, in output order
+STEP_COLUMNS: tuple[str, ...] = ("k", "drone", *DRONE_COLUMNS, *FLEET_COLUMNS)
+INT_COLUMNS = frozenset(
+    {
+        "k",
+        "drone",
+        "n_reports",
+        "planner_evaluations",
+        "n_estimates",
+        "true_positives",
+        "false_positives",
+        "targets_detected",
+        "impossible",
+    }
+)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A drone's position (metres) and heading (radians, counter-clockwise from east)."""
+
+    x: float
+    y: float
+    theta: float
+
+
+@dataclass
+class MissionResult:
+    """What one mission produced.
+
+    ``columns`` maps each of :data:`STEP_COLUMNS` to an array with one entry per drone per
+    step (rows ordered by step, then drone); ``starts`` is ``(n_drones, 3)``
+    ``(x, y, heading)``; ``paths[i]`` is drone i's positions ``(n_points, 2)`` from its
+    start through every scan pose.
+    """
+
+    method: str
+    columns: dict[str, NDArray]
+    targets: NDArray[np.float64]
+    starts: NDArray[np.float64]
+    belief: Any
+    grid: Any
+    paths: list[NDArray[np.float64]] = field(default_factory=list)
+
+    @property
+    def n_drones(self) -> int:
+        return int(self.starts.shape[0])
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.columns["k"].size) // max(1, self.n_drones)
+
+    @property
+    def start(self) -> Pose:
+        """The first drone's start pose."""
+        x, y, th = (float(v) for v in self.starts[0])
+        return Pose(x, y, th)
+
+    @property
+    def path(self) -> NDArray[np.float64]:
+        """The first drone's path."""
+        return self.paths[0]
+
+    def fleet(self, column: str) -> NDArray:
+        """One value per step of a column (drone 0's rows; fleet columns are per step)."""
+        return self.columns[column][self.columns["drone"] == 0]
+
+    def final(self) -> dict[str, float | int]:
+        """The last step's fleet values (and drone 0's own columns)."""
+        if not self.n_steps:
+            return {}
+        last = np.nonzero(self.columns["drone"] == 0)[0][-1]
+        return {c: _scalar(self.columns[c][last]) for c in STEP_COLUMNS}
+
+
+def _scalar(v: object) -> float | int:
+    return int(v) if isinstance(v, np.integer) else float(v)  # type: ignore[arg-type]
+
+
+@dataclass
+class RunRecord:
+    """One finished mission, as an executor hands it back to the client."""
+
+    method: str
+    run: int
+    seed: int
+    starts: list[list[float]]
+    targets: list[list[float]]
+    columns: dict[str, list]
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.columns["k"])
+
+    @property
+    def n_steps(self) -> int:
+        return self.n_rows // max(1, len(self.starts))
+
+
+@dataclass(frozen=True)
+class Task:
+    """The unit of work of an experiment: one (method, run) of one scenario and seed."""
+
+    method: str
+    run: int
+    seed: int
+    steps: int
+
+
+@dataclass
+class TaskFailure:
+    """A task that failed deterministically (reported with its identity, not retried)."""
+
+    method: str
+    run: int
+    seed: int
+    message: str
+
+
+def record_from_result(res: MissionResult, run: int, seed: int) -> RunRecord:
+    """The storable form of a mission result."""
+    return RunRecord(
+        method=res.method,
+        run=run,
+        seed=seed,
+        starts=res.starts.tolist(),
+        targets=res.targets.tolist(),
+        columns={c: res.columns[c].tolist() for c in STEP_COLUMNS},
+    )

@@ -1,0 +1,1 @@
+"""Reports of experiments: tables and report.md (tables), figures (plotting, optional)."""

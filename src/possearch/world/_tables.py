@@ -1,0 +1,202 @@
+"""Compiled detection curves: tables the kernels evaluate, and their one evaluator.
+
+A curve reaches the kernels as a *form* (a NamedTuple of scalars that numba specialises
+on) and its arrays ``(ta, tb)``, which travel beside it: reading an array out of a record
+inside a loop over cells costs reference-count updates per cell (measured 5x slower), so
+records hold no arrays.
+
+- :class:`Hermite`: functions tabulated at nodes ``r = i h`` with exact values and slopes,
+  evaluated by cubic Hermite interpolation. For eq. 18 with ``h = sigma / 500`` the error
+  is at most ``h**4/384 max|D''''| <= 1.4/384 (h/sigma)**4 < 6e-14``: rounding level.
+- :class:`Linear`: a user table ``(range, Pd)``, linear and flat at both ends, as
+  ``np.interp``.
+- :class:`Mix`: ``(1 - w) min(a, b) + w max(a, b)`` of two forms: ``w = 0`` the lower
+  curve, ``1`` the upper, ``1/2`` the point-wise mid-point (SPEC §2.1), any other ``w``
+  the mixture family of SPEC §10.4.
+
+:func:`curve_value` evaluates any form and :func:`band_bounds` gives ``(lo, hi)`` of a
+:class:`Mix`, both given the form's arrays. :func:`cell_probability` is the cell-level probability of a report
+``D + F (1 - D)`` (SPEC §2.4), the one compiled definition every kernel calls.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numba.extending import overload
+from numpy.typing import NDArray
+
+#: eq. 18 is tabulated with nodes every sigma / HERMITE_NODES_PER_SIGMA
+HERMITE_NODES_PER_SIGMA = 500
+#: larger tables than this are refused (the scenario check bounds range / sigma)
+MAX_TABLE = 4_000_000
+
+
+class Hermite(NamedTuple):
+    """Nodes ``r = i h``; the array has columns ``(f_0, h f_0', f_1, h f_1', ...)``."""
+
+    h: float
+
+
+class Linear(NamedTuple):
+    """A table: the array's ``[:, 0]`` = ranges (increasing), ``[:, 1]`` = values."""
+
+    points: int
+
+
+#: the array that stands in for a form's missing second (or third) array
+NO_ARRAY = np.zeros((1, 1))
+
+
+class Mix(NamedTuple):
+    """``(1 - w) min(a, b) + w max(a, b)`` point-wise; arrays ``(ta, tb)`` of a and b."""
+
+    a: Hermite | Linear
+    b: Hermite | Linear
+    w: float
+
+
+class CurveTable(NamedTuple):
+    """A curve's compiled form and its arrays (``tb`` is :data:`NO_ARRAY` unless a Mix)."""
+
+    form: Hermite | Linear | Mix
+    ta: NDArray[np.float64]
+    tb: NDArray[np.float64]
+
+
+def hermite_table(
+    functions: Sequence[Callable[[NDArray[np.float64]], tuple[NDArray, NDArray]]],
+    h: float,
+    max_range_m: float,
+) -> tuple[Hermite, NDArray[np.float64]]:
+    """Tabulate ``functions`` (each returns exact values and slopes at ``r``) on one grid.
+
+    Nodes from 0 to past ``max_range_m``; raises OverflowError past :data:`MAX_TABLE`.
+    """
+    n = int(math.ceil(max_range_m / h)) + 2
+    if n > MAX_TABLE:
+        raise OverflowError(f"a table of {n} nodes is too large")
+    r = np.arange(n) * h
+    table = np.empty((n, 2 * len(functions)))
+    for j, fn in enumerate(functions):
+        value, slope = fn(r)
+        table[:, 2 * j] = value
+        table[:, 2 * j + 1] = slope * h
+    return Hermite(h), table
+
+
+def hermite_at_midnodes(t: NDArray[np.float64], col: int) -> NDArray[np.float64]:
+    """The interpolant of column pair ``col`` at every mid-node (where it errs most)."""
+    # at u = 1/2 the basis is (1/2, 1/8, 1/2, -1/8)
+    return 0.5 * (t[:-1, col] + t[1:, col]) + 0.125 * (t[:-1, col + 1] - t[1:, col + 1])
+
+
+@njit(cache=True, inline="always")
+def hermite_basis(h, n, d):
+    """Node index and the four cubic Hermite weights at range ``d`` (clamped at the end)."""
+    x = d / h
+    i = min(int(x), n - 2)
+    u = min(x - i, 1.0)  # beyond the last node: u = 1, the last node's value
+    u2 = u * u
+    u3 = u2 * u
+    return i, 2.0 * u3 - 3.0 * u2 + 1.0, u3 - 2.0 * u2 + u, 3.0 * u2 - 2.0 * u3, u3 - u2
+
+
+@njit(cache=True, inline="always")
+def hermite_column(t, i, b0, b1, b2, b3, col):
+    """The interpolant of column pair ``col`` with the weights of :func:`hermite_basis`."""
+    return b0 * t[i, col] + b1 * t[i, col + 1] + b2 * t[i + 1, col] + b3 * t[i + 1, col + 1]
+
+
+@njit(cache=True)
+def linear_value(t, d):
+    """``np.interp(d, t[:, 0], t[:, 1])`` for one scalar (flat beyond both ends)."""
+    n = t.shape[0]
+    if d <= t[0, 0]:
+        return t[0, 1]
+    if d >= t[n - 1, 0]:
+        return t[n - 1, 1]
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if t[mid, 0] <= d:
+            lo = mid
+        else:
+            hi = mid
+    w = (d - t[lo, 0]) / (t[hi, 0] - t[lo, 0])
+    return t[lo, 1] + w * (t[hi, 1] - t[lo, 1])
+
+
+def curve_value(form, ta, tb, d):  # pragma: no cover - replaced by the overload
+    """The value of a curve form at range ``d``, given its arrays (compiled only)."""
+    raise NotImplementedError
+
+
+def band_bounds(form, ta, tb, d):  # pragma: no cover - replaced by the overload
+    """``(min(a, b), max(a, b))`` of a :class:`Mix` at range ``d`` (compiled only)."""
+    raise NotImplementedError
+
+
+def _is(tp, cls) -> bool:
+    return getattr(tp, "instance_class", None) is cls
+
+
+@njit(cache=True, inline="always")
+def hermite_value(h, t, d):
+    """The first column pair of a Hermite table at range ``d``."""
+    i, b0, b1, b2, b3 = hermite_basis(h, t.shape[0], d)
+    return hermite_column(t, i, b0, b1, b2, b3, 0)
+
+
+def single_value(form, t, d):  # pragma: no cover - replaced by the overload
+    raise NotImplementedError
+
+
+@overload(single_value, inline="always")
+def _single_value(form, t, d):
+    if _is(form, Hermite):
+        return lambda form, t, d: hermite_value(form.h, t, d)
+    if _is(form, Linear):
+        return lambda form, t, d: linear_value(t, d)
+    return None
+
+
+@overload(curve_value, inline="always")
+def _curve_value(form, ta, tb, d):
+    if _is(form, Hermite) or _is(form, Linear):
+        return lambda form, ta, tb, d: single_value(form, ta, d)
+    if _is(form, Mix):
+
+        def mix(form, ta, tb, d):
+            lo, hi = band_bounds(form, ta, tb, d)
+            return (1.0 - form.w) * lo + form.w * hi
+
+        return mix
+    return None
+
+
+@overload(band_bounds, inline="always")
+def _band_bounds(form, ta, tb, d):
+    if _is(form, Mix):
+
+        def bounds(form, ta, tb, d):
+            a = single_value(form.a, ta, d)
+            b = single_value(form.b, tb, d)
+            return min(a, b), max(a, b)
+
+        return bounds
+    return None
+
+
+@njit(cache=True, inline="always")
+def cell_probability(d, f):
+    """Probability of a report from a cell with a target: ``1 - (1 - D)(1 - F)`` (§2.4).
+
+    Written ``D + F (1 - D)`` so that a tiny D is not lost to rounding.
+    """
+    return d + f * (1.0 - d)
