@@ -16,10 +16,11 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.special import ndtr
 
-from possearch.experiment import streams
+from possearch.methods import tau_for
+from possearch.seeding import streams
 from possearch.mission import place_targets, start_pose
-from possearch.scenario import Scenario
-from possearch.sensor import simulate_scan
+from possearch.config.scenario import Scenario
+from possearch.world.sensor import simulate_scan
 
 
 def _pd(sc: Scenario, which: str, r: np.ndarray) -> np.ndarray:
@@ -111,7 +112,8 @@ class NaiveMission:
     def run(self, seed: int, run: int = 0, steps: int | None = None) -> dict[str, list]:
         sc = self.sc
         g = sc.grid
-        rt, rs, rj = streams(seed, run, self.method)
+        s = streams(seed, run, self.method)
+        rt, rs, rj = s.targets, s.sensing, s.jitter
         targets = place_targets(rt, sc)
         pose = start_pose(sc, rj)
         x, y, th = pose.x, pose.y, pose.theta
@@ -153,7 +155,7 @@ class NaiveMission:
             rewards = np.array(rewards)
             if any(admissible):
                 best = rewards.max()
-                a = int(np.argmax(rewards >= best - 1e-9 * max(1.0, abs(best))))
+                a = int(np.argmax(rewards >= best - 1e-9 * abs(best)))
             else:
                 cx, cy = g.centre
                 a = int(np.argmin([math.hypot(e[0] - cx, e[1] - cy) for e in ends]))
@@ -168,7 +170,7 @@ class NaiveMission:
                 presence = state[0] - state[1]
             else:
                 presence = state
-            est = np.nonzero(presence > sc.search.tau_for(self.method))[0]
+            est = np.nonzero(presence > tau_for(sc, self.method))[0]
             out["turn_rate_rad_s"].append(actions[a][0])
             out["duration_s"].append(actions[a][1])
             out["x_m"].append(x)

@@ -35,9 +35,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.naive import naive_mission  # noqa: E402
-from possearch.experiment import fly  # noqa: E402
+from possearch.mission import fly  # noqa: E402
 from possearch.presets import preset_dict  # noqa: E402
-from possearch.scenario import from_dict  # noqa: E402
+from possearch.config.scenario import from_dict  # noqa: E402
 
 METHODS = ["possibilistic", "bayes-true", "bayes-mid"]
 
@@ -109,7 +109,7 @@ MEMORY_PROBE = """
 import resource, sys
 sys.path.insert(0, {root!r})
 from benchmarks.run import big_scenario
-from possearch.experiment import fly
+from possearch.mission import fly
 fly(big_scenario({cells}), {method!r}, 1, steps={steps}, stop_epsilon=0.0)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 """

@@ -8,8 +8,8 @@ import os
 import pytest
 from hypothesis import HealthCheck, settings
 
-from possearch.presets import preset_dict
-from possearch.scenario import from_dict
+from possearch.config.presets import preset_dict
+from possearch.config.scenario import from_dict
 
 settings.register_profile(
     "ci",

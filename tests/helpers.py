@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import tomli_w
 
 from tests.conftest import small_dict
@@ -60,3 +61,29 @@ def start_experiment(cfg: Path, out: Path, *args: str) -> subprocess.Popen:
         text=True,
         start_new_session=True,
     )
+
+
+def oracle(belief):
+    """``belief`` with its production (compiled) methods replaced by the NumPy reference."""
+    belief.rewards_at = belief.reference_rewards
+
+    def update_reports(cells, ranges, report_cells):
+        before = belief.estimate_mask.copy()
+        belief.reference_update(cells, ranges, np.isin(cells, report_cells))
+        changed = np.nonzero(before != belief.estimate_mask)[0].astype(np.int64)
+        return changed, belief.estimate_mask[changed]
+
+    belief.update_reports = update_reports
+    return belief
+
+
+def register_oracles(names):
+    """Register ``NAME-oracle`` for each belief: the same model on the NumPy reference."""
+    from possearch.methods import make_belief, register_belief
+
+    for name in names:
+        register_belief(
+            f"{name}-oracle",
+            lambda sc, method, _n=name: oracle(make_belief(sc, _n)),
+            f"{name} on the NumPy reference (tests)",
+        )

@@ -6,7 +6,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from possearch.belief import BayesMap, bayes_posterior, binary_entropy, expected_entropy
-from possearch.sensor import GaussianCurve
+from possearch.world.grid import Grid
+from possearch.world.sensor import GaussianCurve
 
 prob = st.floats(0.0, 1.0)
 edge_prob = st.one_of(st.sampled_from([0.0, 1e-300, 1e-12, 0.5, 1 - 1e-12, 1.0]), prob)
@@ -101,26 +102,32 @@ def test_impossible_observation_is_counted_not_propagated():
     np.testing.assert_array_equal(m.state[0], [1.0, 1.0])
 
 
-def test_reward_is_exact_expected_entropy_decrease():
+def _row_map():
+    # ten 1 km cells in a row; a scan from (2.3 km, 0.5 km) with a 6 km range sees cells 0..8
     pd = GaussianCurve(3000.0, 800.0)
-    m = BayesMap(10, pd, 0.005)
+    m = BayesMap(Grid(10, 1, 1000.0), pd, 0.005, max_range_m=6000.0)
     m.state[0] = np.linspace(0.05, 0.95, 10)
-    cells = np.array([1, 4, 7])
-    ranges = np.array([500.0, 3000.0, 6000.0])
-    d = 1 - (1 - pd(ranges)) * (1 - 0.005)
+    return m, pd
+
+
+def test_reward_is_exact_expected_entropy_decrease():
+    m, pd = _row_map()
+    x, y = 2300.0, 500.0
+    centres = (np.arange(10) + 0.5) * 1000.0
+    ranges = np.abs(centres - x)
+    cells = np.nonzero(ranges <= 6000.0)[0]
+    d = 1 - (1 - pd(ranges[cells])) * (1 - 0.005)
     p = m.state[0, cells]
     expect = (binary_entropy(p) - expected_entropy(p, d, 0.005)).sum() / 10
-    got = m.rewards(np.zeros(3, dtype=np.int64), cells, ranges, 1)[0]
-    assert got == pytest.approx(expect, rel=1e-13)
+    got = m.rewards_at(np.array([x]), np.array([y]), np.array([True]))[0]
+    assert got == pytest.approx(expect, rel=1e-12)
     assert got > 0
 
 
 def test_multi_scan_reward_reduces_to_single_scan():
-    pd = GaussianCurve(3000.0, 800.0)
-    m = BayesMap(10, pd, 0.005)
-    m.state[0] = np.linspace(0.05, 0.95, 10)
-    cells, ranges = np.array([1, 4, 7]), np.array([500.0, 3000.0, 6000.0])
-    one = m.rewards(np.zeros(3, dtype=np.int64), cells, ranges, 1)[0]
+    m, _ = _row_map()
+    cells, ranges = m.grid.disk(2300.0, 500.0, 6000.0)
+    one = m.rewards_at(np.array([2300.0]), np.array([500.0]), np.array([True]))[0]
     assert m.reward_of_scans([(cells, ranges)]) == pytest.approx(one, rel=1e-12)
 
 

@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from possearch.mission import STEP_COLUMNS
+from possearch.records import STEP_COLUMNS
 from tests.helpers import cli, write_small
 
 

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from possearch.experiment import run_experiment
-from possearch.methods import _METHODS, register_method
-from possearch.scenario import from_dict
+from possearch.experiment.runner import run_experiment
+from possearch.methods import _BELIEFS, register_method
+from possearch.config.scenario import from_dict
 from tests.conftest import small_dict
 from tests.helpers import ROOT, cli, start_experiment, write_small
 from tests.test_experiment import _committed, dump
@@ -180,7 +180,7 @@ def test_failing_run_is_reported_and_others_continue(tmp_path):
             sc, tmp_path / "f", ["bayes-true", "boom"], runs=3, steps=5, seed=4, workers=2
         )
     finally:
-        del _METHODS["boom"]
+        del _BELIEFS["boom"]
     assert res.computed == 3
     assert sorted((f.method, f.run, f.seed) for f in res.failures) == [
         ("boom", 0, 4),
@@ -218,7 +218,7 @@ def test_cli_reports_failures_and_exits_non_zero(tmp_path, monkeypatch, capsys):
             ]
         )
     finally:
-        del _METHODS["boom"]
+        del _BELIEFS["boom"]
     err = capsys.readouterr().err
     assert code == 1
     assert "error: run failed: method boom, run 0, seed 0: RuntimeError: kaboom" in err
@@ -235,7 +235,7 @@ def test_missing_extra_gives_one_line(monkeypatch, tmp_path):
         return real(name, *a, **k)
 
     monkeypatch.setattr(builtins, "__import__", no_distributed)
-    from possearch.cluster import check_scheduler
+    from possearch.experiment.executors import check_scheduler
     from possearch.errors import PossearchError
 
     with pytest.raises(PossearchError, match=r"pip install 'possearch\[cluster\]'"):

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from possearch import cli
-from possearch.presets import preset_dict
+from possearch.config.presets import preset_dict
 from tests.conftest import small_dict
 
 _counter = itertools.count()

@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from possearch.grid import Grid
+from possearch.world.grid import Grid
 
 G = Grid(20, 18, 1000.0)
 

@@ -1,14 +1,21 @@
 import numpy as np
 import pytest
+from numba import njit
 
-from possearch.experiment import fly, streams
-from possearch.grid import Grid
-from possearch.kernels import hermite_table
+from possearch.mission import fly
+from possearch.seeding import streams
+from possearch.world.grid import Grid
 from possearch.methods import make_belief, method_names
-from possearch.mission import STEP_COLUMNS, place_targets
-from possearch.scenario import from_dict
-from possearch.sensor import GaussianCurve, gaussian_pd
+from possearch.mission import place_targets
+from possearch.records import STEP_COLUMNS
+from possearch.config.scenario import from_dict
+from possearch.world.sensor import GaussianCurve, gaussian_pd
+from possearch.world._tables import Hermite, curve_value, hermite_table
+from possearch.world.sensor import gaussian_nodes, tabulate
 from tests.conftest import small_dict
+from tests.helpers import register_oracles
+
+register_oracles(["possibilistic", "bayes-true", "bayes-mid", "bayes-lo", "bayes-hi"])
 
 METHODS = ["possibilistic", "bayes-true", "bayes-mid", "bayes-lo", "bayes-hi"]
 
@@ -59,10 +66,16 @@ def test_incremental_summaries_match_full_recomputation(small, method):
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_numba_and_numpy_engines_fly_the_same_mission(small, method):
-    ra = fly(small, method, seed=5, steps=40, engine="numba")
-    rb = fly(small, method, seed=5, steps=40, engine="numpy")
-    assert ra.belief.engine == "numba" and rb.belief.engine == "numpy"
+def test_compiled_and_numpy_reference_fly_the_same_mission(small, method):
+    # the oracle belief runs the NumPy reference functions; same streams (same planner,
+    # same canonical sensing key), so the same mission up to rounding in the sums
+    from possearch.mission import run_mission
+    from possearch.seeding import streams
+
+    ra = fly(small, method, seed=5, steps=40)
+    s = streams(5, 0, method)
+    targets = place_targets(s.targets, small)
+    rb = run_mission(small, method + "-oracle", targets, s.sensing, steps=40)
     for c in STEP_COLUMNS:
         if c == "information":
             np.testing.assert_allclose(ra.columns[c], rb.columns[c], rtol=0, atol=1e-12)
@@ -75,8 +88,8 @@ def test_kernel_rewards_match_numpy_rewards(small):
     rng = np.random.default_rng(0)
     g: Grid = small.grid
     for method in METHODS:
-        fast = make_belief(small, method, "numba")
-        slow = make_belief(small, method, "numpy")
+        fast = make_belief(small, method)
+        slow = make_belief(small, method)
         # a random but valid state
         if fast.state.shape[0] == 1:
             fast.state[0] = rng.random(g.n_cells)
@@ -89,41 +102,41 @@ def test_kernel_rewards_match_numpy_rewards(small):
         ex = rng.uniform(0, g.width_m, 30)
         ey = rng.uniform(0, g.height_m, 30)
         adm = rng.random(30) < 0.8
-        a = fast.pose_rewards(g, ex, ey, adm, small.sensor.max_range_m)
-        b = slow.pose_rewards(g, ex, ey, adm, small.sensor.max_range_m)
+        a = fast.rewards_at(ex, ey, adm)
+        b = slow.reference_rewards(ex, ey, adm)
         np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-15, err_msg=method)
         assert np.all(a[~adm] == 0)
 
 
+@njit
+def _evaluate(form, ta, tb, r):
+    out = np.empty_like(r)
+    for i in range(r.size):
+        out[i] = curve_value(form, ta, tb, r[i])
+    return out
+
+
 def test_hermite_table_reproduces_eq18_to_rounding():
     c = GaussianCurve(3000.0, 800.0)
-    h, t = hermite_table(c, 10_000.0)
-    from numba import njit
-
-    from possearch.kernels import _curve
-
-    @njit
-    def ev(r):
-        out = np.empty_like(r)
-        for i in range(r.size):
-            out[i] = _curve(None, h, t, r[i])
-        return out
-
+    table = tabulate(c, 10_000.0)
+    assert isinstance(table.form, Hermite) and table.form.h == 800.0 / 500
     r = np.random.default_rng(0).uniform(0, 10_000, 20_000)
     # bound of the docstring: 1.4/384 (h/sigma)^4 = 5.8e-14, plus rounding
-    assert np.max(np.abs(ev(r) - gaussian_pd(r, 3000.0, 800.0))) < 1e-13
+    got = _evaluate(table.form, table.ta, table.tb, r)
+    assert np.max(np.abs(got - gaussian_pd(r, 3000.0, 800.0))) < 1e-13
+    # the one table builder: a two-function table holds each function's nodes exactly
+    form, t = hermite_table([gaussian_nodes(c), gaussian_nodes(c)], 1.6, 10_000.0)
+    np.testing.assert_array_equal(t[:, 0], t[:, 2])
+    np.testing.assert_array_equal(t[:, 0], gaussian_pd(np.arange(t.shape[0]) * 1.6, 3000, 800))
 
 
-def test_user_callable_curve_runs_on_numpy_path():
-    d = small_dict()
-    sc = from_dict(d)
-    b = make_belief(sc, "bayes-true")
-    assert b.engine == "numba"
-    b.pd = lambda r: np.exp(-np.asarray(r) / 2000.0)
-    b.use_engine("auto", sc.sensor.max_range_m)
-    assert b.engine == "numpy"
-    with pytest.raises(ValueError, match="no compiled form"):
-        b.use_engine("numba", sc.sensor.max_range_m)
+def test_user_callable_curve_is_sampled_for_the_compiled_path():
+    # any callable runs compiled: sampled at 100 001 ranges, linear in between; for a smooth
+    # curve the error is at most h^2/8 max|D''| = (0.1 m)^2/8 * 1/2000^2 ~ 3e-10
+    fn = lambda r: np.exp(-np.asarray(r) / 2000.0)  # noqa: E731
+    table = tabulate(fn, 10_000.0)
+    r = np.random.default_rng(1).uniform(0, 10_000, 5000)
+    assert np.max(np.abs(_evaluate(table.form, table.ta, table.tb, r) - fn(r))) < 1e-9
 
 
 def test_same_seed_same_mission_and_different_seed_differs(small):
@@ -174,33 +187,25 @@ def test_excursions_outside_a_tight_area_come_back(small):
 
 
 def test_streams_are_distinct_per_method_and_run():
-    a = streams(1, 0, "possibilistic")[1].random(3)
-    b = streams(1, 0, "bayes-true")[1].random(3)
-    c = streams(1, 1, "possibilistic")[1].random(3)
+    a = streams(1, 0, "possibilistic").sensing.random(3)
+    b = streams(1, 0, "bayes-true").sensing.random(3)
+    c = streams(1, 1, "possibilistic").sensing.random(3)
     assert not np.array_equal(a, b) and not np.array_equal(a, c)
 
 
 def test_kernel_table_interpolation_matches_numpy_interp():
-    from numba import njit
-
-    from possearch.kernels import _interp
+    from possearch.world.sensor import TableCurve
 
     t = np.array([[0.0, 1.0], [1000.0, 0.7], [2500.0, 0.2], [6000.0, 0.0]])
-
-    @njit
-    def ev(r):
-        out = np.empty_like(r)
-        for i in range(r.size):
-            out[i] = _interp(t, r[i])
-        return out
-
+    table = tabulate(TableCurve(tuple(t[:, 0]), tuple(t[:, 1])), 6000.0)
     r = np.concatenate(
         [
             [-5.0, 0.0, 1000.0, 2500.0, 6000.0, 9000.0],
             np.random.default_rng(0).uniform(0, 7000, 500),
         ]
     )
-    np.testing.assert_allclose(ev(r), np.interp(r, t[:, 0], t[:, 1]), rtol=0, atol=1e-15)
+    got = _evaluate(table.form, table.ta, table.tb, r)
+    np.testing.assert_allclose(got, np.interp(r, t[:, 0], t[:, 1]), rtol=0, atol=1e-15)
 
 
 def test_table_curves_run_compiled_and_match_numpy():
@@ -216,9 +221,12 @@ def test_table_curves_run_compiled_and_match_numpy():
         "pd": [0.9, 0.5, 0.05, 0.0],
     }
     sc = from_dict(d)
+    from possearch.mission import run_mission
+    from possearch.seeding import streams
+
     for method in METHODS:
-        ra = fly(sc, method, seed=5, steps=25, engine="numba")
-        rb = fly(sc, method, seed=5, steps=25, engine="numpy")
-        assert ra.belief.engine == "numba"
+        ra = fly(sc, method, seed=5, steps=25)
+        s = streams(5, 0, method)
+        rb = run_mission(sc, method + "-oracle", place_targets(s.targets, sc), s.sensing, steps=25)
         np.testing.assert_array_equal(ra.columns["turn_rate_rad_s"], rb.columns["turn_rate_rad_s"])
         np.testing.assert_allclose(ra.columns["ospa_m"], rb.columns["ospa_m"], rtol=1e-12)

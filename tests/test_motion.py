@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from possearch.motion import ActionSet, coordinated_turn
+from possearch.world.motion import ActionSet, coordinated_turn
 
 
 def test_quarter_turn_hand():

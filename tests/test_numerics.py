@@ -7,10 +7,10 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from possearch.experiment import fly
+from possearch.mission import fly
 from possearch.methods import make_belief
-from possearch.mission import STEP_COLUMNS
-from possearch.scenario import from_dict
+from possearch.records import STEP_COLUMNS
+from possearch.config.scenario import from_dict
 from tests.conftest import small_dict
 
 edge = st.sampled_from([0.0, 1e-12, 1e-3, 0.5, 1 - 1e-12, 1.0])
@@ -50,10 +50,9 @@ def extreme(draw):
 @given(
     sc=extreme(),
     method=st.sampled_from(["possibilistic", "bayes-true", "bayes-mid"]),
-    engine=st.sampled_from(["numba", "numpy"]),
 )
-def test_missions_stay_finite_at_the_limits(sc, method, engine):
-    res = fly(sc, method, seed=3, steps=12, engine=engine)
+def test_missions_stay_finite_at_the_limits(sc, method):
+    res = fly(sc, method, seed=3, steps=12)
     for c in STEP_COLUMNS:
         assert np.all(np.isfinite(res.columns[c])), c
     assert np.all(np.isfinite(res.belief.state))
@@ -66,10 +65,10 @@ def test_missions_stay_finite_at_the_limits(sc, method, engine):
 
 @settings(max_examples=30)
 @given(sc=extreme(), method=st.sampled_from(["possibilistic", "bayes-true", "bayes-lo"]))
-def test_rewards_finite_and_engines_agree_at_the_limits(sc, method):
+def test_rewards_finite_and_compiled_agrees_with_reference_at_the_limits(sc, method):
     g = sc.grid
     rng = np.random.default_rng(0)
-    a, b = make_belief(sc, method, "numba"), make_belief(sc, method, "numpy")
+    a, b = make_belief(sc, method), make_belief(sc, method)
     if a.state.shape[0] == 1:
         a.state[0] = rng.choice([0.0, 1e-300, 0.3, 1 - 1e-16, 1.0], g.n_cells)
     else:
@@ -81,7 +80,7 @@ def test_rewards_finite_and_engines_agree_at_the_limits(sc, method):
     ex = rng.uniform(0, g.width_m, 12)
     ey = rng.uniform(0, g.height_m, 12)
     adm = np.ones(12, dtype=bool)
-    ra = a.pose_rewards(g, ex, ey, adm, sc.sensor.max_range_m)
-    rb = b.pose_rewards(g, ex, ey, adm, sc.sensor.max_range_m)
+    ra = a.rewards_at(ex, ey, adm)
+    rb = b.reference_rewards(ex, ey, adm)
     assert np.all(np.isfinite(ra)) and np.all(np.isfinite(rb))
     np.testing.assert_allclose(ra, rb, rtol=1e-9, atol=1e-12)

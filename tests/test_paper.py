@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from possearch.presets import load_preset
+from possearch.config.scenario import load_preset
 from tests.helpers import cli
 
 

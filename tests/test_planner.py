@@ -2,7 +2,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from possearch.planner import choose_action
+from possearch.planning.base import choose_action
 
 
 def test_best_admissible_action_wins():
@@ -36,7 +36,7 @@ def test_no_admissible_action_falls_back_to_nearest_centre():
     st.data(),
 )
 def test_compiled_choice_is_the_same_rule(rewards, data):
-    from possearch import kernels
+    from possearch.planning import _kernels as kernels
 
     n = len(rewards)
     r = np.array(rewards)

@@ -9,7 +9,7 @@ from possearch.belief import (
     possibilistic_posterior,
     possibilistic_uncertainty,
 )
-from possearch.sensor import Band, GaussianCurve
+from possearch.world.sensor import Band, GaussianCurve
 
 edge = st.one_of(st.sampled_from([0.0, 1e-300, 1e-9, 0.5, 1 - 1e-9, 1.0]), st.floats(0, 1))
 
@@ -112,7 +112,7 @@ def test_reward_is_hypothesised_decrease_of_G():
     g_before = 1 - np.abs(pi1 - pi0).mean()
     pi1[cells], pi0[cells] = n1, n0
     g_after = 1 - np.abs(pi1 - pi0).mean()
-    got = m.rewards(np.zeros(5, dtype=np.int64), cells, ranges, 1)[0]
+    got = m.reward_of_scans([(cells, ranges)])  # the NumPy reference of the reward
     assert got == pytest.approx(g_before - g_after, rel=1e-12)
 
 

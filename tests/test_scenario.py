@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from possearch.errors import ConfigError
-from possearch.presets import PRESETS, load_preset, preset_dict
-from possearch.scenario import from_dict, loads_toml
+from possearch.config.presets import PRESETS, preset_dict
+from possearch.config.scenario import load_preset
+from possearch.config.scenario import from_dict, loads_toml
 
 
 def test_paper_preset_matches_spec_table():
@@ -103,10 +104,6 @@ def test_unknown_key_suggests_the_nearest():
         (lambda d: d["sensor"]["pd_a"].pop("sigma_m"), r"sensor\.pd_a\.sigma_m: missing"),
         (lambda d: d["sensor"]["pd_b"].update(sigma_m=0.0), r"sensor\.pd_b\.sigma_m: out of range"),
         (lambda d: d["search"].update(tau=2.0), r"search\.tau: probability outside"),
-        (
-            lambda d: d["search"].update(tau_by_method={"bayes-tru": 0.9}),
-            r"search\.tau_by_method\.bayes-tru: unknown method; did you mean 'bayes-true'\?",
-        ),
         (lambda d: d.pop("ospa"), r"ospa: missing"),
         (lambda d: d["area"].update(cell_size_m=1.0), r"area\.cell_size_m: too many cells"),
         (lambda d: d.update(area=5), r"area: wrong type"),
@@ -154,3 +151,14 @@ def test_bad_toml_syntax_is_a_config_error():
 def test_unknown_preset():
     with pytest.raises(ConfigError, match=r"preset: unknown preset; did you mean 'paper'\?"):
         loads_toml('preset = "papr"')
+
+
+def test_unknown_method_in_tau_by_method_is_refused_before_any_mission():
+    from possearch.methods import check_tau_keys
+
+    d = preset_dict("paper")
+    d["search"]["tau_by_method"] = {"bayes-tru": 0.9}
+    sc = from_dict(d)
+    with pytest.raises(ConfigError, match=r"search\.tau_by_method\.bayes-tru: unknown belief "
+                       r"model; did you mean 'bayes-true'\?"):
+        check_tau_keys(sc)

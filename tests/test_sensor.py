@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from possearch.grid import Grid
-from possearch.sensor import (
+from possearch.world.grid import Grid
+from possearch.world.sensor import (
     Band,
     GaussianCurve,
     SensorTruth,

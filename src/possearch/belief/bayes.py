@@ -11,7 +11,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.belief import _kernels as K
+from possearch.belief._kernels import BayesForm
 from possearch.belief.base import GridBelief, Params
 from possearch.world._tables import NO_ARRAY, Hermite, hermite_at_midnodes, hermite_table
 from possearch.world.grid import Grid
@@ -208,12 +208,12 @@ class BayesMap(GridBelief):
         n = grid.n_cells if isinstance(grid, Grid) else int(grid)
         super().__init__(grid, prior_state(n, prior), tau, zeta, max_range_m, altitude_m)
 
-    def kernel_form(self) -> tuple[K.BayesForm, NDArray, NDArray, NDArray]:
+    def kernel_form(self) -> tuple[BayesForm, NDArray, NDArray, NDArray]:
         combined = self.detection_model == "combined"
         f = self.false_alarm
         curve = tabulate(self.pd, self.max_range_m)
         reward = reward_table(self.pd, f, combined, self.max_range_m)
-        form = K.BayesForm(
+        form = BayesForm(
             curve.form,
             f,
             float(binary_entropy(np.array(f))),

@@ -10,7 +10,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.belief import _kernels as K
+from possearch.belief._kernels import PossForm
 from possearch.belief.base import GridBelief, Params
 from possearch.world._tables import (
     HERMITE_NODES_PER_SIGMA,
@@ -164,10 +164,10 @@ class PossibilisticMap(GridBelief):
         n = grid.n_cells if isinstance(grid, Grid) else int(grid)
         super().__init__(grid, prior_state(n, prior), tau, zeta, max_range_m, altitude_m)
 
-    def kernel_form(self) -> tuple[K.PossForm, NDArray, NDArray, NDArray]:
+    def kernel_form(self) -> tuple[PossForm, NDArray, NDArray, NDArray]:
         band = band_form(self.band, self.max_range_m)
         pair = pair_table(self.band, self.max_range_m)
-        form = K.PossForm(
+        form = PossForm(
             band.form,
             self.fa_lo,
             self.fa_hi,

@@ -8,7 +8,7 @@ computed by the library.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,9 +17,6 @@ from possearch.config.scenario import Scenario
 from possearch.stats import mean_band
 from possearch.world.grid import Grid
 from possearch.world.sensor import range_grid
-
-if TYPE_CHECKING:
-    from possearch.report.tables import ExperimentData
 
 COLOURS = {
     "possibilistic": "black",
@@ -202,14 +199,17 @@ def mission_figures(result: Any, scenario: Scenario, out: Path) -> list[str]:
 
 def animate(
     frames: list[NDArray[np.float32]],
-    poses: list[tuple[float, float]],
+    poses: list[NDArray[np.float64]],
     scenario: Scenario,
     targets: NDArray[np.float64],
     title: str,
     path: Path,
     fps: int = 10,
 ) -> None:
-    """A GIF of the presence map and the drone, one frame per step."""
+    """A GIF of the presence map and the drones, one frame per step.
+
+    ``poses[0]`` holds the start positions ``(n_drones, 2)``, ``poses[k]`` those after step k.
+    """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     plt = _plt()
@@ -217,24 +217,29 @@ def animate(
     fig, ax = plt.subplots(figsize=(6, 5.4))
     im = plot_map(ax, g, frames[0].astype(np.float64), title)
     ax.scatter(targets[:, 0] / 1e3, targets[:, 1] / 1e3, s=5, c="r", marker="s")
-    xy = np.asarray(poses) / 1e3
-    (trail,) = ax.plot([], [], "w-", lw=0.8)
-    (dot,) = ax.plot([], [], "wo", ms=4)
+    xy = np.asarray(poses, dtype=np.float64).reshape(len(poses), -1, 2) / 1e3
+    trails = [ax.plot([], [], "-", lw=0.8)[0] for _ in range(xy.shape[1])]
+    dots = [ax.plot([], [], "o", ms=4, color=t.get_color())[0] for t in trails]
 
     def draw(i: int):
         im.set_data(frames[i].reshape(g.ny, g.nx))
-        trail.set_data(xy[: i + 2, 0], xy[: i + 2, 1])
-        dot.set_data([xy[i + 1, 0]], [xy[i + 1, 1]])
+        for d, (trail, dot) in enumerate(zip(trails, dots, strict=True)):
+            trail.set_data(xy[: i + 2, d, 0], xy[: i + 2, d, 1])
+            dot.set_data([xy[i + 1, d, 0]], [xy[i + 1, d, 1]])
         ax.set_title(f"{title}, k = {i + 1}", fontsize=9)
-        return im, trail, dot
+        return [im, *trails, *dots]
 
     anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
     anim.save(str(path), writer=PillowWriter(fps=fps))
     plt.close(fig)
 
 
-def experiment_figures(data: ExperimentData, out: Path) -> None:
-    """``fig1_scenario.png``, ``fig2_pd.png`` and ``fig3_ospa.png`` of an experiment."""
+def experiment_figures(data: Any, out: Path) -> None:
+    """``fig1_scenario.png``, ``fig2_pd.png`` and ``fig3_ospa.png`` of an experiment.
+
+    ``data``: a :class:`possearch.report.tables.ExperimentData` (not imported here: the
+    report imports the figures, never the other way round).
+    """
     plt = _plt()
     sc = data.scenario
     run0 = data.runs[0]

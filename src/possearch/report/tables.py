@@ -19,6 +19,7 @@ from possearch.errors import ExperimentError
 from possearch.experiment.store import DB_NAME, IDENTITY_KEYS, Store
 from possearch.methods import tau_for
 from possearch.records import STEP_COLUMNS
+from possearch.report import plotting
 from possearch.stats import mean_band
 
 CHECKPOINTS = (50, 100, 150, 220)
@@ -315,8 +316,6 @@ def write_outputs(out: Path, figures: bool = True) -> list[str]:
         write_report(data, out / "report.md")
         written = ["mean_ospa.csv", "diff_ospa.csv", "steps.csv", "report.md"]
         if figures and data.runs:
-            from possearch import plotting
-
             if plotting.available():
                 plotting.experiment_figures(data, out)
                 written += ["fig1_scenario.png", "fig2_pd.png", "fig3_ospa.png"]
