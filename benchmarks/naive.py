@@ -16,10 +16,10 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.special import ndtr
 
-from possearch.methods import tau_for
-from possearch.seeding import streams
-from possearch.mission import place_targets, start_pose
 from possearch.config.scenario import Scenario
+from possearch.methods import tau_for
+from possearch.mission import place_targets, start_pose
+from possearch.seeding import streams
 from possearch.world.sensor import simulate_scan
 
 

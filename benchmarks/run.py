@@ -34,10 +34,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.naive import naive_mission  # noqa: E402
-from possearch.mission import fly  # noqa: E402
 from possearch.presets import preset_dict  # noqa: E402
+
+from benchmarks.naive import naive_mission  # noqa: E402
 from possearch.config.scenario import from_dict  # noqa: E402
+from possearch.mission import fly  # noqa: E402
 
 METHODS = ["possibilistic", "bayes-true", "bayes-mid"]
 

@@ -197,3 +197,45 @@ def test_progress_bar_on_a_terminal_and_one_line_otherwise(tmp_path):
     r = cli(*argv[3:], "--out", str(tmp_path / "pipe"))
     assert r.returncode == 0 and r.stderr == ""
     assert len(r.stdout.strip().splitlines()) == 1 and "9 runs computed" in r.stdout
+
+
+def test_greedy_suffix_runs_the_same_mission_from_the_cli(tmp_path):
+    cfg = write_small(tmp_path / "s.toml")
+    outs = []
+    for i, method in enumerate(("possibilistic", "possibilistic:greedy")):
+        out = tmp_path / f"r{i}"
+        r = cli("run", "--config", str(cfg), "--method", method, "--steps", "8", "--out",
+                str(out), "--no-figures", "--quiet")  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        outs.append((out / "steps.csv").read_bytes())
+    assert outs[0] == outs[1]
+
+
+def test_set_runs_fleets_masks_and_priors_end_to_end(tmp_path):
+    import numpy as np
+
+    mask = np.ones((18, 20), dtype=bool)
+    mask[9:, 10:] = False
+    np.save(tmp_path / "m.npy", mask)
+    cfg = write_small(tmp_path / "s.toml")
+    for i, sets in enumerate(
+        (["drone.count=2"], [f"area.mask_file={tmp_path / 'm.npy'}"], ["prior.hi=0.3"])
+    ):
+        out = tmp_path / f"o{i}"
+        args = [a for s in sets for a in ("--set", s)]
+        r = cli("run", "--config", str(cfg), *args, "--steps", "6", "--out", str(out))
+        assert r.returncode == 0, r.stderr
+        for name in ("steps.csv", "targets.csv", "summary.json", "scenario.png", "pd.png",
+                     "maps.png"):  # fmt: skip
+            assert (out / name).stat().st_size > 0, name
+        header = (out / "steps.csv").read_text().splitlines()[0].split(",")
+        assert header == list(STEP_COLUMNS)
+    rows = (tmp_path / "o0" / "steps.csv").read_text().splitlines()[1:]
+    assert [r.split(",")[1] for r in rows[:4]] == ["0", "1", "0", "1"]  # drone column
+
+
+def test_methods_lists_beliefs_and_planners():
+    r = cli("methods")
+    assert r.returncode == 0
+    assert "belief models" in r.stdout and "planners" in r.stdout
+    assert "bayes-true" in r.stdout and "greedy" in r.stdout

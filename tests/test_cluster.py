@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
+from possearch.config.scenario import from_dict
 from possearch.experiment.runner import run_experiment
 from possearch.methods import _BELIEFS, register_method
-from possearch.config.scenario import from_dict
 from tests.conftest import small_dict
 from tests.helpers import ROOT, cli, start_experiment, write_small
 from tests.test_experiment import _committed, dump
@@ -235,8 +235,8 @@ def test_missing_extra_gives_one_line(monkeypatch, tmp_path):
         return real(name, *a, **k)
 
     monkeypatch.setattr(builtins, "__import__", no_distributed)
-    from possearch.experiment.executors import check_scheduler
     from possearch.errors import PossearchError
+    from possearch.experiment.executors import check_scheduler
 
     with pytest.raises(PossearchError, match=r"pip install 'possearch\[cluster\]'"):
         check_scheduler("tcp://127.0.0.1:1")

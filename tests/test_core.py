@@ -236,7 +236,7 @@ def test_bad_masks_and_priors_are_refused_in_one_line(tmp_path):
         from_dict(d)
 
 
-# -- fleets -----------------------------------------------------------------------------------------
+# -- fleets ---------------------------------------------------------------------------------
 def test_two_drone_mission_equals_its_scans_applied_in_drone_order():
     # sequential greedy: every scan updates the shared map before the next drone plans;
     # replaying the logged scans on a fresh map, in (step, drone) order, gives the same map
@@ -301,7 +301,7 @@ def test_fleet_start_poses_are_validated():
             from_dict(d)
 
 
-# -- overrides --------------------------------------------------------------------------------------
+# -- overrides ------------------------------------------------------------------------------
 def test_set_overrides_are_validated_like_a_file_and_kind_replaces_the_table():
     sc = load_config("paper", sets=["sensor.false_alarm=0.001", "drone.count=2"])
     assert sc.sensor.false_alarm == 0.001 and sc.drone.count == 2
@@ -373,7 +373,7 @@ def test_the_package_has_no_import_cycle():
         state[node] = 1
         for nxt in sorted(graph[node]):
             if state.get(nxt) == 1:
-                cycle = trail[trail.index(nxt):] + [nxt] if nxt in trail else [node, nxt]
+                cycle = trail[trail.index(nxt) :] + [nxt] if nxt in trail else [node, nxt]
                 raise AssertionError("import cycle: " + " -> ".join(cycle))
             if nxt not in state:
                 visit(nxt, [*trail, nxt])

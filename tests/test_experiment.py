@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from possearch.config.scenario import from_dict
 from possearch.errors import ExperimentError
 from possearch.experiment.runner import run_experiment
 from possearch.report.tables import write_outputs
 from possearch.stats import mean_band
-from possearch.config.scenario import from_dict
 from tests.conftest import small_dict
 from tests.helpers import cli, start_experiment, write_small
 

@@ -2,16 +2,14 @@ import numpy as np
 import pytest
 from numba import njit
 
-from possearch.mission import fly
-from possearch.seeding import streams
-from possearch.world.grid import Grid
-from possearch.methods import make_belief, method_names
-from possearch.mission import place_targets
-from possearch.records import STEP_COLUMNS
 from possearch.config.scenario import from_dict
-from possearch.world.sensor import GaussianCurve, gaussian_pd
+from possearch.methods import make_belief, method_names
+from possearch.mission import fly, place_targets
+from possearch.records import STEP_COLUMNS
+from possearch.seeding import streams
 from possearch.world._tables import Hermite, curve_value, hermite_table
-from possearch.world.sensor import gaussian_nodes, tabulate
+from possearch.world.grid import Grid
+from possearch.world.sensor import GaussianCurve, gaussian_nodes, gaussian_pd, tabulate
 from tests.conftest import small_dict
 from tests.helpers import register_oracles
 

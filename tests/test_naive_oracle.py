@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from benchmarks.naive import naive_mission
-from possearch.mission import fly
 from possearch.config.scenario import load_preset
+from possearch.mission import fly
 
 METHODS = ["possibilistic", "bayes-true", "bayes-mid", "bayes-lo", "bayes-hi"]
 

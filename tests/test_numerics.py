@@ -7,10 +7,10 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from possearch.mission import fly
-from possearch.methods import make_belief
-from possearch.records import STEP_COLUMNS
 from possearch.config.scenario import from_dict
+from possearch.methods import make_belief
+from possearch.mission import fly
+from possearch.records import STEP_COLUMNS
 from tests.conftest import small_dict
 
 edge = st.sampled_from([0.0, 1e-12, 1e-3, 0.5, 1 - 1e-12, 1.0])

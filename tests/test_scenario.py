@@ -3,10 +3,9 @@ import copy
 import numpy as np
 import pytest
 
-from possearch.errors import ConfigError
 from possearch.config.presets import PRESETS, preset_dict
-from possearch.config.scenario import load_preset
-from possearch.config.scenario import from_dict, loads_toml
+from possearch.config.scenario import from_dict, load_preset, loads_toml
+from possearch.errors import ConfigError
 
 
 def test_paper_preset_matches_spec_table():
@@ -159,6 +158,9 @@ def test_unknown_method_in_tau_by_method_is_refused_before_any_mission():
     d = preset_dict("paper")
     d["search"]["tau_by_method"] = {"bayes-tru": 0.9}
     sc = from_dict(d)
-    with pytest.raises(ConfigError, match=r"search\.tau_by_method\.bayes-tru: unknown belief "
-                       r"model; did you mean 'bayes-true'\?"):
+    with pytest.raises(
+        ConfigError,
+        match=r"search\.tau_by_method\.bayes-tru: unknown belief "
+        r"model; did you mean 'bayes-true'\?",
+    ):
         check_tau_keys(sc)

@@ -184,8 +184,18 @@ def run_mission(
             clock[i] += duration
             heading = (float(sth[-1]) + math.pi) % (2.0 * math.pi) - math.pi
             drone_rows.append(
-                (k, i, float(clock[i]), poses[i, 0], poses[i, 1], heading, omega, duration,
-                 n_reports, plan.evaluations)
+                (
+                    k,
+                    i,
+                    float(clock[i]),
+                    poses[i, 0],
+                    poses[i, 1],
+                    heading,
+                    omega,
+                    duration,
+                    n_reports,
+                    plan.evaluations,
+                )
             )
         n_est = len(tracker.cells)
         fleet = (

@@ -27,9 +27,7 @@ def mean_band(values: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
     return mean, mean - half, mean + half
 
 
-def paired_band(
-    a: NDArray[np.float64], b: NDArray[np.float64]
-) -> tuple[NDArray, NDArray, NDArray]:
+def paired_band(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
     """Mean and 95 % band of ``a - b`` paired over runs (same targets in row i)."""
     return mean_band(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64))
 

@@ -86,9 +86,7 @@ def _entropy_slope(d: NDArray[np.float64]) -> NDArray[np.float64]:
     """``dh/dd = log2((1 - d) / d)``, 0 at the ends (where h is not differentiable)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         inside = (d > 0) & (d < 1)
-        return np.where(
-            inside, np.log2(np.where(d < 1, 1 - d, 1.0) / np.where(d > 0, d, 1.0)), 0.0
-        )
+        return np.where(inside, np.log2(np.where(d < 1, 1 - d, 1.0) / np.where(d > 0, d, 1.0)), 0.0)
 
 
 def _smooth_parts(pd: Curve, max_range_m: float):

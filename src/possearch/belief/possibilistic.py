@@ -168,7 +168,7 @@ class PossibilisticMap(GridBelief):
         band = band_form(self.band, self.max_range_m)
         pair = pair_table(self.band, self.max_range_m)
         form = PossForm(
-            band.form,
+            band.form,  # type: ignore[arg-type]  # a Mix, by construction
             self.fa_lo,
             self.fa_hi,
             self.f1,

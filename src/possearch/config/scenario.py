@@ -25,8 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 import tomli_w
+from numpy.typing import NDArray
 
 from possearch.config.overrides import MAX_DEPTH, merge, sets_to_dict
 from possearch.config.presets import preset_dict
@@ -471,7 +471,9 @@ class Scenario:
                 f"<= {min(g.width_m, g.height_m) / 2:g}",
             )
         for (cells, n), corner in zip(
-            world_targets.corner_regions(g, t.corner_m, t.count), ("north-west", "south-east")
+            world_targets.corner_regions(g, t.corner_m, t.count),
+            ("north-west", "south-east"),
+            strict=True,
         ):
             if n > cells.size:
                 raise ConfigError(

@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sqlite3
 import subprocess
 import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-import sqlite3
 from pathlib import Path
 
-from possearch.version import __version__
 from possearch.config.scenario import Scenario
 from possearch.errors import ExperimentError
 from possearch.experiment.executors import make_executor
@@ -24,6 +23,7 @@ from possearch.experiment.store import DB_NAME, SCHEMA_VERSION, Store, creating_
 from possearch.methods import check_tau_keys, parse_methods
 from possearch.mission import fly
 from possearch.records import RunRecord, Task, TaskFailure, record_from_result
+from possearch.version import __version__
 
 DEFAULT_METHODS = ("possibilistic", "bayes-true", "bayes-mid")
 
@@ -168,9 +168,7 @@ def run_experiment(
         if tasks:
             executor = make_executor(workers, scheduler)
             try:
-                for i, res in enumerate(
-                    executor.map_unordered(safe_task, tasks, scenario), 1
-                ):
+                for i, res in enumerate(executor.map_unordered(safe_task, tasks, scenario), 1):
                     if isinstance(res, TaskFailure):
                         outcome.failures.append(res)
                         if on_failure:

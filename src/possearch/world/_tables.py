@@ -15,8 +15,9 @@ records hold no arrays.
   the mixture family of SPEC §10.4.
 
 :func:`curve_value` evaluates any form and :func:`band_bounds` gives ``(lo, hi)`` of a
-:class:`Mix`, both given the form's arrays. :func:`cell_probability` is the cell-level probability of a report
-``D + F (1 - D)`` (SPEC §2.4), the one compiled definition every kernel calls.
+:class:`Mix`, both given the form's arrays. :func:`cell_probability` is the cell-level
+probability of a report ``D + F (1 - D)`` (SPEC §2.4), the one compiled definition every
+kernel calls.
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ def hermite_table(
     n = int(math.ceil(max_range_m / h)) + 2
     if n > MAX_TABLE:
         raise OverflowError(f"a table of {n} nodes is too large")
-    r = np.arange(n) * h
+    r = np.arange(n, dtype=np.float64) * h
     table = np.empty((n, 2 * len(functions)))
     for j, fn in enumerate(functions):
         value, slope = fn(r)

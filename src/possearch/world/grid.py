@@ -104,9 +104,7 @@ class Grid:
         cells = np.where(inside, iy * self.nx + ix, -1.0)
         return cells.astype(np.int64)
 
-    def active_cell_of(
-        self, x: NDArray[np.float64], y: NDArray[np.float64]
-    ) -> NDArray[np.int64]:
+    def active_cell_of(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.int64]:
         """:meth:`cell_of`, with -1 also for points in inactive cells (reports dropped)."""
         cells = self.cell_of(x, y)
         ok = cells >= 0

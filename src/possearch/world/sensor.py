@@ -12,8 +12,8 @@ evaluated (the sensing area never reaches past ``max_range``), not inside the cu
 
 from __future__ import annotations
 
-from collections.abc import Callable
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
+from possearch.world._geometry import disk as compiled_disk
 from possearch.world._scan import TruthForm, scan_reports
 from possearch.world._tables import (
     HERMITE_NODES_PER_SIGMA,
@@ -30,7 +31,6 @@ from possearch.world._tables import (
     Mix,
     hermite_table,
 )
-from possearch.world._geometry import disk as compiled_disk
 from possearch.world.grid import Grid
 
 Curve = Callable[[NDArray[np.float64]], NDArray[np.float64]]
@@ -228,7 +228,7 @@ def _tabulate(curve: Curve, max_range_m: float) -> CurveTable:
     if pair is not None:
         a, b, w = pair
         sa, sb = _single(a, max_range_m), _single(b, max_range_m)
-        return CurveTable(Mix(sa.form, sb.form, w), sa.ta, sb.ta)
+        return CurveTable(Mix(sa.form, sb.form, w), sa.ta, sb.ta)  # type: ignore[arg-type]
     return _single(curve, max_range_m)
 
 
