@@ -32,9 +32,10 @@ lint: venv
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/mypy src
 
-## bench: the benchmark table of issue 6 (see README)
+## bench: the benchmark table (see README), then 0.1 and HEAD side by side
 bench: venv
 	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/compare_versions.py
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -47,8 +47,10 @@ def main(old_db: str, new_db: str) -> None:
     for m in sorted({k[0] for k in old}):
         fo = np.mean([old[k][-1, 5] for k in old if k[0] == m])
         fn = np.mean([new[k][-1, 5] for k in new if k[0] == m])
-        print(f"{m}: final mean OSPA {fo / 1e3:.3f} km (0.1) -> {fn / 1e3:.3f} km (0.2), "
-              f"change {(fn - fo) / 1e3:+.3f} km")
+        print(
+            f"{m}: final mean OSPA {fo / 1e3:.3f} km (0.1) -> {fn / 1e3:.3f} km (0.2), "
+            f"change {(fn - fo) / 1e3:+.3f} km"
+        )
 
 
 if __name__ == "__main__":

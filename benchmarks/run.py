@@ -34,9 +34,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from possearch.presets import preset_dict  # noqa: E402
 
 from benchmarks.naive import naive_mission  # noqa: E402
+from possearch.config.presets import preset_dict  # noqa: E402
 from possearch.config.scenario import from_dict  # noqa: E402
 from possearch.mission import fly  # noqa: E402
 
@@ -51,11 +51,11 @@ def big_scenario(cells: int = 1000):
     return from_dict(d)
 
 
-def time_missions(sc, method: str, steps: int, repeats: int, engine: str = "auto") -> list[float]:
+def time_missions(sc, method: str, steps: int, repeats: int) -> list[float]:
     out = []
     for seed in range(repeats):
         t = time.perf_counter()
-        fly(sc, method, seed + 1, steps=steps, stop_epsilon=0.0, engine=engine)
+        fly(sc, method, seed + 1, steps=steps, stop_epsilon=0.0)
         out.append(time.perf_counter() - t)
     return out
 

@@ -144,16 +144,14 @@ class GridBelief(ABC):
     def rewards_at(
         self, ex: NDArray[np.float64], ey: NDArray[np.float64], admissible: NDArray[np.bool_]
     ) -> NDArray[np.float64]:
-        """Reward of one scan at each end pose ``(ex[a], ey[a])``; 0 where not admissible."""
+        """Reward of one scan at each end pose ``(ex[a], ey[a])``; 0 where not admissible.
+
+        ``ex, ey``: float64 arrays, ``admissible``: a bool array, all of one length.
+        """
+        form, ta, tb, tt = self.form
+        g = self.grid.form
         sums = pose_rewards(
-            *self.form,
-            self.state,
-            self.grid.form,
-            self.max_range_m,
-            self.altitude_m,
-            np.ascontiguousarray(ex, dtype=np.float64),
-            np.ascontiguousarray(ey, dtype=np.float64),
-            np.ascontiguousarray(admissible, dtype=np.bool_),
+            form, ta, tb, tt, self.state, g, self.max_range_m, self.altitude_m, ex, ey, admissible
         )
         return sums / self.n_active
 

@@ -207,13 +207,16 @@ class Store:
             out.setdefault(int(d), []).append((x, y))
         return {d: np.asarray(v, dtype=np.float64) for d, v in out.items()}
 
-    def metrics(self, method: str, runs: list[int], steps: int) -> dict[str, np.ndarray]:
+    def metrics(
+        self, method: str, runs: list[int], steps: int, columns: Iterable[str] | None = None
+    ) -> dict[str, np.ndarray]:
         """Every per-step column of one method as ``(len(runs), steps)`` arrays, from drone
         0's rows (the fleet columns are the same in every drone's row of a step).
 
         Missing (run, k) cells are NaN.
         """
-        cols = [c for c in STEP_COLUMNS if c not in ("k", "drone")]
+        wanted = set(columns) if columns is not None else set(STEP_COLUMNS)
+        cols = [c for c in STEP_COLUMNS if c not in ("k", "drone") and c in wanted]
         rows = self.conn.execute(
             f"SELECT run, k, {', '.join(cols)} FROM steps WHERE method = ? AND drone = 0 "
             "ORDER BY run, k",

@@ -234,14 +234,8 @@ def animate(
     plt.close(fig)
 
 
-def experiment_figures(data: Any, out: Path) -> None:
-    """``fig1_scenario.png``, ``fig2_pd.png`` and ``fig3_ospa.png`` of an experiment.
-
-    ``data``: a :class:`possearch.report.tables.ExperimentData` (not imported here: the
-    report imports the figures, never the other way round).
-    """
-    plt = _plt()
-    sc = data.scenario
+def experiment_paths(data: Any) -> dict[str, NDArray[np.float64]]:
+    """Every drone's path in the first paired run, per method (start, then end poses)."""
     run0 = data.runs[0]
     rows = {r["method"]: r for r in data.run_rows if r["run"] == run0}
     paths = {}
@@ -250,6 +244,20 @@ def experiment_figures(data: Any, out: Path) -> None:
         for d, xy in data.store.positions(m, run0).items():
             name = m if starts.shape[0] == 1 else f"{m} drone {d}"
             paths[name] = np.vstack([starts[d, :2], xy])
+    return paths
+
+
+def experiment_figures(data: Any, paths: dict[str, NDArray[np.float64]], out: Path) -> None:
+    """``fig1_scenario.png``, ``fig2_pd.png`` and ``fig3_ospa.png`` of an experiment.
+
+    ``data``: a :class:`possearch.report.tables.ExperimentData` (not imported here: the
+    report imports the figures, never the other way round); ``paths`` from
+    :func:`experiment_paths`. Reads no database.
+    """
+    plt = _plt()
+    sc = data.scenario
+    run0 = data.runs[0]
+    rows = {r["method"]: r for r in data.run_rows if r["run"] == run0}
     fig, ax = plt.subplots(figsize=(7, 6.3))
     plot_scenario(ax, sc, rows[data.methods[0]]["targets"], paths)
     ax.set_title(f"{sc.name}: run {run0}, end poses of each step")

@@ -7,7 +7,11 @@ matplotlib version). Confidence bands are ``mean +- t(0.975, n-1) s / sqrt(n)`` 
 
 from __future__ import annotations
 
+import csv
 import itertools
+import multiprocessing
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +27,8 @@ from possearch.report import plotting
 from possearch.stats import mean_band
 
 CHECKPOINTS = (50, 100, 150, 220)
+#: the per-step columns the report reads
+REPORTED = ("ospa_m", "true_positives", "false_positives", "targets_detected")
 
 
 @dataclass
@@ -66,7 +72,7 @@ def load(out: Path) -> ExperimentData:
                 f"{out}: run {r['run']} of {r['method']} has {r['n_steps']} steps, "
                 f"the experiment {steps}"
             )
-    metric = {m: store.metrics(m, runs, steps) for m in methods}
+    metric = {m: store.metrics(m, runs, steps, REPORTED) for m in methods}
     return ExperimentData(scenario, meta, methods, runs, steps, metric, rows, store)
 
 
@@ -99,10 +105,12 @@ def write_diff_ospa(data: ExperimentData, path: Path) -> None:
 
 
 def write_steps(data: ExperimentData, path: Path) -> None:
-    # str() of a float is its shortest round-trip repr: the values read back exactly
+    # the csv module writes a float as str(), its shortest round-trip repr: the values read
+    # back exactly (and it does so in C, 3x faster than joining in Python)
     with open(path, "w", encoding="utf-8", newline="") as fh:
-        fh.write(",".join(["method", "run", *STEP_COLUMNS]) + "\n")
-        fh.writelines(",".join(map(str, row)) + "\n" for row in data.store.steps())
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(["method", "run", *STEP_COLUMNS])
+        w.writerows(data.store.steps())
 
 
 def checkpoints(steps: int) -> list[int]:
@@ -310,17 +318,54 @@ def write_outputs(out: Path, figures: bool = True) -> list[str]:
     """
     data = load(out)
     try:
+        drawing = None
+        figure_names = ["fig1_scenario.png", "fig2_pd.png", "fig3_ospa.png"]
+        skipped = figures and data.runs and not plotting.available()
+        if figures and data.runs and not skipped:
+            drawing = _draw_beside(data, out)
         write_mean_ospa(data, out / "mean_ospa.csv")
         write_diff_ospa(data, out / "diff_ospa.csv")
         write_steps(data, out / "steps.csv")
         write_report(data, out / "report.md")
         written = ["mean_ospa.csv", "diff_ospa.csv", "steps.csv", "report.md"]
-        if figures and data.runs:
-            if plotting.available():
-                plotting.experiment_figures(data, out)
-                written += ["fig1_scenario.png", "fig2_pd.png", "fig3_ospa.png"]
-            else:
-                written.append("(figures skipped: pip install 'possearch[plot]')")
+        if drawing is not None:
+            _wait(drawing)
+            written += figure_names
+        if skipped:
+            written.append("(figures skipped: pip install 'possearch[plot]')")
         return written
     finally:
         data.store.close()
+
+
+def _draw_beside(data: ExperimentData, out: Path) -> multiprocessing.Process | None:
+    """Draw the figures in a forked process while this one writes the tables.
+
+    The figures need only arrays the parent has already read (no database connection is
+    used across the fork), so on two cores the report costs about what its slower half
+    costs. Without ``fork`` (not Linux) they are drawn here, in turn.
+    """
+    paths = plotting.experiment_paths(data)
+    if "fork" not in multiprocessing.get_all_start_methods():
+        plotting.experiment_figures(data, paths, out)
+        return None
+    proc = multiprocessing.get_context("fork").Process(
+        target=_figures_child, args=(data, paths, out), daemon=True
+    )
+    proc.start()
+    return proc
+
+
+def _figures_child(data: ExperimentData, paths: dict, out: Path) -> None:
+    try:
+        plotting.experiment_figures(data, paths, out)
+    except BaseException as exc:  # noqa: BLE001 - reported by the parent, in one line
+        sys.stderr.write(f"error: figures: {' '.join(str(exc).split())}\n")
+        os._exit(1)
+    os._exit(0)
+
+
+def _wait(proc: multiprocessing.Process) -> None:
+    proc.join()
+    if proc.exitcode != 0:
+        raise ExperimentError(f"drawing the figures failed (exit {proc.exitcode})")

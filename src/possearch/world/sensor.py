@@ -16,6 +16,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -314,8 +315,7 @@ class Simulator:
         return Scan(fov_cells, fov_ranges, reports, detected)
 
 
-@dataclass(frozen=True)
-class Scan:
+class Scan(NamedTuple):
     """One simulated scan: the measurement set and what the simulator knows about it.
 
     Attributes
