@@ -14,6 +14,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -338,7 +339,7 @@ def write_outputs(out: Path, figures: bool = True) -> list[str]:
         data.store.close()
 
 
-def _draw_beside(data: ExperimentData, out: Path) -> multiprocessing.Process | None:
+def _draw_beside(data: ExperimentData, out: Path) -> Any:
     """Draw the figures in a forked process while this one writes the tables.
 
     The figures need only arrays the parent has already read (no database connection is
@@ -365,7 +366,7 @@ def _figures_child(data: ExperimentData, paths: dict, out: Path) -> None:
     os._exit(0)
 
 
-def _wait(proc: multiprocessing.Process) -> None:
+def _wait(proc: Any) -> None:
     proc.join()
     if proc.exitcode != 0:
         raise ExperimentError(f"drawing the figures failed (exit {proc.exitcode})")
