@@ -49,3 +49,16 @@ def test_zero_only_for_equal_sets():
     assert ospa(x, x[::-1], 10.0) == 0.0
     assert ospa(x, x + 1e-3, 10.0) > 0.0
     assert ospa(x, x[:1], 10.0) > 0.0
+
+
+def test_compiled_costs_match_the_numpy_reference():
+    from possearch.metrics import _costs, _costs_numpy
+
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(0, 3, (7, 2)), rng.uniform(0, 3, (5, 2))
+    for order in (1.0, 2.0, 3.5):
+        a = _costs(x, y, 1.0, order)
+        b = _costs_numpy(x, y, 1.0, order)
+        np.testing.assert_allclose(a[0], b[0], rtol=1e-14, atol=0)
+        np.testing.assert_array_equal(a[1], b[1])
+        np.testing.assert_array_equal(a[2], b[2])

@@ -1,7 +1,9 @@
 """Command line: parse, build a config, call the library, write files. No science here.
 
 Every user error prints one line ``error: <key>: <what> (got <value>; expected <rule>)``
-and exits with code 2.
+and exits with code 2. Each command imports what it needs when it runs, so that
+``possearch presets`` or ``--help`` do not load numba and the kernels (startup time, not
+import cycles: the package has none, ``tests/test_core.py`` checks).
 """
 
 from __future__ import annotations

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import math
+from itertools import permutations
+
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
@@ -31,7 +35,7 @@ def ospa(
     big = max(m, n)
     if m == 0 or n == 0:
         return float(cutoff)
-    cost, near_r, near_c = _costs(x / cutoff, y / cutoff, 1.0, order)
+    cost, near_r, near_c = _costs(x / cutoff, y / cutoff, 1.0, float(order))
     total = 0.0
     paired = 0
     if near_r.any():
@@ -56,23 +60,33 @@ def _costs_numpy(
     return cost, near.any(axis=1), near.any(axis=0)
 
 
-def _costs(
-    x: NDArray[np.float64], y: NDArray[np.float64], cutoff: float, order: float
-) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
-    """Cost matrix and near rows/columns: the compiled kernel when numba is there."""
-    try:
-        from possearch.kernels import ospa_costs
-    except ImportError:  # pragma: no cover - numba is a dependency; kept for the NumPy path
-        return _costs_numpy(x, y, cutoff, order)
-    return ospa_costs(x, y, float(cutoff), float(order))
+@njit(cache=True)
+def _costs(x, y, cutoff, order):
+    """``min(c, |x_i - y_j|)**p`` for all pairs, and which rows / columns have an entry below
+    ``c**p``: the compiled twin of :func:`_costs_numpy`."""
+    m = x.shape[0]
+    n = y.shape[0]
+    cost = np.empty((m, n))
+    cp = cutoff**order
+    near_r = np.zeros(m, dtype=np.bool_)
+    near_c = np.zeros(n, dtype=np.bool_)
+    for i in range(m):
+        for j in range(n):
+            dx = x[i, 0] - y[j, 0]
+            dy = x[i, 1] - y[j, 1]
+            d = min(cutoff, math.sqrt(dx * dx + dy * dy))
+            v = d if order == 1.0 else d**order
+            cost[i, j] = v
+            if v < cp:
+                near_r[i] = True
+                near_c[j] = True
+    return cost, near_r, near_c
 
 
 def ospa_bruteforce(
     x: NDArray[np.float64], y: NDArray[np.float64], cutoff: float, order: float = 1.0
 ) -> float:
     """OSPA by enumerating every assignment (an oracle for sets of up to ~7 points)."""
-    from itertools import permutations
-
     x = np.asarray(x, dtype=np.float64).reshape(-1, 2)
     y = np.asarray(y, dtype=np.float64).reshape(-1, 2)
     if x.shape[0] > y.shape[0]:

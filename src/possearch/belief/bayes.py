@@ -133,7 +133,7 @@ def reward_table(
     def detection(r):
         dd = sum(w * n(r)[0] for w, n in zip(weights, nodes, strict=True))
         ds = sum(w * n(r)[1] for w, n in zip(weights, nodes, strict=True))
-        return dd + f * (1.0 - dd), (1.0 - f) * ds
+        return cell_detection(dd, f, "combined"), (1.0 - f) * ds
 
     def entropy(r):
         d, slope = detection(r)
