@@ -14,7 +14,7 @@ are all kept incrementally.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +25,7 @@ from possearch.config.scenario import Scenario
 from possearch.methods import check_tau_keys, make_belief, make_planner, parse_method
 from possearch.planning.base import Planner, PlanView
 from possearch.records import INT_COLUMNS, STEP_COLUMNS, MissionResult, Pose
-from possearch.seeding import streams
+from possearch.seeding import drone_sensing, streams
 from possearch.world import targets as world_targets
 from possearch.world.grid import Grid
 from possearch.world.motion import coordinated_turn
@@ -105,7 +105,7 @@ def run_mission(
     scenario: Scenario,
     method: str,
     targets: NDArray[np.float64],
-    rng: np.random.Generator,
+    rng: np.random.Generator | Sequence[np.random.Generator],
     starts: NDArray[np.float64] | Pose | None = None,
     steps: int | None = None,
     planner: Planner | None = None,
@@ -117,7 +117,8 @@ def run_mission(
 
     Parameters
     ----------
-    rng : the sensing stream (detections, noise, false alarms)
+    rng : the sensing stream (detections, noise, false alarms): one per drone, or one
+        generator for drone 0 from which the other drones' streams are spawned
     starts : ``(n_drones, 3)`` start poses (default: the configured ones, no jitter); a
         :class:`Pose` for one drone
     steps : number of decision steps (default ``search.max_steps``)
@@ -133,7 +134,8 @@ def run_mission(
     speed = scenario.drone.speed_mps
     belief = make_belief(scenario, m)
     planner = planner or make_planner(scenario, m)
-    planner_rng = planner_rng or np.random.default_rng(0)
+    if planner_rng is None:
+        planner_rng = np.random.default_rng(0)
     simulator = Simulator(grid, scenario.truth)
     if starts is None:
         starts = scenario.start_poses()
@@ -142,6 +144,19 @@ def run_mission(
     poses = np.array(starts, dtype=np.float64).reshape(-1, 3)
     start_copy = poses.copy()
     n_drones = poses.shape[0]
+    if isinstance(rng, np.random.Generator):
+        rngs = [rng, *rng.spawn(n_drones - 1)] if n_drones > 1 else [rng]
+    else:
+        rngs = list(rng)
+    if len(rngs) != n_drones:
+        raise ValueError(f"{len(rngs)} sensing streams for {n_drones} drones")
+    fleet = scenario.fleet
+    # independent coordination: each drone plans on a map of its own scans (SPEC §10.5)
+    own = (
+        [make_belief(scenario, m) for _ in range(n_drones)]
+        if fleet.coordination == "independent" and n_drones > 1
+        else None
+    )
     k_max = steps if steps is not None else scenario.search.max_steps
     eps = scenario.search.stop_epsilon if stop_epsilon is None else stop_epsilon
     tracker = EstimateTracker(grid, targets, scenario.ospa.cutoff_m, scenario.ospa.order)
@@ -158,7 +173,16 @@ def run_mission(
         for i in range(n_drones):
             view_poses = poses.copy()
             view_poses.flags.writeable = False
-            view = PlanView(grid, view_poses, i, speed, actions, belief, tie)
+            view = PlanView(
+                grid,
+                view_poses,
+                i,
+                speed,
+                actions,
+                belief if own is None else own[i],
+                tie,
+                fleet.min_separation_m,
+            )
             plan = planner.plan(view, planner_rng)
             a = plan.action
             x, y, th = (float(v) for v in poses[i])
@@ -172,13 +196,15 @@ def run_mission(
             n_reports = 0
             for j in range(sx.shape[0]):
                 px, py = float(sx[j]), float(sy[j])
-                scan = simulator.scan(rng, px, py, targets)
+                scan = simulator.scan(rngs[i], px, py, targets)
                 detected |= scan.detected
                 n_reports += scan.report_cells.size
                 flipped, now = belief.update_reports(
                     scan.fov_cells, scan.fov_ranges, scan.report_cells
                 )
                 tracker.apply(flipped, now)
+                if own is not None:
+                    own[i].update_reports(scan.fov_cells, scan.fov_ranges, scan.report_cells)
                 paths[i].append((px, py))
             poses[i] = (float(sx[-1]), float(sy[-1]), float(sth[-1]))
             clock[i] += duration
@@ -198,7 +224,7 @@ def run_mission(
                 )
             )
         n_est = len(tracker.cells)
-        fleet = (
+        fleet_row = (
             n_est,
             tracker.tp,
             n_est - tracker.tp,
@@ -206,8 +232,9 @@ def run_mission(
             belief.information,
             tracker.ospa,
             belief.impossible,
+            float(clock.max()),
         )
-        records.extend(row + fleet for row in drone_rows)
+        records.extend(row + fleet_row for row in drone_rows)
         if on_step is not None:
             on_step(k, belief, poses.copy())
         if eps > 0 and info_before - belief.information < eps:
@@ -230,6 +257,7 @@ def fly(
     s = streams(seed, run, name)
     targets = place_targets(s.targets, scenario)
     starts = start_poses(scenario, s.jitter)
+    sensing = [s.sensing] + [drone_sensing(seed, run, name, d) for d in range(1, len(starts))]
     return run_mission(
-        scenario, name, targets, s.sensing, starts=starts, steps=steps, planner_rng=s.planner, **kw
+        scenario, name, targets, sensing, starts=starts, steps=steps, planner_rng=s.planner, **kw
     )

@@ -27,7 +27,8 @@ DRONE_COLUMNS: tuple[str, ...] = (
     "n_reports",
     "planner_evaluations",
 )
-#: columns computed once per step for the whole fleet (SPEC §6)
+#: columns computed once per step for the whole fleet (SPEC §6); ``elapsed_s`` is the
+#: fleet's clock: the largest of the drones' flight times after the step
 FLEET_COLUMNS: tuple[str, ...] = (
     "n_estimates",
     "true_positives",
@@ -36,6 +37,7 @@ FLEET_COLUMNS: tuple[str, ...] = (
     "information",
     "ospa_m",
     "impossible",
+    "elapsed_s",
 )
 #: per-step columns, in output order
 STEP_COLUMNS: tuple[str, ...] = ("k", "drone", *DRONE_COLUMNS, *FLEET_COLUMNS)

@@ -9,6 +9,10 @@ Run ``i`` of seed ``S`` draws
 - its start jitter from ``SeedSequence(S, spawn_key=(i, 2))``: the same for every method;
 - its planner's choices from ``SeedSequence(S, spawn_key=(i, 3, crc32(method)))``.
 
+In a fleet, drone 0 senses from the stream above and drone d > 0 from ``(i, 1,
+crc32(method), d)``: each drone's detections and false alarms are its own stream, so what
+one drone sees does not depend on how many cells another drone's scans drew.
+
 ``method`` is the canonical method name (``bayes-true``, not ``bayes-true:greedy``), so a
 0.1 name keeps its streams. A result depends only on (config, seed, method, run), never on
 the number of workers or the order in which runs finish.
@@ -29,7 +33,7 @@ def method_code(method: str) -> int:
 
 @dataclass
 class Streams:
-    """The four generators of one (run, method)."""
+    """The four generators of one (run, method); ``sensing`` is drone 0's."""
 
     targets: np.random.Generator
     sensing: np.random.Generator
@@ -44,3 +48,9 @@ def streams(seed: int, run: int, method: str) -> Streams:
         return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
 
     return Streams(gen(run, 0), gen(run, 1, code), gen(run, 2), gen(run, 3, code))
+
+
+def drone_sensing(seed: int, run: int, method: str, drone: int) -> np.random.Generator:
+    """The sensing stream of drone ``drone`` > 0 of a fleet (drone 0: ``streams().sensing``)."""
+    key = (run, 1, method_code(method), drone)
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))

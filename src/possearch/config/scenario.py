@@ -205,7 +205,10 @@ class DroneConfig:
     count: int = field(default=1, metadata=rule(ge=1, le=64, help="drones in the fleet"))
     formation: str = field(
         default="line",
-        metadata=rule(choices=("line",), help="line: spread along the edge nearest the start"),
+        metadata=rule(
+            choices=("line", "spread"),
+            help="line: along the edge nearest the start; spread: around the perimeter",
+        ),
     )
     starts: tuple[tuple[float, ...], ...] = field(
         default=(), metadata=rule(help="explicit start poses [[x_m, y_m, heading_deg], ...]")
@@ -222,6 +225,22 @@ class DroneConfig:
             tuple(float(d) for d in self.durations_s),
             float(self.scan_interval_s),
         )
+
+
+@dataclass(frozen=True)
+class FleetConfig:
+    coordination: str = field(
+        default="sequential",
+        metadata=rule(
+            choices=("sequential", "independent"),
+            help="sequential: each drone plans on the shared map (SPEC §10.5); "
+            "independent: on a map of its own scans only",
+        ),
+    )
+    min_separation_m: float = field(
+        default=0.0,
+        metadata=rule(ge=0, le=1e7, help="no scan pose closer than this to another drone"),
+    )
 
 
 @dataclass(frozen=True)
@@ -260,6 +279,7 @@ class Scenario:
     search: SearchConfig
     ospa: OspaConfig
     prior: PriorConfig = field(default_factory=PriorConfig)
+    fleet: FleetConfig = field(default_factory=FleetConfig)
     name: str = field(default="custom", metadata=rule(help="scenario name"))
     description: str = field(default="", metadata=rule(help="free text"))
 

@@ -36,6 +36,7 @@ class PlanView:
     actions: ActionSet
     belief: GridBelief
     tie_tolerance: float
+    min_separation_m: float = 0.0
 
     @property
     def x(self) -> float:
@@ -81,13 +82,27 @@ def choose_action(
     return int(np.argmax(r >= best - tie_tolerance * abs(best)))
 
 
+def separated(view: PlanView, xs: NDArray[np.float64], ys: NDArray[np.float64]) -> NDArray:
+    """True where a scan pose keeps ``min_separation_m`` from every other drone's current
+    pose (SPEC §10.5); all True without the option or another drone."""
+    if view.min_separation_m <= 0.0 or view.poses.shape[0] == 1:
+        return np.ones(np.shape(xs), dtype=bool)
+    others = np.delete(view.poses[:, :2], view.drone, axis=0)
+    d = np.hypot(xs[..., None] - others[:, 0], ys[..., None] - others[:, 1])
+    return np.all(d >= view.min_separation_m, axis=-1)
+
+
 def end_poses(
     view: PlanView,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """End pose of every action from the planning drone's pose, and its admissibility
-    (the end pose inside S; SPEC §5)."""
+    (the end pose inside S and, in a fleet, separated from the other drones; SPEC §5,
+    §10.5)."""
     ex, ey, eth = view.actions.end_poses(view.x, view.y, view.theta, view.speed)
-    return ex, ey, eth, inside(ex, ey, view.grid.width_m, view.grid.height_m)
+    admissible = inside(ex, ey, view.grid.width_m, view.grid.height_m)
+    if view.min_separation_m > 0.0:
+        admissible &= separated(view, ex, ey)
+    return ex, ey, eth, admissible
 
 
 def pick(view: PlanView, rewards: NDArray[np.float64], ex, ey, admissible) -> int:

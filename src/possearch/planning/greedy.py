@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from possearch.planning.base import Plan, PlanView, end_poses, pick
+from possearch.planning.base import Plan, PlanView, end_poses, pick, separated
 
 
 class GreedyPlanner:
@@ -26,10 +26,12 @@ class GreedyPlanner:
 
 
 def _multi_scan_rewards(view: PlanView) -> tuple[np.ndarray, np.ndarray]:
-    """Rewards of actions with several scans each (every scan pose must be inside S)."""
+    """Rewards of actions with several scans each (every scan pose must be admissible)."""
     g, b = view.grid, view.belief
     poses = view.actions.scan_poses(view.x, view.y, view.theta, view.speed)
-    admissible = np.array([bool(np.all(g.contains(px, py))) for px, py, _ in poses])
+    admissible = np.array(
+        [bool(np.all(g.contains(px, py) & separated(view, px, py))) for px, py, _ in poses]
+    )
     rewards = np.zeros(len(poses))
     for i, (px, py, _) in enumerate(poses):
         if admissible[i]:

@@ -53,12 +53,17 @@ def formation(
 ) -> NDArray[np.float64]:
     """Start poses ``(count, 3)`` of a fleet around the configured start ``(x, y)``.
 
-    ``line``: one drone is the configured start; N > 1 drones are spread evenly along the
-    area edge nearest the configured start (at the centres of N equal segments of it), at
-    the configured start's distance from that edge, all with the start heading.
+    One drone is always the configured start. ``line``: N > 1 drones are spread evenly along
+    the area edge nearest the configured start (at the centres of N equal segments of it),
+    at the configured start's distance from that edge, all with the start heading.
+    ``spread``: N drones at equal steps of arc length around the perimeter of S, inset by
+    half a cell, starting from the point nearest the configured start and going
+    counter-clockwise, each heading to the centre of S.
     """
     if count == 1:
         return np.array([[x, y, heading]])
+    if kind == "spread":
+        return _spread(grid, x, y, count)
     if kind != "line":
         raise ValueError(f"unknown formation {kind!r}")
     w, h = grid.width_m, grid.height_m
@@ -69,6 +74,38 @@ def formation(
     else:
         xs, ys = np.full(count, x), along * h
     return np.column_stack([xs, ys, np.full(count, heading)])
+
+
+def _spread(grid: Grid, x: float, y: float, count: int) -> NDArray[np.float64]:
+    inset = 0.5 * grid.cell_m
+    x0, y0 = inset, inset
+    w, h = grid.width_m - 2 * inset, grid.height_m - 2 * inset
+    perimeter = 2 * (w + h)
+
+    def point(s: float) -> tuple[float, float]:
+        s %= perimeter
+        for length, (px, py, dx, dy) in (
+            (w, (x0, y0, 1.0, 0.0)),
+            (h, (x0 + w, y0, 0.0, 1.0)),
+            (w, (x0 + w, y0 + h, -1.0, 0.0)),
+            (h, (x0, y0 + h, 0.0, -1.0)),
+        ):
+            if s <= length:
+                return px + dx * s, py + dy * s
+            s -= length
+        return x0, y0
+
+    # arc length of the perimeter point nearest the configured start
+    px, py = min(max(x, x0), x0 + w), min(max(y, y0), y0 + h)
+    gaps = (py - y0, x0 + w - px, y0 + h - py, px - x0)  # south, east, north, west
+    edge = int(np.argmin(gaps))
+    s0 = (px - x0, w + (py - y0), w + h + (x0 + w - px), 2 * w + h + (y0 + h - py))[edge]
+    cx, cy = grid.centre
+    out = []
+    for i in range(count):
+        px, py = point(s0 + i * perimeter / count)
+        out.append((px, py, math.atan2(cy - py, cx - px)))
+    return np.array(out)
 
 
 def jitter(
