@@ -190,6 +190,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("dir", type=Path, help="experiment directory holding runs.sqlite")
     rep.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    rep.add_argument(
+        "--time-axis",
+        action="store_true",
+        help="Fig. 3 against the fleet's elapsed time instead of the step",
+    )
+
+    cmp_ = sub.add_parser(
+        "compare",
+        help="several experiments' mean OSPA against elapsed time (fleets of any size)",
+        description="Write compare.csv, compare.md and compare_ospa_time.png into --out.",
+    )
+    cmp_.add_argument("dirs", type=Path, nargs="+", help="experiment directories")
+    cmp_.add_argument(
+        "--labels", default=None, help="comma-separated names (default: directory names)"
+    )
+    cmp_.add_argument("--out", type=Path, required=True, help="output directory")
+    cmp_.add_argument("--no-figures", action="store_true", help="skip the PNG figure")
 
     sub.add_parser("presets", help="list the preset scenarios")
     sub.add_parser("methods", help="list the belief models and planners")
@@ -388,8 +405,17 @@ def cmd_experiment(a: argparse.Namespace) -> int:
 def cmd_report(a: argparse.Namespace) -> int:
     from possearch.report.tables import write_outputs
 
-    written = write_outputs(a.dir, figures=not a.no_figures)
+    written = write_outputs(a.dir, figures=not a.no_figures, time_axis=a.time_axis)
     print(f"wrote {', '.join(written)} to {a.dir}")
+    return 0
+
+
+def cmd_compare(a: argparse.Namespace) -> int:
+    from possearch.report.compare import compare
+
+    labels = a.labels.split(",") if a.labels else [d.name for d in a.dirs]
+    written = compare(list(a.dirs), labels, a.out, figures=not a.no_figures)
+    print(f"wrote {', '.join(written)} to {a.out}")
     return 0
 
 
@@ -429,6 +455,7 @@ COMMANDS = {
     "run": cmd_run,
     "experiment": cmd_experiment,
     "report": cmd_report,
+    "compare": cmd_compare,
     "presets": cmd_presets,
     "methods": cmd_methods,
     "config": cmd_config,

@@ -35,3 +35,22 @@ def paired_band(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[NDArray
 def significant(lo: float, hi: float) -> bool:
     """A band that excludes 0."""
     return lo > 0 or hi < 0
+
+
+def on_time_grid(
+    times: NDArray[np.float64],
+    values: NDArray[np.float64],
+    grid: NDArray[np.float64],
+    initial: float,
+) -> NDArray[np.float64]:
+    """Per-run step curves resampled onto a time grid: ``(runs, steps) -> (runs, len(grid))``.
+
+    Run r holds ``values[r, k]`` from ``times[r, k]`` until its next step (a step's result
+    is known once the step is flown) and ``initial`` before its first step, so runs whose
+    steps last differently (60 s or 120 s actions; fleets) are compared at equal time.
+    """
+    out = np.empty((times.shape[0], grid.size))
+    for r in range(times.shape[0]):
+        k = np.searchsorted(times[r], grid, side="right") - 1
+        out[r] = np.where(k >= 0, values[r, np.maximum(k, 0)], initial)
+    return out

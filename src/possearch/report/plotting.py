@@ -120,23 +120,41 @@ def plot_pd(ax: Any, scenario: Scenario) -> list[Any]:
 
 def plot_ospa(
     ax: Any,
-    k: NDArray[np.int64],
+    k: NDArray,
     bands: dict[str, tuple[NDArray, NDArray, NDArray]],
     cutoff_m: float,
+    xlabel: str = "step k",
 ) -> list[Any]:
-    """Figure 3: mean OSPA versus k with a 95 % band per method (km)."""
+    """Figure 3: mean OSPA versus k (or any x) with a 95 % band per curve (km)."""
     drawn = []
     for name, (mean, lo, hi) in bands.items():
         colour = COLOURS.get(name)
         drawn.append(ax.plot(k, mean / 1e3, lw=1.6, label=name, color=colour)[0])
         drawn.append(ax.fill_between(k, lo / 1e3, hi / 1e3, alpha=0.2, color=colour))
     ax.axhline(cutoff_m / 1e3, color="grey", lw=0.8, ls=":")
-    ax.set_xlabel("step k")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("mean OSPA (km)")
     ax.set_xlim(k[0], k[-1])
     ax.set_ylim(0, cutoff_m / 1e3 * 1.05)
     ax.legend()
     return drawn
+
+
+def compare_figure(
+    seconds: NDArray,
+    bands: dict[str, tuple[NDArray, NDArray, NDArray]],
+    cutoff_m: float,
+    title: str,
+    path: Path,
+) -> None:
+    """Mean OSPA against elapsed time of several experiments' methods, one figure."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    plot_ospa(ax, seconds / 3600.0, bands, cutoff_m, "elapsed time (h)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
 
 
 def plot_map(ax: Any, grid: Grid, values: NDArray[np.float64], title: str) -> Any:
@@ -247,12 +265,18 @@ def experiment_paths(data: Any) -> dict[str, NDArray[np.float64]]:
     return paths
 
 
-def experiment_figures(data: Any, paths: dict[str, NDArray[np.float64]], out: Path) -> None:
+def experiment_figures(
+    data: Any,
+    paths: dict[str, NDArray[np.float64]],
+    out: Path,
+    over_time: tuple[NDArray, dict] | None = None,
+) -> None:
     """``fig1_scenario.png``, ``fig2_pd.png`` and ``fig3_ospa.png`` of an experiment.
 
     ``data``: a :class:`possearch.report.tables.ExperimentData` (not imported here: the
     report imports the figures, never the other way round); ``paths`` from
-    :func:`experiment_paths`. Reads no database.
+    :func:`experiment_paths`; ``over_time``: ``(seconds, bands)`` to draw Fig. 3 against
+    elapsed time. Reads no database.
     """
     plt = _plt()
     sc = data.scenario
@@ -268,8 +292,12 @@ def experiment_figures(data: Any, paths: dict[str, NDArray[np.float64]], out: Pa
     fig.savefig(out / "fig2_pd.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    bands = {m: mean_band(data.metric[m]["ospa_m"]) for m in data.methods}
-    plot_ospa(ax, data.k, bands, sc.ospa.cutoff_m)
+    if over_time is None:
+        bands = {m: mean_band(data.metric[m]["ospa_m"]) for m in data.methods}
+        plot_ospa(ax, data.k, bands, sc.ospa.cutoff_m)
+    else:
+        seconds, bands = over_time
+        plot_ospa(ax, seconds / 3600.0, bands, sc.ospa.cutoff_m, "elapsed time (h)")
     ax.set_title(f"{sc.name}: mean OSPA over {len(data.runs)} runs, 95 % bands")
     fig.savefig(out / "fig3_ospa.png", dpi=110, bbox_inches="tight")
     plt.close(fig)

@@ -25,11 +25,13 @@ from possearch.experiment.store import DB_NAME, IDENTITY_KEYS, Store
 from possearch.methods import tau_for
 from possearch.records import STEP_COLUMNS
 from possearch.report import plotting
-from possearch.stats import mean_band
+from possearch.stats import mean_band, on_time_grid
 
 CHECKPOINTS = (50, 100, 150, 220)
 #: the per-step columns the report reads
-REPORTED = ("ospa_m", "true_positives", "false_positives", "targets_detected")
+REPORTED = ("ospa_m", "true_positives", "false_positives", "targets_detected", "elapsed_s")
+#: points of the elapsed-time axis
+TIME_POINTS = 241
 
 
 @dataclass
@@ -75,6 +77,26 @@ def load(out: Path) -> ExperimentData:
             )
     metric = {m: store.metrics(m, runs, steps, REPORTED) for m in methods}
     return ExperimentData(scenario, meta, methods, runs, steps, metric, rows, store)
+
+
+def time_bands(
+    data: ExperimentData, end_s: float | None = None
+) -> tuple[NDArray[np.float64], dict[str, tuple[NDArray, NDArray, NDArray]]]:
+    """Mean OSPA with 95 % bands against the fleet's elapsed time, per method.
+
+    The time axis runs from 0 to ``end_s`` (default: the shortest run's final elapsed
+    time, so every run contributes at every point); before its first step a run's OSPA is
+    the cut-off c (no estimate yet).
+    """
+    finals = [data.metric[m]["elapsed_s"][:, -1].min() for m in data.methods]
+    end = float(min(finals)) if end_s is None else float(end_s)
+    grid = np.linspace(0.0, end, TIME_POINTS)
+    c = data.scenario.ospa.cutoff_m
+    bands = {
+        m: mean_band(on_time_grid(data.metric[m]["elapsed_s"], data.metric[m]["ospa_m"], grid, c))
+        for m in data.methods
+    }
+    return grid, bands
 
 
 def _fmt(v: float) -> str:
@@ -312,9 +334,10 @@ def scenario_table(sc: Scenario) -> list[str]:
     return out
 
 
-def write_outputs(out: Path, figures: bool = True) -> list[str]:
+def write_outputs(out: Path, figures: bool = True, time_axis: bool = False) -> list[str]:
     """Write every table, figure and the report of the experiment in ``out``.
 
+    ``time_axis``: Fig. 3 puts mean OSPA against the fleet's elapsed time, not the step.
     Returns the names of the files written, and a note when figures were skipped.
     """
     data = load(out)
@@ -323,7 +346,7 @@ def write_outputs(out: Path, figures: bool = True) -> list[str]:
         figure_names = ["fig1_scenario.png", "fig2_pd.png", "fig3_ospa.png"]
         skipped = figures and data.runs and not plotting.available()
         if figures and data.runs and not skipped:
-            drawing = _draw_beside(data, out)
+            drawing = _draw_beside(data, out, time_axis)
         write_mean_ospa(data, out / "mean_ospa.csv")
         write_diff_ospa(data, out / "diff_ospa.csv")
         write_steps(data, out / "steps.csv")
@@ -339,7 +362,7 @@ def write_outputs(out: Path, figures: bool = True) -> list[str]:
         data.store.close()
 
 
-def _draw_beside(data: ExperimentData, out: Path) -> Any:
+def _draw_beside(data: ExperimentData, out: Path, time_axis: bool) -> Any:
     """Draw the figures in a forked process while this one writes the tables.
 
     The figures need only arrays the parent has already read (no database connection is
@@ -347,19 +370,20 @@ def _draw_beside(data: ExperimentData, out: Path) -> Any:
     costs. Without ``fork`` (not Linux) they are drawn here, in turn.
     """
     paths = plotting.experiment_paths(data)
+    over_time = time_bands(data) if time_axis else None
     if "fork" not in multiprocessing.get_all_start_methods():
-        plotting.experiment_figures(data, paths, out)
+        plotting.experiment_figures(data, paths, out, over_time)
         return None
     proc = multiprocessing.get_context("fork").Process(
-        target=_figures_child, args=(data, paths, out), daemon=True
+        target=_figures_child, args=(data, paths, out, over_time), daemon=True
     )
     proc.start()
     return proc
 
 
-def _figures_child(data: ExperimentData, paths: dict, out: Path) -> None:
+def _figures_child(data: ExperimentData, paths: dict, out: Path, over_time: Any) -> None:
     try:
-        plotting.experiment_figures(data, paths, out)
+        plotting.experiment_figures(data, paths, out, over_time)
     except BaseException as exc:  # noqa: BLE001 - reported by the parent, in one line
         sys.stderr.write(f"error: figures: {' '.join(str(exc).split())}\n")
         os._exit(1)

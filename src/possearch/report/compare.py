@@ -1,0 +1,94 @@
+"""Several experiments side by side at equal elapsed time (fleets of different sizes).
+
+``possearch compare DIR1 DIR2 ... --out OUT`` reads each experiment database and writes
+``compare.csv`` (mean OSPA and 95 % band of every (experiment, method) against the fleet's
+elapsed time), ``compare.md`` (the same at a few times, and each curve's configuration) and
+``compare_ospa_time.png``. The time axis ends at the shortest run of all, so every run
+counts at every point. Runs are paired within an experiment, not across experiments: bands
+are per curve.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from possearch.errors import ExperimentError
+from possearch.report import plotting
+from possearch.report.tables import load, time_bands
+
+#: hours at which compare.md tabulates the curves (those within the common time axis)
+REPORT_HOURS = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
+
+
+def compare(dirs: list[Path], labels: list[str], out: Path, figures: bool = True) -> list[str]:
+    if len(labels) != len(dirs):
+        raise ExperimentError(f"{len(labels)} labels for {len(dirs)} experiments")
+    datas = [load(d) for d in dirs]
+    try:
+        cutoffs = {d.scenario.ospa.cutoff_m for d in datas}
+        if len(cutoffs) != 1:
+            raise ExperimentError("the experiments use different OSPA cut-offs: not comparable")
+        empty = [str(d) for d, data in zip(dirs, datas, strict=True) if not data.runs]
+        if empty:
+            raise ExperimentError(f"{empty[0]}: no run is complete for every method yet")
+        end = min(float(data.metric[m]["elapsed_s"][:, -1].min()) for data in datas
+                  for m in data.methods)  # fmt: skip
+        curves: dict[str, tuple] = {}
+        info: dict[str, str] = {}
+        seconds = np.array([])
+        for label, data in zip(labels, datas, strict=True):
+            seconds, bands = time_bands(data, end)
+            for m, band in bands.items():
+                name = f"{label}: {m}"
+                curves[name] = band
+                sc = data.scenario
+                info[name] = (
+                    f"{sc.drone.n_drones} drone(s), {sc.fleet.coordination}, {len(data.runs)} runs"
+                )
+        out.mkdir(parents=True, exist_ok=True)
+        _write_csv(out / "compare.csv", seconds, curves)
+        _write_md(out / "compare.md", seconds, curves, info, labels, dirs)
+        written = ["compare.csv", "compare.md"]
+        if figures and plotting.available():
+            plotting.compare_figure(
+                seconds, curves, cutoffs.pop(), "mean OSPA against elapsed time, 95 % bands",
+                out / "compare_ospa_time.png",
+            )  # fmt: skip
+            written.append("compare_ospa_time.png")
+        return written
+    finally:
+        for data in datas:
+            data.store.close()
+
+
+def _write_csv(path: Path, seconds: np.ndarray, curves: dict[str, tuple]) -> None:
+    header = ["time_s"] + [f"{n}{s}" for n in curves for s in ("", " lo", " hi")]
+    lines = [",".join(f'"{h}"' if "," in h or ":" in h else h for h in header)]
+    for j, t in enumerate(seconds):
+        row = [f"{t:.1f}"] + [f"{b[i][j]:.3f}" for b in curves.values() for i in range(3)]
+        lines.append(",".join(row))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _write_md(path, seconds, curves, info, labels, dirs) -> None:
+    hours = [h for h in REPORT_HOURS if h * 3600.0 <= seconds[-1] + 1e-9]
+    last = seconds[-1] / 3600.0
+    if not hours or not math.isclose(hours[-1], last):
+        hours.append(last)
+    at = [int(np.argmin(np.abs(seconds - h * 3600.0))) for h in hours]
+    lines = [
+        "# Mean OSPA against elapsed time\n",
+        "Experiments: "
+        + "; ".join(f"`{lab}` = {d}" for lab, d in zip(labels, dirs, strict=True))
+        + ". A step's result counts from the moment the last drone of the fleet finishes it; "
+        "bands are 95 % t-intervals over the runs of each experiment.\n",
+        "| curve | fleet | " + " | ".join(f"{h:g} h" for h in hours) + " |",
+        "|---|---|" + "---|" * len(hours),
+    ]
+    for name, (mean, lo, hi) in curves.items():
+        cells = [f"{mean[j] / 1e3:.1f} [{lo[j] / 1e3:.1f}, {hi[j] / 1e3:.1f}]" for j in at]
+        lines.append(f"| {name} | {info[name]} | " + " | ".join(cells) + " |")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
