@@ -165,3 +165,42 @@ def test_fleet_summary_and_elapsed_time(tmp_path):
         assert fly(from_dict(d), "bayes-true:spy", seed=1, steps=2).n_steps == 2
     finally:
         del _PLANNERS["spy"]
+
+
+def test_compare_and_time_axis_from_the_cli(tmp_path):
+    from tests.helpers import cli, write_small
+
+    cfg = write_small(tmp_path / "s.toml")
+    dirs = []
+    for n in (1, 2):
+        out = tmp_path / f"d{n}"
+        r = cli("experiment", "--config", str(cfg), "--methods", "bayes-true", "--runs", "3",
+                "--steps", "6", "--set", f"drone.count={n}", "--out", str(out), "--quiet",
+                "--no-figures", "--workers", "1")  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        dirs.append(str(out))
+    r = cli("report", dirs[1], "--time-axis")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "d2" / "fig3_ospa.png").stat().st_size > 0
+    r = cli("compare", *dirs, "--labels", "one,two", "--out", str(tmp_path / "c"))
+    assert r.returncode == 0, r.stderr
+    csv_lines = (tmp_path / "c" / "compare.csv").read_text().splitlines()
+    assert csv_lines[0].startswith('time_s,"one: bayes-true"')
+    assert len(csv_lines) == 1 + 241
+    # at time 0 nothing has been estimated: OSPA is the cut-off in both
+    first = [float(v) for v in csv_lines[1].split(",")]
+    assert first[1] == first[4] == 50_000.0
+    md = (tmp_path / "c" / "compare.md").read_text()
+    assert "| two: bayes-true | 2 drone(s), sequential, 3 runs |" in md
+    assert (tmp_path / "c" / "compare_ospa_time.png").stat().st_size > 0
+
+
+def test_time_grid_resampling_by_hand():
+    from possearch.stats import on_time_grid
+
+    times = np.array([[60.0, 180.0, 240.0], [120.0, 180.0, 300.0]])
+    values = np.array([[5.0, 4.0, 3.0], [9.0, 8.0, 7.0]])
+    grid = np.array([0.0, 60.0, 100.0, 180.0, 250.0, 300.0])
+    got = on_time_grid(times, values, grid, 10.0)
+    np.testing.assert_array_equal(got[0], [10, 5, 5, 4, 3, 3])
+    np.testing.assert_array_equal(got[1], [10, 10, 10, 8, 8, 7])
