@@ -17,7 +17,8 @@ import numpy as np
 
 from possearch.errors import ExperimentError
 from possearch.report import plotting
-from possearch.report.tables import load, time_bands
+from possearch.report.tables import load, time_curves
+from possearch.stats import mean_band, paired_band
 
 #: hours at which compare.md tabulates the curves (those within the common time axis)
 REPORT_HOURS = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
@@ -37,13 +38,15 @@ def compare(dirs: list[Path], labels: list[str], out: Path, figures: bool = True
         end = min(float(data.metric[m]["elapsed_s"][:, -1].min()) for data in datas
                   for m in data.methods)  # fmt: skip
         curves: dict[str, tuple] = {}
+        raw: dict[str, tuple[str, list[int], str, np.ndarray]] = {}
         info: dict[str, str] = {}
         seconds = np.array([])
         for label, data in zip(labels, datas, strict=True):
-            seconds, bands = time_bands(data, end)
-            for m, band in bands.items():
+            seconds, per_run = time_curves(data, end)
+            for m, values in per_run.items():
                 name = f"{label}: {m}"
-                curves[name] = band
+                curves[name] = mean_band(values)
+                raw[name] = (m, data.runs, data.meta["seed"], values)
                 sc = data.scenario
                 info[name] = (
                     f"{sc.drone.n_drones} drone(s), {sc.fleet.coordination}, {len(data.runs)} runs"
@@ -51,6 +54,7 @@ def compare(dirs: list[Path], labels: list[str], out: Path, figures: bool = True
         out.mkdir(parents=True, exist_ok=True)
         _write_csv(out / "compare.csv", seconds, curves)
         _write_md(out / "compare.md", seconds, curves, info, labels, dirs)
+        _append_paired(out / "compare.md", seconds, raw, labels[0])
         written = ["compare.csv", "compare.md"]
         if figures and plotting.available():
             plotting.compare_figure(
@@ -85,10 +89,40 @@ def _write_md(path, seconds, curves, info, labels, dirs) -> None:
         + "; ".join(f"`{lab}` = {d}" for lab, d in zip(labels, dirs, strict=True))
         + ". A step's result counts from the moment the last drone of the fleet finishes it; "
         "bands are 95 % t-intervals over the runs of each experiment.\n",
-        "| curve | fleet | " + " | ".join(f"{h:g} h" for h in hours) + " |",
+        "| curve | fleet | " + " | ".join(f"{h:.3g} h" for h in hours) + " |",
         "|---|---|" + "---|" * len(hours),
     ]
     for name, (mean, lo, hi) in curves.items():
         cells = [f"{mean[j] / 1e3:.1f} [{lo[j] / 1e3:.1f}, {hi[j] / 1e3:.1f}]" for j in at]
         lines.append(f"| {name} | {info[name]} | " + " | ".join(cells) + " |")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _append_paired(path: Path, seconds: np.ndarray, raw: dict, first: str) -> None:
+    """Differences to the first experiment's curve of the same method, paired over runs.
+
+    Run i of seed S has the same targets in every experiment (SPEC §7.1), so when two
+    experiments share the seed the difference is paired on targets, like the differences
+    between methods within an experiment.
+    """
+    hours = [h for h in REPORT_HOURS if h * 3600.0 <= seconds[-1] + 1e-9] or [seconds[-1] / 3600]
+    at = [int(np.argmin(np.abs(seconds - h * 3600.0))) for h in hours]
+    lines = [
+        "",
+        f"## Differences to `{first}`, paired over runs (same seed: same targets in run i)\n",
+        "| curve minus reference | " + " | ".join(f"{h:.3g} h" for h in hours) + " |",
+        "|---|" + "---|" * len(hours),
+    ]
+    refs = {m: v for name, v in raw.items() if name.startswith(f"{first}: ") for m in [v[0]]}
+    for name, (m, runs, seed, values) in raw.items():
+        ref = refs.get(m)
+        if ref is None or name.startswith(f"{first}: ") or ref[2] != seed:
+            continue
+        common = sorted(set(runs) & set(ref[1]))
+        a = values[[runs.index(r) for r in common]]
+        b = ref[3][[ref[1].index(r) for r in common]]
+        mean, lo, hi = paired_band(a, b)
+        cells = [f"{mean[j] / 1e3:+.1f} [{lo[j] / 1e3:+.1f}, {hi[j] / 1e3:+.1f}]" for j in at]
+        lines.append(f"| {name} - {first}: {m} | " + " | ".join(cells) + " |")
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write("\n".join(lines) + "\n")

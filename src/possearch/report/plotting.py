@@ -128,9 +128,9 @@ def plot_ospa(
     """Figure 3: mean OSPA versus k (or any x) with a 95 % band per curve (km)."""
     drawn = []
     for name, (mean, lo, hi) in bands.items():
-        colour = COLOURS.get(name)
-        drawn.append(ax.plot(k, mean / 1e3, lw=1.6, label=name, color=colour)[0])
-        drawn.append(ax.fill_between(k, lo / 1e3, hi / 1e3, alpha=0.2, color=colour))
+        (line,) = ax.plot(k, mean / 1e3, lw=1.6, label=name, color=COLOURS.get(name))
+        drawn.append(line)
+        drawn.append(ax.fill_between(k, lo / 1e3, hi / 1e3, alpha=0.2, color=line.get_color()))
     ax.axhline(cutoff_m / 1e3, color="grey", lw=0.8, ls=":")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("mean OSPA (km)")

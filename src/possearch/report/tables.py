@@ -79,10 +79,10 @@ def load(out: Path) -> ExperimentData:
     return ExperimentData(scenario, meta, methods, runs, steps, metric, rows, store)
 
 
-def time_bands(
+def time_curves(
     data: ExperimentData, end_s: float | None = None
-) -> tuple[NDArray[np.float64], dict[str, tuple[NDArray, NDArray, NDArray]]]:
-    """Mean OSPA with 95 % bands against the fleet's elapsed time, per method.
+) -> tuple[NDArray[np.float64], dict[str, NDArray[np.float64]]]:
+    """Each run's OSPA against the fleet's elapsed time, per method: ``(runs, points)``.
 
     The time axis runs from 0 to ``end_s`` (default: the shortest run's final elapsed
     time, so every run contributes at every point); before its first step a run's OSPA is
@@ -92,11 +92,19 @@ def time_bands(
     end = float(min(finals)) if end_s is None else float(end_s)
     grid = np.linspace(0.0, end, TIME_POINTS)
     c = data.scenario.ospa.cutoff_m
-    bands = {
-        m: mean_band(on_time_grid(data.metric[m]["elapsed_s"], data.metric[m]["ospa_m"], grid, c))
+    curves = {
+        m: on_time_grid(data.metric[m]["elapsed_s"], data.metric[m]["ospa_m"], grid, c)
         for m in data.methods
     }
-    return grid, bands
+    return grid, curves
+
+
+def time_bands(
+    data: ExperimentData, end_s: float | None = None
+) -> tuple[NDArray[np.float64], dict[str, tuple[NDArray, NDArray, NDArray]]]:
+    """Mean OSPA with 95 % bands against the fleet's elapsed time (:func:`time_curves`)."""
+    grid, curves = time_curves(data, end_s)
+    return grid, {m: mean_band(v) for m, v in curves.items()}
 
 
 def _fmt(v: float) -> str:
