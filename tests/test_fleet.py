@@ -204,3 +204,20 @@ def test_time_grid_resampling_by_hand():
     got = on_time_grid(times, values, grid, 10.0)
     np.testing.assert_array_equal(got[0], [10, 5, 5, 4, 3, 3])
     np.testing.assert_array_equal(got[1], [10, 10, 10, 8, 8, 7])
+
+
+def test_run_summary_has_per_drone_and_fleet_totals(tmp_path):
+    import json
+
+    from tests.helpers import cli, write_small
+
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "r"
+    r = cli("run", "--config", str(cfg), "--set", "drone.count=3", "--steps", "5", "--out",
+            str(out), "--no-figures", "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert [d["drone"] for d in s["per_drone"]] == [0, 1, 2]
+    assert s["fleet"]["reports"] == sum(d["reports"] for d in s["per_drone"])
+    assert s["fleet"]["elapsed_s"] == max(d["flight_time_s"] for d in s["per_drone"])
+    assert len(s["starts"]) == 3

@@ -297,6 +297,12 @@ def cmd_run(a: argparse.Namespace) -> int:
         },
         "final": res.final(),
         "per_drone": [_drone_summary(res, i) for i in range(res.n_drones)],
+        "fleet": {
+            "drones": res.n_drones,
+            "reports": int(res.columns["n_reports"].sum()),
+            "elapsed_s": float(res.fleet("elapsed_s")[-1]) if res.n_steps else 0.0,
+            "planner_evaluations": int(res.columns["planner_evaluations"].sum()),
+        },
         "impossible_observations": res.belief.impossible,
         "config": sc.to_dict(),
     }
