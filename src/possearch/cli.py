@@ -12,14 +12,13 @@ import argparse
 import csv
 import json
 import os
+import signal
 import sys
 import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
-
-import numpy as np
 
 from possearch.errors import ExperimentError, PossearchError
 from possearch.version import __version__
@@ -239,7 +238,9 @@ def _check_out(out: Path, force: bool) -> None:
 
 
 def _write_csv(path: Path, header: Sequence[str], rows) -> None:
-    with open(path, "w", encoding="utf-8", newline="") as fh:
+    from possearch.files import atomic_target
+
+    with atomic_target(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(header)
         for row in rows:
@@ -247,14 +248,25 @@ def _write_csv(path: Path, header: Sequence[str], rows) -> None:
 
 
 def cmd_run(a: argparse.Namespace) -> int:
-    from possearch.experiment.runner import git_commit
-    from possearch.methods import parse_method, tau_for
-    from possearch.mission import fly
-    from possearch.records import STEP_COLUMNS
+    from possearch.files import own_directory
+    from possearch.methods import parse_method
 
     sc = load_scenario(a.preset, a.config, a.sets)
     method = parse_method(a.method).name
     _check_out(a.out, a.force)
+    with own_directory(a.out):
+        return _run_into(a, sc, method)
+
+
+def _run_into(a: argparse.Namespace, sc, method: str) -> int:
+    import numpy as np
+
+    from possearch.experiment.runner import git_commit
+    from possearch.files import atomic_write_text
+    from possearch.methods import tau_for
+    from possearch.mission import fly
+    from possearch.records import STEP_COLUMNS
+
     frames: list[np.ndarray] = []
     poses: list[np.ndarray] = []
 
@@ -306,7 +318,7 @@ def cmd_run(a: argparse.Namespace) -> int:
         "impossible_observations": res.belief.impossible,
         "config": sc.to_dict(),
     }
-    (a.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    atomic_write_text(a.out / "summary.json", json.dumps(summary, indent=2) + "\n")
     written = ["steps.csv", "targets.csv", "summary.json"]
     if not a.no_figures:
         from possearch.report import plotting
@@ -359,6 +371,17 @@ def cmd_experiment(a: argparse.Namespace) -> int:
     methods = parse_methods(a.methods)
     if a.scheduler:
         check_scheduler(a.scheduler)
+    elif a.workers > 1:
+        n_tasks = a.runs * len(methods)  # at most; a resume has fewer
+        cores = os.cpu_count() or 1
+        if a.workers > n_tasks:
+            print(
+                f"note: --workers {a.workers}: {n_tasks} tasks to run, so {n_tasks} worker "
+                "processes",
+                file=sys.stderr,
+            )
+        elif a.workers > cores:
+            print(f"note: --workers {a.workers} on {cores} cores", file=sys.stderr)
     steps = a.steps or sc.search.max_steps
     bar = None
     interactive = sys.stderr.isatty() and not a.quiet
@@ -468,20 +491,39 @@ COMMANDS = {
 }
 
 
+class Terminated(Exception):
+    """SIGTERM or SIGHUP: ended like Ctrl-C, with the signal's exit code."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated(signum)
+
+
+INTERRUPTED = "every finished run is saved (continue with --resume)"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """The command line. SIGTERM and SIGHUP end it as Ctrl-C does: finished runs are
+    committed, one line is printed, the exit code is 128 + the signal (130, 143, 129)."""
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _terminate)
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
         return COMMANDS[args.command](args)
     except PossearchError as exc:
         print("error: " + " ".join(str(exc).split()), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(
-            "error: interrupted; every finished run is saved (continue with --resume)",
-            file=sys.stderr,
-        )
+        print(f"error: interrupted; {INTERRUPTED}", file=sys.stderr)
         return 130
+    except Terminated as exc:
+        print(f"error: stopped by {exc}; {INTERRUPTED}", file=sys.stderr)
+        return 128 + exc.signum
 
 
 if __name__ == "__main__":

@@ -10,6 +10,9 @@ deterministically comes back as a :class:`~possearch.records.TaskFailure`.
 
 from __future__ import annotations
 
+import ctypes
+import os
+import signal
 import sys
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -40,6 +43,30 @@ class SerialExecutor(Executor):
             yield fn(scenario, t)
 
 
+PR_SET_PDEATHSIG = 1
+
+
+def _worker_init(parent: int) -> None:
+    """Set up a pool worker: it dies with its parent, however the parent dies.
+
+    On Linux the kernel sends the worker SIGKILL when the parent exits (prctl
+    PR_SET_PDEATHSIG), so a ``kill -9`` of ``possearch experiment`` leaves no orphans; a
+    parent already gone before that call is caught by the ``getppid`` check. Ctrl-C is the
+    parent's to handle (it cancels what is pending and waits for the runs in progress), and
+    the parent's SIGTERM / SIGHUP handlers inherited through fork are reset.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:
+        os._exit(0)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 class ProcessExecutor(Executor):
     """Local process pool; keeps at most ``2 * workers`` tasks in flight."""
 
@@ -48,7 +75,12 @@ class ProcessExecutor(Executor):
 
         ctx = mp.get_context("fork") if sys.platform.startswith("linux") else None
         self.workers = workers
-        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        self.pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=ctx,
+            initializer=_worker_init,
+            initargs=(os.getpid(),),
+        )
 
     def map_unordered(self, fn, tasks, scenario):
         pending: set[Future] = set()

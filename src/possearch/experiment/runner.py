@@ -7,6 +7,7 @@ per finished run.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import sqlite3
@@ -20,6 +21,7 @@ from possearch.config.scenario import Scenario
 from possearch.errors import ExperimentError
 from possearch.experiment.executors import make_executor
 from possearch.experiment.store import DB_NAME, SCHEMA_VERSION, Store, creating_path
+from possearch.files import own_directory
 from possearch.methods import check_tau_keys, parse_methods
 from possearch.mission import fly
 from possearch.records import RunRecord, Task, TaskFailure, record_from_result
@@ -99,16 +101,18 @@ class ExperimentOutcome:
 
 def check_writable(out: Path) -> None:
     """Fail before any work if ``out`` cannot hold results."""
+    probe = out / f".possearch-write-test.{os.getpid()}"
     try:
         out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".possearch-write-test"
         with open(probe, "wb") as fh:
             fh.write(b"x" * 65536)
             fh.flush()
             os.fsync(fh.fileno())
-        probe.unlink()
     except OSError as exc:
         raise ExperimentError(f"{out}: cannot write results here ({exc.strerror or exc})") from None
+    finally:
+        with contextlib.suppress(OSError):
+            probe.unlink()  # nothing is left behind, whatever failed
 
 
 def prepare(
@@ -156,6 +160,23 @@ def run_experiment(
     ``progress(done, total)`` is called after every committed run.
     """
     methods = parse_methods(",".join(methods))
+    _make_dir(out)
+    with own_directory(out):
+        return _run(scenario, out, methods, runs, steps, seed, workers, resume, scheduler,
+                    progress, on_failure)  # fmt: skip
+
+
+def _make_dir(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise ExperimentError(f"{out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ExperimentError(f"{out}: cannot write results here ({exc.strerror or exc})") from None
+
+
+def _run(scenario, out, methods, runs, steps, seed, workers, resume, scheduler, progress,
+         on_failure) -> ExperimentOutcome:  # fmt: skip
     store = prepare(out, scenario, methods, runs, steps, seed, resume)
     try:
         done = store.done()
@@ -166,7 +187,8 @@ def run_experiment(
         if progress:
             progress(0, len(tasks))
         if tasks:
-            executor = make_executor(workers, scheduler)
+            # never more workers than tasks (a process per task beyond that only costs)
+            executor = make_executor(min(workers, len(tasks)), scheduler)
             try:
                 for i, res in enumerate(executor.map_unordered(safe_task, tasks, scenario), 1):
                     if isinstance(res, TaskFailure):

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from possearch.errors import ExperimentError
+from possearch.files import atomic_write_text
 from possearch.report import plotting
 from possearch.report.tables import load, time_curves
 from possearch.stats import mean_band, paired_band
@@ -53,8 +54,8 @@ def compare(dirs: list[Path], labels: list[str], out: Path, figures: bool = True
                 )
         out.mkdir(parents=True, exist_ok=True)
         _write_csv(out / "compare.csv", seconds, curves)
-        _write_md(out / "compare.md", seconds, curves, info, labels, dirs)
-        _append_paired(out / "compare.md", seconds, raw, labels[0])
+        md = _md(seconds, curves, info, labels, dirs) + _paired(seconds, raw, labels[0])
+        atomic_write_text(out / "compare.md", md)
         written = ["compare.csv", "compare.md"]
         if figures and plotting.available():
             plotting.compare_figure(
@@ -74,10 +75,10 @@ def _write_csv(path: Path, seconds: np.ndarray, curves: dict[str, tuple]) -> Non
     for j, t in enumerate(seconds):
         row = [f"{t:.1f}"] + [f"{b[i][j]:.3f}" for b in curves.values() for i in range(3)]
         lines.append(",".join(row))
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
-def _write_md(path, seconds, curves, info, labels, dirs) -> None:
+def _md(seconds, curves, info, labels, dirs) -> str:
     hours = [h for h in REPORT_HOURS if h * 3600.0 <= seconds[-1] + 1e-9]
     last = seconds[-1] / 3600.0
     if not hours or not math.isclose(hours[-1], last):
@@ -95,10 +96,10 @@ def _write_md(path, seconds, curves, info, labels, dirs) -> None:
     for name, (mean, lo, hi) in curves.items():
         cells = [f"{mean[j] / 1e3:.1f} [{lo[j] / 1e3:.1f}, {hi[j] / 1e3:.1f}]" for j in at]
         lines.append(f"| {name} | {info[name]} | " + " | ".join(cells) + " |")
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return "\n".join(lines) + "\n"
 
 
-def _append_paired(path: Path, seconds: np.ndarray, raw: dict, first: str) -> None:
+def _paired(seconds: np.ndarray, raw: dict, first: str) -> str:
     """Differences to the first experiment's curve of the same method, paired over runs.
 
     Run i of seed S has the same targets in every experiment (SPEC §7.1), so when two
@@ -124,5 +125,4 @@ def _append_paired(path: Path, seconds: np.ndarray, raw: dict, first: str) -> No
         mean, lo, hi = paired_band(a, b)
         cells = [f"{mean[j] / 1e3:+.1f} [{lo[j] / 1e3:+.1f}, {hi[j] / 1e3:+.1f}]" for j in at]
         lines.append(f"| {name} - {first}: {m} | " + " | ".join(cells) + " |")
-    with open(path, "a", encoding="utf-8") as fh:
-        fh.write("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.config.scenario import Scenario
+from possearch.files import atomic_target
 from possearch.stats import mean_band
 from possearch.world.grid import Grid
 from possearch.world.sensor import range_grid
@@ -25,6 +26,12 @@ COLOURS = {
     "bayes-lo": "tab:orange",
     "bayes-hi": "tab:green",
 }
+
+
+def save(fig: Any, path: Path, dpi: int) -> None:
+    """``fig.savefig`` to a temporary name, renamed into place (never half a PNG)."""
+    with atomic_target(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
 
 
 def available() -> bool:
@@ -153,7 +160,7 @@ def compare_figure(
     plot_ospa(ax, seconds / 3600.0, bands, cutoff_m, "elapsed time (h)")
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=7)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
+    save(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -197,11 +204,11 @@ def mission_figures(result: Any, scenario: Scenario, out: Path) -> list[str]:
     )
     plot_scenario(ax, scenario, result.targets, paths)
     ax.set_title(f"{scenario.name}: {result.method}, {result.n_steps} steps")
-    fig.savefig(out / "scenario.png", dpi=110, bbox_inches="tight")
+    save(fig, out / "scenario.png", dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6, 4))
     plot_pd(ax, scenario)
-    fig.savefig(out / "pd.png", dpi=110, bbox_inches="tight")
+    save(fig, out / "pd.png", dpi=110)
     plt.close(fig)
     maps = presence_maps(result.belief.maps())
     fig, axes = plt.subplots(1, len(maps), figsize=(6.5 * len(maps), 5.5), squeeze=False)
@@ -210,7 +217,7 @@ def mission_figures(result: Any, scenario: Scenario, out: Path) -> list[str]:
         for path in result.paths:
             ax.plot(path[:, 0] / 1e3, path[:, 1] / 1e3, "w-", lw=0.8)
         ax.scatter(result.targets[:, 0] / 1e3, result.targets[:, 1] / 1e3, s=6, c="r", marker="s")
-    fig.savefig(out / "maps.png", dpi=100, bbox_inches="tight")
+    save(fig, out / "maps.png", dpi=100)
     plt.close(fig)
     return ["scenario.png", "pd.png", "maps.png"]
 
@@ -248,7 +255,8 @@ def animate(
         return [im, *trails, *dots]
 
     anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    anim.save(str(path), writer=PillowWriter(fps=fps))
+    with atomic_target(path) as tmp:
+        anim.save(str(tmp), writer=PillowWriter(fps=fps))
     plt.close(fig)
 
 
@@ -285,11 +293,11 @@ def experiment_figures(
     fig, ax = plt.subplots(figsize=(7, 6.3))
     plot_scenario(ax, sc, rows[data.methods[0]]["targets"], paths)
     ax.set_title(f"{sc.name}: run {run0}, end poses of each step")
-    fig.savefig(out / "fig1_scenario.png", dpi=110, bbox_inches="tight")
+    save(fig, out / "fig1_scenario.png", dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6, 4))
     plot_pd(ax, sc)
-    fig.savefig(out / "fig2_pd.png", dpi=110, bbox_inches="tight")
+    save(fig, out / "fig2_pd.png", dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     if over_time is None:
@@ -299,5 +307,5 @@ def experiment_figures(
         seconds, bands = over_time
         plot_ospa(ax, seconds / 3600.0, bands, sc.ospa.cutoff_m, "elapsed time (h)")
     ax.set_title(f"{sc.name}: mean OSPA over {len(data.runs)} runs, 95 % bands")
-    fig.savefig(out / "fig3_ospa.png", dpi=110, bbox_inches="tight")
+    save(fig, out / "fig3_ospa.png", dpi=110)
     plt.close(fig)

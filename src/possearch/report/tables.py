@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from possearch.config.scenario import Scenario, loads_toml
 from possearch.errors import ExperimentError
 from possearch.experiment.store import DB_NAME, IDENTITY_KEYS, Store
+from possearch.files import atomic_target, atomic_write_text, own_directory
 from possearch.methods import tau_for
 from possearch.records import STEP_COLUMNS
 from possearch.report import plotting
@@ -118,7 +119,7 @@ def write_mean_ospa(data: ExperimentData, path: Path) -> None:
     for j, k in enumerate(data.k if data.runs else []):
         row = [str(k)] + [_fmt(b[i][j]) for b in bands for i in range(3)]
         lines.append(",".join(row))
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def method_pairs(methods: list[str]) -> list[tuple[str, str]]:
@@ -132,13 +133,13 @@ def write_diff_ospa(data: ExperimentData, path: Path) -> None:
     lines = [",".join(header)]
     for j, k in enumerate(data.k if data.runs else []):
         lines.append(",".join([str(k)] + [_fmt(b[i][j]) for b in bands for i in range(3)]))
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def write_steps(data: ExperimentData, path: Path) -> None:
     # the csv module writes a float as str(), its shortest round-trip repr: the values read
     # back exactly (and it does so in C, 3x faster than joining in Python)
-    with open(path, "w", encoding="utf-8", newline="") as fh:
+    with atomic_target(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(["method", "run", *STEP_COLUMNS])
         w.writerows(data.store.steps())
@@ -181,7 +182,7 @@ def write_report(data: ExperimentData, path: Path) -> None:
     )
     if n == 0:
         add("No run is complete for every method yet.\n")
-        path.write_text("\n".join(lines), encoding="utf-8")
+        atomic_write_text(path, "\n".join(lines))
         return
     add("## Results at checkpoints\n")
     add("| k | method | mean OSPA (km) | 95 % CI (km) | true pos. | false pos. | detected |")
@@ -223,7 +224,7 @@ def write_report(data: ExperimentData, path: Path) -> None:
     add("")
     lines.extend(paper_claims(data))
     lines.extend(scenario_table(sc))
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def _diff_at(data: ExperimentData, a: str, b: str, k: int) -> tuple[float, float, float]:
@@ -348,6 +349,11 @@ def write_outputs(out: Path, figures: bool = True, time_axis: bool = False) -> l
     ``time_axis``: Fig. 3 puts mean OSPA against the fleet's elapsed time, not the step.
     Returns the names of the files written, and a note when figures were skipped.
     """
+    with own_directory(out):
+        return _write_outputs(out, figures, time_axis)
+
+
+def _write_outputs(out: Path, figures: bool, time_axis: bool) -> list[str]:
     data = load(out)
     try:
         drawing = None

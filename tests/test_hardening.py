@@ -1,0 +1,148 @@
+"""Processes, signals, one owner per directory, atomic outputs (issue 10)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import cli, start_experiment, write_small
+
+
+def _children(pid: int) -> list[int]:
+    """Pids whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat", encoding="ascii") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(entry))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _committed(db: Path) -> int:
+    if not db.exists():
+        return 0
+    try:
+        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1)
+        try:
+            return con.execute("SELECT count(*) FROM runs").fetchone()[0]
+        finally:
+            con.close()
+    except sqlite3.Error:
+        return 0
+
+
+def _start(tmp_path: Path, out: Path, runs: int = 40):
+    cfg = write_small(tmp_path / "s.toml")
+    p = start_experiment(cfg, out, "--methods", "possibilistic,bayes-true", "--runs",
+                         str(runs), "--steps", "40", "--workers", "2")  # fmt: skip
+    deadline = time.time() + 120
+    while _committed(out / "runs.sqlite") < 2 and p.poll() is None and time.time() < deadline:
+        time.sleep(0.01)
+    workers = _children(p.pid)
+    assert p.poll() is None and len(workers) >= 2, "the experiment should be running"
+    return p, workers
+
+
+def _gone_within(pids: list[int], seconds: float) -> bool:
+    deadline = time.time() + seconds
+    while time.time() < deadline:
+        if not any(_alive(q) for q in pids):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_sigterm_and_sighup_end_like_ctrl_c_without_orphans(tmp_path, sig, code):
+    out = tmp_path / "e"
+    p, workers = _start(tmp_path, out)
+    os.kill(p.pid, sig)  # the parent alone, as `kill PID` does
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == code, err
+    name = signal.Signals(sig).name
+    assert err.strip().splitlines() == [
+        f"error: stopped by {name}; every finished run is saved (continue with --resume)"
+    ]
+    assert _gone_within(workers, 5.0)
+    assert _committed(out / "runs.sqlite") >= 2
+
+
+@pytest.mark.slow
+def test_kill_9_of_the_parent_leaves_no_worker_behind(tmp_path):
+    p, workers = _start(tmp_path, tmp_path / "e")
+    os.kill(p.pid, signal.SIGKILL)
+    p.communicate(timeout=60)
+    assert _gone_within(workers, 5.0), [q for q in workers if _alive(q)]
+
+
+@pytest.mark.slow
+def test_a_second_command_on_a_held_directory_is_refused_untouched(tmp_path):
+    out = tmp_path / "e"
+    p, _ = _start(tmp_path, out, runs=5000)  # far longer than the checks below
+    try:
+        before = sorted(x.name for x in out.iterdir())
+        for args in (("report", str(out)),):
+            r = cli(*args)
+            assert r.returncode == 2
+            assert r.stderr.strip().splitlines() == [
+                f"error: {out}: in use by another possearch process (pid {p.pid}); "
+                "wait for it or stop it"
+            ]
+        cfg = write_small(tmp_path / "s2.toml")
+        r = cli("experiment", "--config", str(cfg), "--out", str(out), "--resume", "--runs", "1")
+        assert p.poll() is None  # still running: the refusal was the lock
+        assert r.returncode == 2 and "in use by another possearch process" in r.stderr
+        after = sorted(x.name for x in out.iterdir() if not x.name.endswith("-wal"))
+        assert [x for x in after if not x.endswith("-shm")] == [
+            x for x in before if not x.endswith(("-wal", "-shm"))
+        ]
+    finally:
+        p.kill()
+        p.communicate(timeout=60)
+
+
+def test_outputs_replace_a_planted_symlink_and_leave_no_temporary(tmp_path):
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "e"
+    r = cli("experiment", "--config", str(cfg), "--methods", "bayes-true", "--runs", "2",
+            "--steps", "4", "--out", str(out), "--quiet", "--workers", "1")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    (out / "steps.csv").unlink()
+    (out / "steps.csv").symlink_to(victim)
+    r = cli("report", str(out))
+    assert r.returncode == 0, r.stderr
+    assert victim.read_text() == "keep me"
+    assert not (out / "steps.csv").is_symlink()
+    assert (out / "steps.csv").read_text().startswith("method,run,k,drone,")
+    assert not [x for x in out.iterdir() if x.name.startswith(".")]
+
+
+def test_more_workers_than_tasks_is_capped_and_said(tmp_path):
+    cfg = write_small(tmp_path / "s.toml")
+    r = cli("experiment", "--config", str(cfg), "--methods", "bayes-true", "--runs", "2",
+            "--steps", "3", "--workers", "1000", "--out", str(tmp_path / "e"), "--quiet",
+            "--no-figures")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "note: --workers 1000: 2 tasks to run, so 2 worker processes" in r.stderr
