@@ -146,3 +146,68 @@ def test_more_workers_than_tasks_is_capped_and_said(tmp_path):
             "--no-figures")  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert "note: --workers 1000: 2 tasks to run, so 2 worker processes" in r.stderr
+
+
+def test_configs_out_of_proportion_are_refused_before_work():
+    from possearch.config.scenario import load_config
+    from possearch.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"drone\.scan_interval_s: 1\.2e\+05 scans in the "):
+        load_config("paper", sets=["drone.scan_interval_s=1e-3"])
+    with pytest.raises(ConfigError, match=r"sensor\.max_range_m: a sensing area of .* cells"):
+        load_config("paper", sets=["sensor.max_range_m=5e6"])
+    with pytest.raises(ConfigError, match=r"area\.cell_size_m: too many cells"):
+        load_config("paper", sets=["area.cell_size_m=1e-300"])
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("--runs", "1e29"),
+        ("--runs", "100001"),
+        ("--runs", "99999999999999999999999999999"),
+    ],
+)
+def test_absurd_run_counts_are_one_line(args, tmp_path):
+    r = cli("experiment", *args, "--out", str(tmp_path / "e"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--runs" in r.stderr
+    assert not (tmp_path / "e").exists()
+
+
+def test_out_paths_that_cannot_be_directories_are_one_line(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    link = tmp_path / "link"
+    link.symlink_to(f)
+    for out in (f, Path("/dev/null"), link, tmp_path / ("x" * 300), f / "sub"):
+        for cmd in (["run", "--steps", "1"], ["experiment", "--runs", "1", "--steps", "1"]):
+            r = cli(*cmd, "--out", str(out), "--no-figures")
+            assert r.returncode == 2, (out, r.stderr)
+            assert r.stderr.count("\n") == 1 and r.stderr.startswith("error: "), r.stderr
+            assert "Traceback" not in r.stderr
+
+
+def test_refused_resume_names_the_first_differing_key(tmp_path):
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "e"
+    base = ["experiment", "--config", str(cfg), "--methods", "bayes-true", "--runs", "1",
+            "--steps", "2", "--out", str(out)]  # fmt: skip
+    r = cli(*base, "--quiet", "--no-figures", "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    r = cli(*base, "--resume", "--set", "sensor.false_alarm=0.001")
+    assert r.returncode == 2
+    assert "the config key sensor.false_alarm differs" in r.stderr
+    assert "(stored '0.005', now '0.001')" in r.stderr
+
+
+def test_big_maps_are_drawn_at_screen_resolution():
+    import numpy as np
+
+    from possearch.report.plotting import SCREEN, label, screen
+
+    v = np.arange(5000 * 3000, dtype=np.float64)
+    small = screen(v, 3000, 5000)
+    assert max(small.shape) <= SCREEN
+    # block means: the first block of 5 x 5 cells, rows of 5000
+    assert small[0, 0] == pytest.approx(np.mean([r * 5000 + c for r in range(5) for c in range(5)]))
+    assert len(label("x" * 200_000)) == 80

@@ -33,7 +33,7 @@ def _positive_int(name: str):
     def conv(text: str) -> int:
         try:
             v = int(text)
-        except ValueError:
+        except (ValueError, OverflowError):
             raise argparse.ArgumentTypeError(
                 f"{name}: not a whole number (got {text!r}; expected an integer >= 1)"
             ) from None
@@ -42,6 +42,19 @@ def _positive_int(name: str):
         return v
 
     return conv
+
+
+#: the most runs per method of one experiment (each is a row of every table and a task)
+MAX_RUNS = 100_000
+
+
+def _runs(text: str) -> int:
+    v = _positive_int("--runs")(text)
+    if v > MAX_RUNS:
+        raise argparse.ArgumentTypeError(
+            f"--runs: out of range (got {v}; expected 1 <= runs <= {MAX_RUNS})"
+        )
+    return v
 
 
 def _seed(text: str) -> int:
@@ -149,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument(
         "--runs",
-        type=_positive_int("--runs"),
+        type=_runs,
         default=100,
         help="Monte Carlo runs per method (default: %(default)s)",
     )
@@ -524,6 +537,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Terminated as exc:
         print(f"error: stopped by {exc}; {INTERRUPTED}", file=sys.stderr)
         return 128 + exc.signum
+    except OSError as exc:  # a path or device the checks above did not foresee: one line
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

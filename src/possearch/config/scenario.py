@@ -48,6 +48,11 @@ from possearch.world.sensor import (
 
 #: the largest map accepted: 2 maps x 8 bytes x 5e7 cells = 800 MB for the possibilistic state
 MAX_CELLS = 50_000_000
+#: the most scans one action may hold (scan_interval_s against the longest duration)
+MAX_SCANS_PER_ACTION = 1_000
+#: the largest sensing box (cells visited per scan and candidate action): 4e6 cells is about
+#: 10 ms of compiled work per candidate, 0.2 s per decision step of 18 actions
+MAX_BOX_CELLS = 4_000_000
 
 
 def rule(
@@ -354,6 +359,25 @@ class Scenario:
                 a.cell_size_m,
                 f"at most {MAX_CELLS:.0e} cells (larger cells or a smaller area)",
             )
+        box = (2.0 * math.ceil(s.max_range_m / a.cell_size_m) + 2.0) ** 2
+        if box > MAX_BOX_CELLS:
+            raise ConfigError(
+                "sensor.max_range_m",
+                f"a sensing area of {box:.3g} cells per scan is out of proportion to a step",
+                s.max_range_m,
+                f"<= {(math.sqrt(MAX_BOX_CELLS) - 2) / 2 * a.cell_size_m:g} with "
+                f"{a.cell_size_m:g} m cells (at most {MAX_BOX_CELLS:.0e} cells per scan)",
+            )
+        if d.scan_interval_s > 0:
+            scans = max(d.durations_s) / d.scan_interval_s
+            if scans > MAX_SCANS_PER_ACTION:
+                raise ConfigError(
+                    "drone.scan_interval_s",
+                    f"{scans:.3g} scans in the longest action",
+                    d.scan_interval_s,
+                    f">= {max(d.durations_s) / MAX_SCANS_PER_ACTION:g} s (at most "
+                    f"{MAX_SCANS_PER_ACTION} scans per action), or 0 for one scan at its end",
+                )
         reach = math.hypot(a.cell_size_m / math.sqrt(2.0), s.altitude_m)
         if s.max_range_m < reach:
             raise ConfigError(

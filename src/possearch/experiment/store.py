@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
+import tomllib
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -140,11 +141,14 @@ class Store:
         for key in IDENTITY_KEYS:
             if have.get(key) != meta.get(key):
                 conn.close()
-                what = "config" if key == "config_toml" else key
+                old: str | None = have.get(key)
+                new: str | None = meta.get(key)
+                what = key
+                if key == "config_toml":
+                    what, old, new = _first_difference(old, new)
                 raise ExperimentError(
                     f"{path}: cannot resume: the {what} differs from the one this experiment "
-                    f"was started with (stored {_short(have.get(key))}, "
-                    f"now {_short(meta.get(key))})"
+                    f"was started with (stored {_short(old)}, now {_short(new)})"
                 )
         return store
 
@@ -265,3 +269,29 @@ def _short(v: str | None) -> str:
         return "nothing"
     v = v.replace("\n", " ")
     return repr(v if len(v) <= 40 else v[:37] + "...")
+
+
+def _first_difference(old: str | None, new: str | None) -> tuple[str, str, str]:
+    """The first config key (dotted) whose value differs between two TOML texts."""
+
+    def flat(text: str | None) -> dict[str, object]:
+        out: dict[str, object] = {}
+
+        def walk(d: dict, prefix: str) -> None:
+            for k, v in d.items():
+                if isinstance(v, dict):
+                    walk(v, f"{prefix}{k}.")
+                else:
+                    out[f"{prefix}{k}"] = v
+
+        try:
+            walk(tomllib.loads(text or ""), "")
+        except tomllib.TOMLDecodeError:
+            out["config"] = text
+        return out
+
+    a, b = flat(old), flat(new)
+    for key in sorted(set(a) | set(b)):
+        if a.get(key) != b.get(key):
+            return f"config key {key}", str(a.get(key, "nothing")), str(b.get(key, "nothing"))
+    return "config", str(old), str(new)

@@ -7,6 +7,7 @@ computed by the library.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -66,7 +67,7 @@ def plot_scenario(
     drawn: list[Any] = []
     if background is not None:
         im = ax.imshow(
-            background.reshape(g.ny, g.nx),
+            screen(background, g.ny, g.nx),
             origin="lower",
             extent=(0, g.width_m / 1e3, 0, g.height_m / 1e3),
             cmap="viridis",
@@ -164,11 +165,37 @@ def compare_figure(
     plt.close(fig)
 
 
+#: maps are drawn with at most this many pixels on a side (block means beyond)
+SCREEN = 1200
+#: labels longer than this are cut
+LABEL = 80
+
+
+def screen(values: NDArray, ny: int, nx: int) -> NDArray[np.float64]:
+    """A ``(ny, nx)`` map reduced to at most :data:`SCREEN` pixels a side by block means
+    (NaN cells ignored), so a 5e7-cell area draws like a small one."""
+    m = values.reshape(ny, nx)
+    f = max(1, -(-max(ny, nx) // SCREEN))
+    if f == 1:
+        return m
+    py, px = -ny % f, -nx % f
+    padded = np.pad(m.astype(np.float64), ((0, py), (0, px)), constant_values=np.nan)
+    blocks = padded.reshape(padded.shape[0] // f, f, padded.shape[1] // f, f)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN (inactive) block
+        return np.nanmean(blocks, axis=(1, 3))
+
+
+def label(text: str) -> str:
+    """A title cut to :data:`LABEL` characters."""
+    return text if len(text) <= LABEL else text[: LABEL - 3] + "..."
+
+
 def plot_map(ax: Any, grid: Grid, values: NDArray[np.float64], title: str) -> Any:
     """A map over the cells; inactive cells are left blank."""
     shown = np.where(grid.active, values, np.nan) if grid.mask is not None else values
     im = ax.imshow(
-        shown.reshape(grid.ny, grid.nx),
+        screen(shown, grid.ny, grid.nx),
         origin="lower",
         extent=(0, grid.width_m / 1e3, 0, grid.height_m / 1e3),
         vmin=0.0,
@@ -176,7 +203,7 @@ def plot_map(ax: Any, grid: Grid, values: NDArray[np.float64], title: str) -> An
         cmap="viridis",
         interpolation="nearest",
     )
-    ax.set_title(title, fontsize=9)
+    ax.set_title(label(title), fontsize=9)
     ax.set_xlabel("x (km)")
     ax.set_ylabel("y (km)")
     ax.figure.colorbar(im, ax=ax, shrink=0.8)
@@ -203,7 +230,7 @@ def mission_figures(result: Any, scenario: Scenario, out: Path) -> list[str]:
         else {f"{result.method} drone {i}": path for i, path in enumerate(result.paths)}
     )
     plot_scenario(ax, scenario, result.targets, paths)
-    ax.set_title(f"{scenario.name}: {result.method}, {result.n_steps} steps")
+    ax.set_title(label(f"{scenario.name}: {result.method}, {result.n_steps} steps"))
     save(fig, out / "scenario.png", dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -247,7 +274,7 @@ def animate(
     dots = [ax.plot([], [], "o", ms=4, color=t.get_color())[0] for t in trails]
 
     def draw(i: int):
-        im.set_data(frames[i].reshape(g.ny, g.nx))
+        im.set_data(screen(frames[i], g.ny, g.nx))
         for d, (trail, dot) in enumerate(zip(trails, dots, strict=True)):
             trail.set_data(xy[: i + 2, d, 0], xy[: i + 2, d, 1])
             dot.set_data([xy[i + 1, d, 0]], [xy[i + 1, d, 1]])
@@ -292,7 +319,7 @@ def experiment_figures(
     rows = {r["method"]: r for r in data.run_rows if r["run"] == run0}
     fig, ax = plt.subplots(figsize=(7, 6.3))
     plot_scenario(ax, sc, rows[data.methods[0]]["targets"], paths)
-    ax.set_title(f"{sc.name}: run {run0}, end poses of each step")
+    ax.set_title(label(f"{sc.name}: run {run0}, end poses of each step"))
     save(fig, out / "fig1_scenario.png", dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -306,6 +333,6 @@ def experiment_figures(
     else:
         seconds, bands = over_time
         plot_ospa(ax, seconds / 3600.0, bands, sc.ospa.cutoff_m, "elapsed time (h)")
-    ax.set_title(f"{sc.name}: mean OSPA over {len(data.runs)} runs, 95 % bands")
+    ax.set_title(label(f"{sc.name}: mean OSPA over {len(data.runs)} runs, 95 % bands"))
     save(fig, out / "fig3_ospa.png", dpi=110)
     plt.close(fig)
