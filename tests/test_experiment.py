@@ -113,7 +113,10 @@ def test_non_empty_directory_is_refused_and_resume_refuses_other_config(tmp_path
     with pytest.raises(ExperimentError, match="not empty .* pass --resume"):
         run_experiment(sc, out, METHODS, runs=2, steps=5, seed=1, workers=1)
     other = sc.replace(search=sc.search.__class__(**{**sc.search.__dict__, "tau": 0.9}))
-    with pytest.raises(ExperimentError, match="cannot resume: the config differs"):
+    with pytest.raises(
+        ExperimentError,
+        match=r"cannot resume: the config key search.tau differs .*\(stored .0.8., now .0.9.\)",
+    ):
         run_experiment(other, out, METHODS, runs=2, steps=5, seed=1, resume=True)
     with pytest.raises(ExperimentError, match="cannot resume: the seed differs"):
         run_experiment(sc, out, METHODS, runs=2, steps=5, seed=2, resume=True)

@@ -211,3 +211,84 @@ def test_big_maps_are_drawn_at_screen_resolution():
     # block means: the first block of 5 x 5 cells, rows of 5000
     assert small[0, 0] == pytest.approx(np.mean([r * 5000 + c for r in range(5) for c in range(5)]))
     assert len(label("x" * 200_000)) == 80
+
+
+def _small_experiment(tmp_path: Path, runs: int = 3) -> tuple[Path, list[str]]:
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "e"
+    base = ["experiment", "--config", str(cfg), "--methods", "bayes-true,possibilistic",
+            "--runs", str(runs), "--steps", "4", "--out", str(out), "--workers", "1",
+            "--no-figures", "--quiet"]  # fmt: skip
+    r = cli(*base)
+    assert r.returncode == 0, r.stderr
+    return out, base
+
+
+DAMAGE = {
+    "deleted steps of one run": "DELETE FROM steps WHERE method = 'bayes-true' AND run = 1 "
+    "AND k = 2",
+    "text in a number": "UPDATE steps SET ospa_m = 'abc' WHERE method = 'bayes-true' AND run = 0 "
+    "AND k = 3",
+    "garbage targets": "UPDATE runs SET targets = '[[1, 2' WHERE method = 'bayes-true' AND run = 2",
+    "text seed": "UPDATE runs SET seed = 'x' WHERE method = 'possibilistic' AND run = 0",
+}
+
+
+@pytest.mark.parametrize("kind", sorted(DAMAGE))
+def test_damaged_runs_are_refused_then_repaired_and_resumed(tmp_path, kind):
+    out, base = _small_experiment(tmp_path)
+    ref = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix == ".csv"}
+    con = sqlite3.connect(out / "runs.sqlite")
+    con.execute(DAMAGE[kind])
+    con.commit()
+    con.close()
+    for args in (("report", str(out)), (*base, "--resume")):
+        r = cli(*args)
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.count("\n") == 1 and "damaged database" in r.stderr, r.stderr
+        assert f"possearch repair {out}" in r.stderr
+    r = cli("repair", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "dropped 1" in r.stdout
+    assert (out / "runs.sqlite.damaged").exists()
+    r = cli(*base, "--resume")
+    assert r.returncode == 0, r.stderr
+    # the recomputed run is the same as the lost one: the outputs are as before
+    for name, data in ref.items():
+        assert (out / name).read_bytes() == data, name
+
+
+def test_garbage_and_truncated_files_are_one_line(tmp_path):
+    out, base = _small_experiment(tmp_path)
+    db = out / "runs.sqlite"
+    raw = bytearray(db.read_bytes())
+    db.write_bytes(bytes(raw[: len(raw) // 3]))  # truncated
+    for args in (("report", str(out)), (*base, "--resume"), ("repair", str(out))):
+        r = cli(*args)
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, (args, r.stderr)
+        assert "Traceback" not in r.stderr
+    db.write_bytes(b"random bytes, not a database" * 100)
+    r = cli("report", str(out))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+def test_a_database_symlinked_from_elsewhere_is_refused(tmp_path):
+    out, base = _small_experiment(tmp_path)
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "runs.sqlite").symlink_to(out / "runs.sqlite")
+    r = cli("report", str(other))
+    assert r.returncode == 2 and "is a symbolic link" in r.stderr
+
+
+@pytest.mark.parametrize("after", [0.15, 0.4])
+def test_ctrl_c_while_the_imports_load_is_one_line(tmp_path, after):
+    cfg = write_small(tmp_path / "s.toml")
+    p = start_experiment(cfg, tmp_path / "e", "--runs", "50", "--workers", "1")
+    time.sleep(after)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert err.strip().splitlines() == [
+        "error: interrupted; every finished run is saved (continue with --resume)"
+    ]

@@ -208,6 +208,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="Fig. 3 against the fleet's elapsed time instead of the step",
     )
 
+    rp = sub.add_parser(
+        "repair",
+        help="keep the whole runs of a damaged experiment database (then --resume)",
+        description="Rebuild DIR/runs.sqlite from its whole runs; the damaged file is kept "
+        "as runs.sqlite.damaged. 'possearch experiment ... --resume' then recomputes the rest.",
+    )
+    rp.add_argument("dir", type=Path, help="experiment directory holding runs.sqlite")
+
     cmp_ = sub.add_parser(
         "compare",
         help="several experiments' mean OSPA against elapsed time (fleets of any size)",
@@ -452,6 +460,19 @@ def cmd_report(a: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_repair(a: argparse.Namespace) -> int:
+    from possearch.experiment.store import DB_NAME, repair
+    from possearch.files import own_directory
+
+    with own_directory(a.dir):
+        kept, dropped = repair(a.dir / DB_NAME)
+    print(
+        f"{a.dir}: kept {kept} whole runs, dropped {dropped}; the damaged file is "
+        f"{DB_NAME}.damaged; continue with possearch experiment ... --resume"
+    )
+    return 0
+
+
 def cmd_compare(a: argparse.Namespace) -> int:
     from possearch.report.compare import compare
 
@@ -498,6 +519,7 @@ COMMANDS = {
     "experiment": cmd_experiment,
     "report": cmd_report,
     "compare": cmd_compare,
+    "repair": cmd_repair,
     "presets": cmd_presets,
     "methods": cmd_methods,
     "config": cmd_config,

@@ -65,6 +65,8 @@ class Store:
     # -- opening -----------------------------------------------------------------------
     @classmethod
     def open_readonly(cls, path: Path) -> Store:
+        if path.is_symlink():
+            raise ExperimentError(f"{path}: is a symbolic link; an experiment owns its database")
         if not path.is_file():
             raise ExperimentError(f"{path}: no experiment database here")
         try:
@@ -74,7 +76,72 @@ class Store:
             raise ExperimentError(f"{path}: not a possearch database ({exc})") from None
         store = cls(path, conn)
         store.check_schema()
+        store.check_integrity()
         return store
+
+    # -- integrity -----------------------------------------------------------------------
+    def damaged_runs(self) -> tuple[list[tuple[str, int]], list[str]]:
+        """Runs whose rows are not whole, and problems of the database itself.
+
+        A run is whole when its ``runs`` row parses (seed, JSON starts and targets) and it
+        has exactly ``n_steps x n_drones`` step rows, every one of them of the right type
+        (REAL or INTEGER, no NULL, no text). Returns (damaged runs, database problems).
+        """
+        problems: list[str] = []
+        try:
+            check = self.conn.execute("PRAGMA quick_check").fetchall()
+            if [r[0] for r in check] != ["ok"]:
+                problems.append("SQLite integrity check failed: " + str(check[0][0])[:80])
+            meta = self.meta()
+            for key in ("seed", "runs", "steps"):
+                if not str(meta.get(key, "")).isdigit():
+                    problems.append(f"meta.{key} is not a whole number ({meta.get(key)!r})")
+            rows = self.conn.execute(
+                "SELECT method, run, seed, starts, targets, n_steps, n_drones FROM runs"
+            ).fetchall()
+            counts = dict(
+                ((m, r), n)
+                for m, r, n in self.conn.execute(
+                    "SELECT method, run, count(*) FROM steps GROUP BY method, run"
+                )
+            )
+            typed = " OR ".join(f"typeof({c}) NOT IN ('integer', 'real')" for c in STEP_COLUMNS[1:])
+            bad_typed = {
+                (m, r)
+                for m, r in self.conn.execute(
+                    f"SELECT DISTINCT method, run FROM steps WHERE {typed}"
+                )
+            }
+        except sqlite3.Error as exc:
+            return [], [*problems, f"unreadable ({exc})"]
+        damaged = []
+        for m, r, seed, starts, targets, n_steps, n_drones in rows:
+            ok = isinstance(seed, int) and isinstance(n_steps, int) and isinstance(n_drones, int)
+            try:
+                ok = ok and len(json.loads(starts)) == n_drones
+                json.loads(targets)
+            except (TypeError, ValueError):
+                ok = False
+            if not ok or counts.get((m, r), 0) != n_steps * n_drones or (m, r) in bad_typed:
+                damaged.append((m, r))
+        return damaged, problems
+
+    def check_integrity(self) -> None:
+        """Refuse a damaged database in one line, saying whether ``repair`` can help."""
+        damaged, problems = self.damaged_runs()
+        if not damaged and not problems:
+            return
+        self.conn.close()
+        what = "; ".join(problems)
+        if damaged:
+            runs = ", ".join(f"{m} run {r}" for m, r in damaged[:3])
+            more = f" and {len(damaged) - 3} more" if len(damaged) > 3 else ""
+            what = (what + "; " if what else "") + f"incomplete or damaged: {runs}{more}"
+        fix = (
+            f"; 'possearch repair {self.path.parent}' keeps the whole runs (then --resume "
+            "recomputes the rest)"
+        )
+        raise ExperimentError(f"{self.path}: damaged database: {what}{fix}")
 
     def check_schema(self) -> None:
         """Refuse a database of another layout (a 0.1 one, say) in one line."""
@@ -134,9 +201,12 @@ class Store:
 
     @classmethod
     def open_for_resume(cls, path: Path, meta: dict[str, str]) -> Store:
+        if path.is_symlink():
+            raise ExperimentError(f"{path}: is a symbolic link; an experiment owns its database")
         conn = _connect(path)
         store = cls(path, conn)
         store.check_schema()
+        store.check_integrity()
         have = store.meta()
         for key in IDENTITY_KEYS:
             if have.get(key) != meta.get(key):
@@ -295,3 +365,60 @@ def _first_difference(old: str | None, new: str | None) -> tuple[str, str, str]:
         if a.get(key) != b.get(key):
             return f"config key {key}", str(a.get(key, "nothing")), str(b.get(key, "nothing"))
     return "config", str(old), str(new)
+
+
+def repair(path: Path) -> tuple[int, int]:
+    """Rebuild the database at ``path`` from its whole runs; returns (kept, dropped).
+
+    The whole runs (see :meth:`Store.damaged_runs`) are copied with the meta table into a
+    new database built aside and renamed into place; the damaged file is kept beside it as
+    ``runs.sqlite.damaged``. ``--resume`` then recomputes the dropped runs.
+    """
+    if not path.is_file() or path.is_symlink():
+        raise ExperimentError(f"{path}: no experiment database here")
+    try:
+        src = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        store = Store(path, src)
+        meta = store.meta()
+    except sqlite3.Error as exc:
+        raise ExperimentError(
+            f"{path}: not a possearch database ({exc}); nothing to keep"
+        ) from None
+    if meta.get("schema") != SCHEMA_VERSION:
+        src.close()
+        raise ExperimentError(f"{path}: not a schema {SCHEMA_VERSION} database; cannot repair")
+    damaged, _ = store.damaged_runs()
+    bad = set(damaged)
+    kept = 0
+    rebuilt = Store.create(path.with_name(path.name + ".repaired"), meta)
+    try:
+        for m, r, seed, starts, targets in src.execute(
+            "SELECT method, run, seed, starts, targets FROM runs"
+        ):
+            if (m, r) in bad:
+                continue
+            try:
+                steps = src.execute(
+                    f"SELECT {', '.join(STEP_COLUMNS)} FROM steps WHERE method = ? AND run = ? "
+                    "ORDER BY k, drone",
+                    (m, r),
+                ).fetchall()
+            except sqlite3.Error:
+                bad.add((m, r))
+                continue
+            columns = {c: [row[i] for row in steps] for i, c in enumerate(STEP_COLUMNS)}
+            rec = RunRecord(m, r, seed, json.loads(starts), json.loads(targets), columns)
+            rebuilt.commit_run(rec)
+            kept += 1
+    except sqlite3.Error as exc:
+        rebuilt.close()
+        raise ExperimentError(f"{path}: cannot read it to repair ({exc})") from None
+    finally:
+        src.close()
+    rebuilt.close()
+    for suffix in ("", "-wal", "-shm"):  # the damaged file's journal goes with it
+        old = Path(f"{path}{suffix}")
+        if old.exists():
+            os.replace(old, path.with_name(f"{path.name}.damaged{suffix}"))
+    os.replace(rebuilt.path, path)
+    return kept, len(bad)
