@@ -216,3 +216,54 @@ def test_non_finite_numbers_named(text, tmp_path, capsys):
     path = tmp_path / "n.toml"
     path.write_text('preset = "paper"\n' + text, encoding="utf-8")
     assert _check(["config", "--config", str(path)], capsys) == 2
+
+
+# -- issue 10: nesting depth, extreme floats, --set, path shapes ------------------------------
+extreme = st.one_of(
+    st.sampled_from([1e-300, 5e-324, 1e308, -1e308, 1e-9, 1e29, 2.0**63, -(2.0**63)]),
+    st.floats(min_value=-1e300, max_value=1e300, allow_nan=False),
+)
+keys = st.sampled_from(
+    [
+        "area.cell_size_m", "area.width_m", "sensor.max_range_m", "sensor.false_alarm",
+        "sensor.pd_a.sigma_m", "drone.scan_interval_s", "drone.speed_mps", "drone.count",
+        "prior.lo", "prior.hi", "fleet.min_separation_m", "search.tau", "ospa.order",
+        "targets.count", "drone.durations_s",
+    ]
+)  # fmt: skip
+
+
+@settings(max_examples=FUZZ * 2, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(sets=st.lists(st.tuples(keys, st.one_of(extreme, st.text(max_size=5))), max_size=3))
+def test_extreme_values_through_set(sets, tmp_path, capsys):
+    args = [
+        a for k, v in sets for a in ("--set", f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}")
+    ]  # noqa: E501
+    _check(["config", "--preset", "paper", *args], capsys)
+
+
+@settings(max_examples=FUZZ, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(depth=st.integers(10, 1200), kind=st.sampled_from(["array", "table", "dotted"]))
+def test_deep_nesting_is_one_line(depth, kind, tmp_path, capsys):
+    if kind == "array":
+        text = "x = " + "[" * depth + "]" * depth
+    elif kind == "table":
+        text = "[" + ".".join(["a"] * depth) + "]\nv = 1"
+    else:
+        text = ".".join(["a"] * depth) + " = 1"
+    path = tmp_path / f"deep{next(_counter)}.toml"
+    path.write_text(text, encoding="utf-8")
+    _check(["config", "--config", str(path)], capsys)
+
+
+@settings(max_examples=FUZZ // 3, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    name=st.one_of(
+        st.text(min_size=1, max_size=300).filter(lambda s: "\x00" not in s),
+        st.sampled_from(["/dev/null", "/proc/self", "x" * 300, "a/" * 200, "..", "."]),
+    )
+)
+def test_out_path_shapes(name, tmp_path, capsys):
+    out = name if name.startswith("/") else str(tmp_path / name)
+    _check(["run", "--preset", "paper", "--steps", "1", "--no-figures", "--quiet", "--force",
+            "--out", out], capsys)  # fmt: skip

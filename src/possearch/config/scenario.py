@@ -344,6 +344,13 @@ class Scenario:
         a, s, d, t = self.area, self.sensor, self.drone, self.targets
         for key, extent in (("width_m", a.width_m), ("height_m", a.height_m)):
             n = extent / a.cell_size_m
+            if not math.isfinite(n) or n > MAX_CELLS:
+                raise ConfigError(
+                    "area.cell_size_m",
+                    f"too many cells along area.{key} ({n:.3g})",
+                    a.cell_size_m,
+                    f"at most {MAX_CELLS:.0e} cells (larger cells or a smaller area)",
+                )
             if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
                 raise ConfigError(
                     f"area.{key}",
