@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -87,3 +88,33 @@ def register_oracles(names):
             lambda sc, method, _n=name: oracle(make_belief(sc, _n)),
             f"{name} on the NumPy reference (tests)",
         )
+
+
+def committed(db: Path) -> int:
+    """Runs committed so far to an experiment database (0 while there is none)."""
+    if not db.exists():
+        return 0
+    try:
+        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1)
+        try:
+            return con.execute("SELECT count(*) FROM runs").fetchone()[0]
+        finally:
+            con.close()
+    except sqlite3.Error:
+        return 0
+
+
+def log_scans(monkeypatch) -> list:
+    """Record every simulated scan of the missions flown from now on in this test."""
+    from possearch.world.sensor import Simulator
+
+    log: list = []
+    original = Simulator.scan
+
+    def scan(self, rng, x, y, targets):
+        s = original(self, rng, x, y, targets)
+        log.append(s)
+        return s
+
+    monkeypatch.setattr(Simulator, "scan", scan)
+    return log

@@ -14,8 +14,8 @@ from possearch.config.scenario import from_dict
 from possearch.experiment.runner import run_experiment
 from possearch.methods import _BELIEFS, register_method
 from tests.conftest import small_dict
-from tests.helpers import ROOT, cli, start_experiment, write_small
-from tests.test_experiment import _committed, dump
+from tests.helpers import ROOT, cli, committed, start_experiment, write_small
+from tests.test_experiment import dump
 
 BIN = Path(sys.executable).parent
 
@@ -135,7 +135,7 @@ def test_killed_worker_is_survived(tmp_path, cluster):
     )
     db = out / "runs.sqlite"
     deadline = time.time() + 300
-    while _committed(db) < 5 and p.poll() is None and time.time() < deadline:
+    while committed(db) < 5 and p.poll() is None and time.time() < deadline:
         time.sleep(0.01)
     assert p.poll() is None, "experiment ended before a worker could be killed"
     victim = cluster.workers[0]

@@ -30,6 +30,7 @@ from possearch.seeding import streams
 from possearch.world.grid import Grid
 from possearch.world.sensor import Simulator, scan_in_area
 from tests.conftest import small_dict
+from tests.helpers import log_scans
 
 ROOT = Path(__file__).resolve().parent.parent
 V01 = json.loads((ROOT / "tests" / "data" / "v01_small.json").read_text())
@@ -237,26 +238,15 @@ def test_bad_masks_and_priors_are_refused_in_one_line(tmp_path):
 
 
 # -- fleets ---------------------------------------------------------------------------------
-def test_two_drone_mission_equals_its_scans_applied_in_drone_order():
+def test_two_drone_mission_equals_its_scans_applied_in_drone_order(monkeypatch):
     # sequential greedy: every scan updates the shared map before the next drone plans;
     # replaying the logged scans on a fresh map, in (step, drone) order, gives the same map
     # bit for bit (so two drones whose scans coincide act as one drone scanning twice)
     d = small_dict()
     d["drone"]["starts"] = [[6000.0, 1000.0, 90.0], [14000.0, 1000.0, 90.0]]
     sc = from_dict(d)
-    log = []
-    original = Simulator.scan
-
-    def logging_scan(self, rng, x, y, targets):
-        s = original(self, rng, x, y, targets)
-        log.append(s)
-        return s
-
-    Simulator.scan = logging_scan
-    try:
-        res = fly(sc, "possibilistic", seed=2, steps=12)
-    finally:
-        Simulator.scan = original
+    log = log_scans(monkeypatch)
+    res = fly(sc, "possibilistic", seed=2, steps=12)
     assert len(log) == 24 and res.n_drones == 2
     replay = make_belief(sc, "possibilistic")
     for s in log:

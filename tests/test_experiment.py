@@ -15,7 +15,7 @@ from possearch.experiment.runner import run_experiment
 from possearch.report.tables import write_outputs
 from possearch.stats import mean_band
 from tests.conftest import small_dict
-from tests.helpers import cli, start_experiment, write_small
+from tests.helpers import cli, committed, start_experiment, write_small
 
 METHODS = ["possibilistic", "bayes-true"]
 
@@ -151,19 +151,6 @@ def _finish(p, timeout=600) -> tuple[int, str]:
     return p.returncode, err
 
 
-def _committed(db) -> int:
-    if not db.exists():
-        return 0
-    try:
-        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1)
-        try:
-            return con.execute("SELECT count(*) FROM runs").fetchone()[0]
-        finally:
-            con.close()
-    except sqlite3.Error:
-        return 0
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("kill_after", [0, 3, 17])
 def test_sigkill_then_resume_gives_the_uninterrupted_result(tmp_path, kill_after):
@@ -176,14 +163,14 @@ def test_sigkill_then_resume_gives_the_uninterrupted_result(tmp_path, kill_after
     p = _start(cfg, out, runs)
     db = out / "runs.sqlite"
     deadline = time.time() + 300
-    while _committed(db) < kill_after and p.poll() is None and time.time() < deadline:
+    while committed(db) < kill_after and p.poll() is None and time.time() < deadline:
         time.sleep(0.005)
     if kill_after == 0:
         while not db.exists() and time.time() < deadline:
             time.sleep(0.005)
     os.killpg(p.pid, signal.SIGKILL)  # the client and its workers, no cleanup
     _finish(p, timeout=60)
-    partial = _committed(db)
+    partial = committed(db)
     assert partial < 2 * runs  # really interrupted
     if not db.exists():  # killed while creating: nothing was committed, nothing to check
         assert partial == 0
@@ -323,7 +310,7 @@ def test_ctrl_c_stops_cleanly_and_resume_completes(tmp_path):
     out = tmp_path / "int"
     p = _start(cfg, out, runs)
     deadline = time.time() + 300
-    while _committed(out / "runs.sqlite") < 3 and p.poll() is None and time.time() < deadline:
+    while committed(out / "runs.sqlite") < 3 and p.poll() is None and time.time() < deadline:
         time.sleep(0.005)
     os.killpg(p.pid, signal.SIGINT)  # what Ctrl-C sends to the foreground group
     rc, err = _finish(p, timeout=120)
@@ -331,7 +318,7 @@ def test_ctrl_c_stops_cleanly_and_resume_completes(tmp_path):
     assert err.strip().splitlines() == [
         "error: interrupted; every finished run is saved (continue with --resume)"
     ]
-    assert 3 <= _committed(out / "runs.sqlite") < 2 * runs
+    assert 3 <= committed(out / "runs.sqlite") < 2 * runs
     rc, err = _finish(_start(cfg, out, runs, ("--resume",)))
     assert rc == 0, err
     assert dump(out / "runs.sqlite") == dump(tmp_path / "ref" / "runs.sqlite")

@@ -14,21 +14,8 @@ from possearch.planning.base import Plan, PlanView
 from possearch.planning.greedy import GreedyPlanner
 from possearch.records import STEP_COLUMNS
 from possearch.seeding import streams
-from possearch.world.sensor import Simulator
 from tests.conftest import small_dict
-
-
-def _logging(monkeypatch) -> list:
-    log = []
-    original = Simulator.scan
-
-    def scan(self, rng, x, y, targets):
-        s = original(self, rng, x, y, targets)
-        log.append(s)
-        return s
-
-    monkeypatch.setattr(Simulator, "scan", scan)
-    return log
+from tests.helpers import log_scans
 
 
 class Spy:
@@ -52,7 +39,7 @@ def test_each_drone_plans_on_the_map_its_coordination_defines(monkeypatch, coord
     d["drone"]["starts"] = [[5000.0, 1000.0, 90.0], [15000.0, 1000.0, 90.0]]
     d["fleet"] = {"coordination": coordination}
     sc = from_dict(d)
-    log = _logging(monkeypatch)
+    log = log_scans(monkeypatch)
     spy = Spy()
     s = streams(4, 0, "possibilistic")
     res = run_mission(sc, "possibilistic", place_targets(s.targets, sc), s.sensing, steps=10,

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import cli, start_experiment, write_small
+from tests.helpers import cli, committed, start_experiment, write_small
 
 
 def _children(pid: int) -> list[int]:
@@ -37,25 +37,12 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def _committed(db: Path) -> int:
-    if not db.exists():
-        return 0
-    try:
-        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1)
-        try:
-            return con.execute("SELECT count(*) FROM runs").fetchone()[0]
-        finally:
-            con.close()
-    except sqlite3.Error:
-        return 0
-
-
 def _start(tmp_path: Path, out: Path, runs: int = 40):
     cfg = write_small(tmp_path / "s.toml")
     p = start_experiment(cfg, out, "--methods", "possibilistic,bayes-true", "--runs",
                          str(runs), "--steps", "40", "--workers", "2")  # fmt: skip
     deadline = time.time() + 120
-    while _committed(out / "runs.sqlite") < 2 and p.poll() is None and time.time() < deadline:
+    while committed(out / "runs.sqlite") < 2 and p.poll() is None and time.time() < deadline:
         time.sleep(0.01)
     workers = _children(p.pid)
     assert p.poll() is None and len(workers) >= 2, "the experiment should be running"
@@ -84,7 +71,7 @@ def test_sigterm_and_sighup_end_like_ctrl_c_without_orphans(tmp_path, sig, code)
         f"error: stopped by {name}; every finished run is saved (continue with --resume)"
     ]
     assert _gone_within(workers, 5.0)
-    assert _committed(out / "runs.sqlite") >= 2
+    assert committed(out / "runs.sqlite") >= 2
 
 
 @pytest.mark.slow
