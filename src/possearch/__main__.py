@@ -1,5 +1,3 @@
-import sys
+from possearch.cli import run
 
-from possearch.cli import main
-
-sys.exit(main())
+run()

@@ -554,9 +554,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("error: " + " ".join(str(exc).split()), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        _ignore_signals()
         print(f"error: interrupted; {INTERRUPTED}", file=sys.stderr)
         return 130
     except Terminated as exc:
+        _ignore_signals()
         print(f"error: stopped by {exc}; {INTERRUPTED}", file=sys.stderr)
         return 128 + exc.signum
     except OSError as exc:  # a path or device the checks above did not foresee: one line
@@ -565,5 +567,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
+def _ignore_signals() -> None:
+    """After an interrupt, a second one must not turn the clean stop into a traceback."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
+
+
+def run() -> None:
+    """The console entry point: :func:`main`, and after an interrupt an immediate exit.
+
+    Everything that must be saved was committed before ``main`` returned; skipping the
+    interpreter's shutdown after Ctrl-C or a signal keeps a half-imported library's exit
+    hooks from printing anything or overriding the exit code.
+    """
+    code = main()
+    if code in (129, 130, 143):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
