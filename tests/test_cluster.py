@@ -240,3 +240,54 @@ def test_missing_extra_gives_one_line(monkeypatch, tmp_path):
 
     with pytest.raises(PossearchError, match=r"pip install 'possearch\[cluster\]'"):
         check_scheduler("tcp://127.0.0.1:1")
+
+
+@pytest.mark.slow
+def test_a_lost_scheduler_is_one_line_and_resume_continues(tmp_path, cluster):
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "dask"
+    p = start_experiment(cfg, out, "--runs", "300", "--steps", "40", "--scheduler",
+                         cluster.address)  # fmt: skip
+    db = out / "runs.sqlite"
+    deadline = time.time() + 300
+    while committed(db) < 5 and p.poll() is None and time.time() < deadline:
+        time.sleep(0.01)
+    assert p.poll() is None
+    os.killpg(cluster.scheduler.pid, signal.SIGKILL)
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "lost the Dask scheduler" in lines[0], err
+    assert "--resume" in lines[0]
+    n = committed(db)
+    assert n >= 5
+    r = cli("experiment", "--config", str(cfg), "--runs", "300", "--steps", "40", "--out",
+            str(out), "--resume", "--quiet", "--no-figures", "--runs", "2")  # fmt: skip
+    assert r.returncode == 2 and "cannot resume: the runs differs" in r.stderr
+
+
+@pytest.mark.slow
+def test_ctrl_c_on_a_local_dask_cluster_is_one_line(tmp_path):
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "local"
+    p = start_experiment(cfg, out, "--runs", "300", "--steps", "40", "--scheduler", "local:2")
+    db = out / "runs.sqlite"
+    deadline = time.time() + 300
+    while committed(db) < 3 and p.poll() is None and time.time() < deadline:
+        time.sleep(0.01)
+    assert p.poll() is None
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert err.strip().splitlines() == [
+        "error: interrupted; every finished run is saved (continue with --resume)"
+    ]
+
+
+@pytest.mark.parametrize("address", ["tcp://", "tls://", "tcp://127.0.0.1:0", "tls://127.0.0.1:1"])
+def test_bad_scheduler_addresses_are_one_line(tmp_path, address):
+    cfg = write_small(tmp_path / "s.toml")
+    r = cli("experiment", "--config", str(cfg), "--runs", "1", "--steps", "2", "--scheduler",
+            address, "--out", str(tmp_path / "e"), "--quiet", timeout=120)  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("error: --scheduler"), r.stderr

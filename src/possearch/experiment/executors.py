@@ -10,7 +10,9 @@ deterministically comes back as a :class:`~possearch.records.TaskFailure`.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import logging
 import os
 import signal
 import sys
@@ -135,32 +137,72 @@ def check_scheduler(address: str) -> None:
         ) from None
 
 
+#: above CRITICAL: Dask's messages (it logs lost connections at CRITICAL with tracebacks)
+SILENT = logging.CRITICAL + 10
+
+
+def _quiet_dask() -> None:
+    """Silence every logger of Dask and its event loop (possearch reports in one line)."""
+    for name in list(logging.root.manager.loggerDict):
+        if name.split(".", 1)[0] in ("distributed", "tornado", "asyncio", "dask"):
+            logging.getLogger(name).setLevel(SILENT)
+
+
+class ClusterLost(PossearchError):
+    """The Dask scheduler went away mid-experiment (finished runs are committed)."""
+
+
 class DaskExecutor(Executor):
-    """Submit tasks to a Dask scheduler (``tcp://...``) or a ``LocalCluster`` (``local:N``)."""
+    """Submit tasks to a Dask scheduler (``tcp://...``) or a ``LocalCluster`` (``local:N``).
+
+    Dask's own logging is kept below errors (possearch reports in one line), and a local
+    cluster's worker processes start with Ctrl-C ignored, so that the client alone handles
+    it and closes the cluster.
+    """
 
     def __init__(self, address: str, connect_timeout_s: float = 30.0) -> None:
         check_scheduler(address)
+        import dask
         from distributed import Client, LocalCluster
 
+        _quiet_dask()
+        # a lost scheduler is reported after a few seconds of retries, not minutes
+        dask.config.set({"distributed.comm.timeouts.connect": "5s"})
+        self.address = address
         self.cluster = None
         try:
             if address.startswith("local:"):
                 n = int(address.split(":", 1)[1])
-                self.cluster = LocalCluster(
-                    n_workers=n,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                    host="127.0.0.1",
-                )
+                previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # inherited: ignored
+                try:
+                    self.cluster = LocalCluster(
+                        n_workers=n,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                        host="127.0.0.1",
+                        silence_logs=SILENT,
+                    )
+                    _quiet_dask()  # the scheduler's loggers exist now
+                finally:
+                    signal.signal(signal.SIGINT, previous)
                 self.client = Client(self.cluster)
             else:
                 self.client = Client(address, timeout=connect_timeout_s)
-        except (OSError, ValueError, TypeError) as exc:
+        except Exception as exc:  # noqa: BLE001 - any failure to connect is one line
             if self.cluster is not None:
                 self.cluster.close()
-            reason = " ".join(str(exc).split())
+            reason = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
             raise PossearchError(f"--scheduler: cannot connect to {address} ({reason})") from None
+
+    def _lost(self) -> bool:
+        """True when the scheduler no longer answers."""
+        try:
+            return self.client.status not in ("running", "connecting") or not bool(
+                self.client.run_on_scheduler(lambda: True)
+            )
+        except Exception:  # noqa: BLE001 - any failure to reach it means it is gone
+            return True
 
     def map_unordered(self, fn, tasks, scenario):
         from distributed import as_completed
@@ -173,22 +215,36 @@ class DaskExecutor(Executor):
             for t in tasks
         ]
         keyed = {f.key: t for f, t in zip(futures, tasks, strict=True)}
+        done = 0
         try:
             for fut in as_completed(futures):
                 try:
-                    yield fut.result()
+                    result = fut.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker after retries
+                    if self._lost():
+                        raise ClusterLost(
+                            f"--scheduler: lost the Dask scheduler at {self.address} after "
+                            f"{done} runs; every finished run is saved (continue with "
+                            "--resume once it is back)"
+                        ) from None
                     t = keyed[fut.key]
-                    reason = " ".join(f"{type(exc).__name__}: {exc}".split())
+                    reason = " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
                     yield TaskFailure(t.method, t.run, t.seed, reason)
+                    continue
+                done += 1
+                yield result
         finally:
             for f in futures:
-                f.release()
+                with contextlib.suppress(Exception):
+                    f.release()
 
     def close(self) -> None:
-        self.client.close()
+        _quiet_dask()
+        with contextlib.suppress(Exception):  # a lost scheduler cannot be told goodbye
+            self.client.close(timeout=5)
         if self.cluster is not None:
-            self.cluster.close()
+            with contextlib.suppress(Exception):
+                self.cluster.close(timeout=10)
 
 
 def make_executor(workers: int, scheduler: str | None) -> Executor:
