@@ -228,7 +228,7 @@ def test_read_only_filesystem_is_reported_before_any_work(tmp_path, monkeypatch)
     else:  # no mount here: the same check with the OS error injected
         import errno
 
-        import possearch.experiment as ex
+        import possearch.experiment.runner as ex
 
         def ro_mkdir(*a, **k):
             raise OSError(errno.EROFS, "Read-only file system")
@@ -273,7 +273,7 @@ def test_full_disk_fails_cleanly_and_keeps_finished_runs(tmp_path, monkeypatch):
         assert "cannot commit run" in r.stderr and "Traceback" not in r.stderr
         db = tmp_path / "saved" / "runs.sqlite"
     else:  # no mount here: inject the error SQLite raises on a full disk
-        import possearch.store as st
+        import possearch.experiment.store as st
 
         real = st.Store.commit_run
         calls = {"n": 0}

@@ -279,3 +279,61 @@ def test_ctrl_c_while_the_imports_load_is_one_line(tmp_path, after):
     assert err.strip().splitlines() == [
         "error: interrupted; every finished run is saved (continue with --resume)"
     ]
+
+
+def _mount(path: Path, size: str) -> None:
+    import subprocess
+
+    path.mkdir(parents=True, exist_ok=True)
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                         capture_output=True, text=True)  # fmt: skip
+    assert res.returncode == 0, f"these tests need tmpfs mounts (root): {res.stderr}"
+
+
+def _umount(path: Path) -> None:
+    import subprocess
+
+    subprocess.run(["umount", str(path)], check=True)
+
+
+def _fill(mnt: Path, leave: int) -> None:
+    """Fill the file system at ``mnt`` until about ``leave`` bytes are free."""
+    st = os.statvfs(mnt)
+    free = st.f_bavail * st.f_frsize
+    with open(mnt / "filler", "wb") as fh:
+        fh.write(b"\0" * max(0, free - leave))
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def test_outputs_on_a_filling_or_read_only_disk_are_one_line_and_keep_the_old_file(tmp_path):
+    import subprocess
+
+    mnt = tmp_path / "disk"
+    _mount(mnt, "3m")
+    try:
+        cfg = write_small(tmp_path / "s.toml")
+        out = mnt / "e"
+        r = cli("experiment", "--config", str(cfg), "--methods", "bayes-true", "--runs", "4",
+                "--steps", "30", "--out", str(out), "--quiet", "--workers", "1")  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+        _fill(mnt, 4096)
+        r = cli("report", str(out))
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.count("\n") == 1 and "cannot write" in r.stderr, r.stderr
+        after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+        assert after == before  # every earlier file whole, no temporary left
+        # the writability probe is never left behind, even with 32 KiB free
+        (mnt / "filler").unlink()
+        _fill(mnt, 32 * 1024)
+        r = cli("experiment", "--config", str(cfg), "--runs", "1", "--out", str(mnt / "new"))
+        assert r.returncode == 2 and "cannot write results here" in r.stderr, r.stderr
+        assert not list(mnt.rglob(".possearch-write-test*"))
+        (mnt / "filler").unlink()
+        subprocess.run(["mount", "-o", "remount,ro", str(mnt)], check=True)
+        r = cli("report", str(out))
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+        assert "Read-only file system" in r.stderr
+    finally:
+        _umount(mnt)

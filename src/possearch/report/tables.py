@@ -11,6 +11,7 @@ import csv
 import itertools
 import multiprocessing
 import os
+import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -361,10 +362,16 @@ def _write_outputs(out: Path, figures: bool, time_axis: bool) -> list[str]:
         skipped = figures and data.runs and not plotting.available()
         if figures and data.runs and not skipped:
             drawing = _draw_beside(data, out, time_axis)
-        write_mean_ospa(data, out / "mean_ospa.csv")
-        write_diff_ospa(data, out / "diff_ospa.csv")
-        write_steps(data, out / "steps.csv")
-        write_report(data, out / "report.md")
+        try:
+            write_mean_ospa(data, out / "mean_ospa.csv")
+            write_diff_ospa(data, out / "diff_ospa.csv")
+            write_steps(data, out / "steps.csv")
+            write_report(data, out / "report.md")
+        except BaseException:
+            if drawing is not None:  # the tables failed: stop the figures, quietly
+                drawing.terminate()
+                drawing.join()
+            raise
         written = ["mean_ospa.csv", "diff_ospa.csv", "steps.csv", "report.md"]
         if drawing is not None:
             _wait(drawing)
@@ -396,6 +403,9 @@ def _draw_beside(data: ExperimentData, out: Path, time_axis: bool) -> Any:
 
 
 def _figures_child(data: ExperimentData, paths: dict, out: Path, over_time: Any) -> None:
+    for sig in (signal.SIGTERM, signal.SIGHUP):  # the parent's handlers, inherited: reset
+        signal.signal(sig, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to report
     try:
         plotting.experiment_figures(data, paths, out, over_time)
     except BaseException as exc:  # noqa: BLE001 - reported by the parent, in one line
