@@ -337,3 +337,22 @@ def test_outputs_on_a_filling_or_read_only_disk_are_one_line_and_keep_the_old_fi
         assert "Read-only file system" in r.stderr
     finally:
         _umount(mnt)
+
+
+@pytest.mark.parametrize(
+    ("sql", "says"),
+    [
+        ("DROP TABLE steps", "unreadable (no such table: steps)"),
+        ("UPDATE meta SET value = 'many' WHERE key = 'runs'", "meta.runs is not a whole number"),
+    ],
+)
+def test_a_database_damaged_beyond_its_runs_is_one_line(tmp_path, sql, says):
+    out, base = _small_experiment(tmp_path)
+    con = sqlite3.connect(out / "runs.sqlite")
+    con.execute(sql)
+    con.commit()
+    con.close()
+    for args in (("report", str(out)), (*base, "--resume")):
+        r = cli(*args)
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+        assert "damaged database" in r.stderr and says in r.stderr, r.stderr

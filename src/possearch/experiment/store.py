@@ -140,6 +140,8 @@ class Store:
         fix = (
             f"; 'possearch repair {self.path.parent}' keeps the whole runs (then --resume "
             "recomputes the rest)"
+            if damaged and not problems
+            else "; it cannot be repaired: run the experiment again in a new directory"
         )
         raise ExperimentError(f"{self.path}: damaged database: {what}{fix}")
 
