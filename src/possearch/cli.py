@@ -292,8 +292,10 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
     poses: list[np.ndarray] = []
 
     def on_step(k, belief, now):
-        frames.append(belief.presence(belief.state).astype(np.float32))
-        poses.append(now[:, :2].copy())
+        raise_pending()
+        if a.animate:
+            frames.append(belief.presence(belief.state).astype(np.float32))
+            poses.append(now[:, :2].copy())
 
     t0 = time.perf_counter()
     res = fly(
@@ -303,7 +305,7 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
         0,
         a.steps,
         stop_epsilon=None if a.stop else 0.0,
-        on_step=on_step if a.animate else None,
+        on_step=on_step,
     )
     wall = time.perf_counter() - t0
     cols = [res.columns[c].tolist() for c in STEP_COLUMNS]
@@ -410,6 +412,7 @@ def cmd_experiment(a: argparse.Namespace) -> int:
 
     def progress(done: int, total: int) -> None:
         nonlocal bar
+        raise_pending()
         if not interactive:
             return
         if bar is None:
@@ -443,6 +446,7 @@ def cmd_experiment(a: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
+    raise_pending()
     written = write_outputs(a.out, figures=not a.no_figures)
     print(
         f"experiment {sc.name}: {outcome.computed} runs computed, {outcome.skipped} "
@@ -534,8 +538,34 @@ class Terminated(Exception):
         self.signum = signum
 
 
-def _terminate(signum: int, frame: object) -> None:
+#: signals received: a handler's exception can be swallowed (numba compiles through ctypes
+#: callbacks, which print and drop exceptions), so each is also recorded here and raised
+#: again at the next safe point (:func:`raise_pending`)
+_PENDING: list[int] = []
+
+
+def _on_signal(signum: int, frame: object) -> None:
+    _PENDING.append(signum)
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
     raise Terminated(signum)
+
+
+def raise_pending() -> None:
+    """Raise the first signal received, if an exception for it was swallowed."""
+    if _PENDING:
+        signum = _PENDING[0]
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise Terminated(signum)
+
+
+def _unraisable(info: object) -> None:
+    """Drop the report of a signal's exception swallowed in a callback (it is pending)."""
+    exc = getattr(info, "exc_value", None)
+    if isinstance(exc, KeyboardInterrupt | Terminated):
+        return
+    sys.__unraisablehook__(info)  # type: ignore[arg-type]
 
 
 INTERRUPTED = "every finished run is saved (continue with --resume)"
@@ -544,12 +574,28 @@ INTERRUPTED = "every finished run is saved (continue with --resume)"
 def main(argv: Sequence[str] | None = None) -> int:
     """The command line. SIGTERM and SIGHUP end it as Ctrl-C does: finished runs are
     committed, one line is printed, the exit code is 128 + the signal (130, 143, 129)."""
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, _terminate)
+    _PENDING.clear()
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    for sig, old in saved.items():
+        if old is not signal.SIG_IGN:
+            signal.signal(sig, _on_signal)
+    saved_hook, sys.unraisablehook = sys.unraisablehook, _unraisable
+    try:
+        return _main(argv)
+    finally:
+        sys.unraisablehook = saved_hook
+        for sig, old in saved.items():
+            if signal.getsignal(sig) is _on_signal:
+                signal.signal(sig, old)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
-        return COMMANDS[args.command](args)
+        code = COMMANDS[args.command](args)
+        raise_pending()
+        return code
     except PossearchError as exc:
         print("error: " + " ".join(str(exc).split()), file=sys.stderr)
         return 2
