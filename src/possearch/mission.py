@@ -164,7 +164,7 @@ def run_mission(
     detected = np.zeros(targets.shape[0], dtype=bool)
     records: list[tuple] = []  # one tuple per drone per step, in STEP_COLUMNS order
     paths: list[list[tuple[float, float]]] = [[(float(x), float(y))] for x, y, _ in poses]
-    clock = np.zeros(n_drones)
+    clock = [0.0] * n_drones  # each drone's flight time, s
     single_scan = actions.scan_interval_s <= 0.0
     tie = scenario.search.tie_tolerance
     for k in range(1, k_max + 1):
@@ -172,7 +172,7 @@ def run_mission(
         drone_rows = []
         for i in range(n_drones):
             view_poses = poses.copy()
-            view_poses.flags.writeable = False
+            view_poses.setflags(write=False)
             view = PlanView(
                 grid,
                 view_poses,
@@ -185,7 +185,7 @@ def run_mission(
             )
             plan = planner.plan(view, planner_rng)
             a = plan.action
-            x, y, th = (float(v) for v in poses[i])
+            x, y, th = poses[i].tolist()
             omega = float(actions.omega[a])
             duration = float(actions.duration[a])
             if single_scan:
@@ -206,16 +206,17 @@ def run_mission(
                 if own is not None:
                     own[i].update_reports(scan.fov_cells, scan.fov_ranges, scan.report_cells)
                 paths[i].append((px, py))
-            poses[i] = (float(sx[-1]), float(sy[-1]), float(sth[-1]))
+            end_x, end_y, end_th = float(sx[-1]), float(sy[-1]), float(sth[-1])
+            poses[i] = (end_x, end_y, end_th)
             clock[i] += duration
-            heading = (float(sth[-1]) + math.pi) % (2.0 * math.pi) - math.pi
+            heading = (end_th + math.pi) % (2.0 * math.pi) - math.pi
             drone_rows.append(
                 (
                     k,
                     i,
-                    float(clock[i]),
-                    poses[i, 0],
-                    poses[i, 1],
+                    clock[i],
+                    end_x,
+                    end_y,
                     heading,
                     omega,
                     duration,
@@ -232,7 +233,7 @@ def run_mission(
             belief.information,
             tracker.ospa,
             belief.impossible,
-            float(clock.max()),
+            max(clock),
         )
         records.extend(row + fleet_row for row in drone_rows)
         if on_step is not None:

@@ -10,7 +10,7 @@ stream; budgets are counts, never seconds.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,9 +21,8 @@ from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 
 
-@dataclass(frozen=True)
-class PlanView:
-    """What a planner may look at.
+class PlanView(NamedTuple):
+    """What a planner may look at (immutable; a NamedTuple, cheap to make every step).
 
     ``poses``: read-only ``(n_drones, 3)`` array of ``(x, y, heading)`` as they are when
     drone ``drone`` plans (lower-indexed drones have already moved this step).
