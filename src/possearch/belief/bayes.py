@@ -13,7 +13,14 @@ from numpy.typing import NDArray
 
 from possearch.belief._kernels import BayesForm
 from possearch.belief.base import GridBelief, Params
-from possearch.world._tables import NO_ARRAY, Hermite, hermite_at_midnodes, hermite_table
+from possearch.world._tables import (
+    NO_ARRAY,
+    CurveTable,
+    Hermite,
+    Mix,
+    hermite_at_midnodes,
+    hermite_table,
+)
 from possearch.world.grid import Grid
 from possearch.world.sensor import (
     HERMITE_NODES_PER_SIGMA,
@@ -210,6 +217,10 @@ class BayesMap(GridBelief):
         combined = self.detection_model == "combined"
         f = self.false_alarm
         curve = tabulate(self.pd, self.max_range_m)
+        if not isinstance(curve.form, Mix):
+            # one record type for every Bayes belief, so the drivers compile once for all:
+            # (1 - 0) min(a, a) + 0 max(a, a) is a, exactly
+            curve = CurveTable(Mix(curve.form, curve.form, 0.0), curve.ta, curve.ta)
         reward = reward_table(self.pd, f, combined, self.max_range_m)
         form = BayesForm(
             curve.form,
