@@ -398,14 +398,21 @@ def _draw_beside(data: ExperimentData, out: Path, time_axis: bool) -> Any:
     proc = multiprocessing.get_context("fork").Process(
         target=_figures_child, args=(data, paths, out, over_time), daemon=True
     )
-    proc.start()
+    # the child must be born with these dispositions: the parent may terminate it at once
+    # (the tables failed), before any code of the child could reset the inherited handlers
+    child = {signal.SIGTERM: signal.SIG_DFL, signal.SIGHUP: signal.SIG_DFL,
+             signal.SIGINT: signal.SIG_IGN}  # fmt: skip
+    saved = {sig: signal.signal(sig, disposition) for sig, disposition in child.items()}
+    try:
+        proc.start()
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
     return proc
 
 
 def _figures_child(data: ExperimentData, paths: dict, out: Path, over_time: Any) -> None:
-    for sig in (signal.SIGTERM, signal.SIGHUP):  # the parent's handlers, inherited: reset
-        signal.signal(sig, signal.SIG_DFL)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to report
+    # born with SIGTERM / SIGHUP default and SIGINT ignored (Ctrl-C is the parent's)
     try:
         plotting.experiment_figures(data, paths, out, over_time)
     except BaseException as exc:  # noqa: BLE001 - reported by the parent, in one line
