@@ -128,6 +128,7 @@ class RunRecord:
     starts: list[list[float]]
     targets: list[list[float]]
     columns: dict[str, list]
+    point: int = 0  # the sweep point (0 in an experiment)
 
     @property
     def n_rows(self) -> int:
@@ -140,12 +141,14 @@ class RunRecord:
 
 @dataclass(frozen=True)
 class Task:
-    """The unit of work of an experiment: one (method, run) of one scenario and seed."""
+    """The unit of work of an experiment or sweep: one (method, run) of one scenario (the
+    sweep's point ``point``) and seed."""
 
     method: str
     run: int
     seed: int
     steps: int
+    point: int = 0
 
 
 @dataclass
@@ -156,9 +159,10 @@ class TaskFailure:
     run: int
     seed: int
     message: str
+    point: int = 0
 
 
-def record_from_result(res: MissionResult, run: int, seed: int) -> RunRecord:
+def record_from_result(res: MissionResult, run: int, seed: int, point: int = 0) -> RunRecord:
     """The storable form of a mission result."""
     return RunRecord(
         method=res.method,
@@ -167,4 +171,5 @@ def record_from_result(res: MissionResult, run: int, seed: int) -> RunRecord:
         starts=res.starts.tolist(),
         targets=res.targets.tolist(),
         columns={c: res.columns[c].tolist() for c in STEP_COLUMNS},
+        point=point,
     )

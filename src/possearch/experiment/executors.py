@@ -1,7 +1,8 @@
 """Executors: where the tasks of an experiment run. They compute; only the client writes.
 
 Every executor has the same interface: :meth:`Executor.map_unordered` takes a function,
-the tasks and the scenario, and yields each task's result as it finishes (any order).
+the tasks and what every task reads (the scenarios of the store's points, shipped to each
+worker once), and yields each task's result as it finishes (any order).
 ``SerialExecutor`` runs in this process, ``ProcessExecutor`` in a local process pool,
 ``DaskExecutor`` on a Dask cluster (optional extra ``cluster``): a worker that dies
 mid-task is handled by Dask (its tasks are rescheduled); a task that fails
@@ -18,12 +19,13 @@ import signal
 import sys
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any
 
-from possearch.config.scenario import Scenario
 from possearch.errors import ConfigError, PossearchError
 from possearch.records import RunRecord, Task, TaskFailure
 
-TaskFn = Callable[[Scenario, Task], RunRecord | TaskFailure]
+#: a task function: (what every task reads, the task) -> its record
+TaskFn = Callable[[Any, Task], RunRecord | TaskFailure]
 INSTALL = "pip install 'possearch[cluster]'"
 
 
@@ -31,7 +33,7 @@ class Executor:
     """Runs tasks and yields their results as they finish (any order)."""
 
     def map_unordered(
-        self, fn: TaskFn, tasks: list[Task], scenario: Scenario
+        self, fn: TaskFn, tasks: list[Task], shared: Any
     ) -> Iterator[RunRecord | TaskFailure]:
         raise NotImplementedError
 
@@ -40,9 +42,9 @@ class Executor:
 
 
 class SerialExecutor(Executor):
-    def map_unordered(self, fn, tasks, scenario):
+    def map_unordered(self, fn, tasks, shared):
         for t in tasks:
-            yield fn(scenario, t)
+            yield fn(shared, t)
 
 
 PR_SET_PDEATHSIG = 1
@@ -84,7 +86,7 @@ class ProcessExecutor(Executor):
             initargs=(os.getpid(),),
         )
 
-    def map_unordered(self, fn, tasks, scenario):
+    def map_unordered(self, fn, tasks, shared):
         pending: set[Future] = set()
         it = iter(tasks)
         try:
@@ -94,7 +96,7 @@ class ProcessExecutor(Executor):
                         t = next(it)
                     except StopIteration:
                         break
-                    pending.add(self.pool.submit(fn, scenario, t))
+                    pending.add(self.pool.submit(fn, shared, t))
                 if not pending:
                     return
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -204,13 +206,17 @@ class DaskExecutor(Executor):
         except Exception:  # noqa: BLE001 - any failure to reach it means it is gone
             return True
 
-    def map_unordered(self, fn, tasks, scenario):
+    def map_unordered(self, fn, tasks, shared):
         from distributed import as_completed
 
-        scenario_f = self.client.scatter(scenario, broadcast=True)
+        shared_f = self.client.scatter(shared, broadcast=True)
         futures = [
             self.client.submit(
-                fn, scenario_f, t, pure=False, key=f"possearch-{t.method}-{t.run}-{t.seed}"
+                fn,
+                shared_f,
+                t,
+                pure=False,
+                key=f"possearch-{t.point}-{t.method}-{t.run}-{t.seed}",
             )
             for t in tasks
         ]
@@ -229,7 +235,7 @@ class DaskExecutor(Executor):
                         ) from None
                     t = keyed[fut.key]
                     reason = " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
-                    yield TaskFailure(t.method, t.run, t.seed, reason)
+                    yield TaskFailure(t.method, t.run, t.seed, reason, t.point)
                     continue
                 done += 1
                 yield result

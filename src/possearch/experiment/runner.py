@@ -16,6 +16,7 @@ import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from possearch.config.scenario import Scenario
 from possearch.errors import ExperimentError
@@ -30,19 +31,23 @@ from possearch.version import __version__
 DEFAULT_METHODS = ("possibilistic", "bayes-true", "bayes-mid")
 
 
-def run_task(scenario: Scenario, task: Task) -> RunRecord:
-    """The unit of work an executor runs: one (method, run), stopping rule off."""
-    res = fly(scenario, task.method, task.seed, task.run, task.steps, stop_epsilon=0.0)
-    return record_from_result(res, task.run, task.seed)
+#: what an executor ships to its workers once: the scenario of every point of the store
+Points = tuple[Scenario, ...]
 
 
-def safe_task(scenario: Scenario, task: Task) -> RunRecord | TaskFailure:
+def run_task(points: Points, task: Task) -> RunRecord:
+    """The unit of work an executor runs: one (point, method, run), stopping rule off."""
+    res = fly(points[task.point], task.method, task.seed, task.run, task.steps, stop_epsilon=0.0)
+    return record_from_result(res, task.run, task.seed, task.point)
+
+
+def safe_task(points: Points, task: Task) -> RunRecord | TaskFailure:
     """:func:`run_task`, turning a deterministic failure into a record (no retry)."""
     try:
-        return run_task(scenario, task)
+        return run_task(points, task)
     except Exception as exc:  # noqa: BLE001 - reported with its (method, run, seed)
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        return TaskFailure(task.method, task.run, task.seed, " ".join(last.split()))
+        return TaskFailure(task.method, task.run, task.seed, " ".join(last.split()), task.point)
 
 
 def git_commit() -> str:
@@ -63,25 +68,54 @@ def git_commit() -> str:
     return sha if out.returncode == 0 and len(sha) == 40 else "unknown"
 
 
-def input_digest(scenario: Scenario) -> str:
-    """SHA-256 of the files a scenario reads (mask, prior), so a resume sees them change."""
+def input_digest(*scenarios: Scenario) -> str:
+    """SHA-256 of the files the scenarios read (mask, prior), so a resume sees them change."""
     h = hashlib.sha256()
-    for path in (scenario.area.mask_file, scenario.prior.file):
-        if path is not None:
-            try:
-                h.update(Path(path).read_bytes())
-            except OSError as exc:
-                raise ExperimentError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    for scenario in scenarios:
+        for path in (scenario.area.mask_file, scenario.prior.file):
+            if path is not None:
+                try:
+                    h.update(Path(path).read_bytes())
+                except OSError as exc:
+                    raise ExperimentError(f"{path}: cannot read ({exc.strerror or exc})") from None
     return h.hexdigest()
 
 
-def experiment_meta(
-    scenario: Scenario, methods: list[str], runs: int, steps: int, seed: int
-) -> dict[str, str]:
-    return {
+@dataclass(frozen=True)
+class Point:
+    """One scenario of a store: an experiment has one (label ""), a sweep one per point."""
+
+    label: str
+    scenario: Scenario
+    values: tuple[tuple[str, Any], ...] = ()  # (dotted key, value) of each axis
+
+
+def points_digest(points: list[tuple[str, str]]) -> str:
+    h = hashlib.sha256()
+    for label, toml in points:
+        h.update(f"{len(label)}:{label}{len(toml)}:{toml}".encode())
+    return h.hexdigest()
+
+
+def store_meta(
+    kind: str,
+    base: Scenario,
+    points: list[Point],
+    methods: list[str],
+    runs: int,
+    steps: int,
+    seed: int,
+    axes: str = "",
+) -> tuple[dict[str, str], list[tuple[str, str]]]:
+    """The meta table and the points table of a store (its identity for ``--resume``)."""
+    rows = [(p.label, p.scenario.to_toml()) for p in points]
+    meta = {
         "schema": SCHEMA_VERSION,
-        "config_toml": scenario.to_toml(),
-        "inputs_sha256": input_digest(scenario),
+        "kind": kind,
+        "config_toml": base.to_toml(),
+        "axes": axes,
+        "points_sha256": points_digest(rows),
+        "inputs_sha256": input_digest(*(p.scenario for p in points)),
         "version": __version__,
         "git_commit": git_commit(),
         "seed": str(seed),
@@ -89,6 +123,7 @@ def experiment_meta(
         "steps": str(steps),
         "methods": ",".join(methods),
     }
+    return meta, rows
 
 
 @dataclass
@@ -117,20 +152,15 @@ def check_writable(out: Path) -> None:
 
 def prepare(
     out: Path,
-    scenario: Scenario,
-    methods: list[str],
-    runs: int,
-    steps: int,
-    seed: int,
+    meta: dict[str, str],
+    points: list[tuple[str, str]],
     resume: bool,
 ) -> Store:
-    """Open (``resume``) or create the experiment database in ``out``."""
-    check_tau_keys(scenario)
-    meta = experiment_meta(scenario, methods, runs, steps, seed)
+    """Open (``resume``) or create the database of an experiment or sweep in ``out``."""
     db = out / DB_NAME
     if resume and db.exists():
         check_writable(out)
-        return Store.open_for_resume(db, meta)
+        return Store.open_for_resume(db, meta, points)
     leftovers = {creating_path(db).name, creating_path(db).name + "-journal"}
     if out.exists() and any(p.name not in leftovers for p in out.iterdir()):
         what = "holds no experiment database" if not db.exists() else "holds an experiment"
@@ -139,7 +169,7 @@ def prepare(
             + ("pass --resume to continue it" if db.exists() else "choose an empty or new one")
         )
     check_writable(out)
-    return Store.create(db, meta)
+    return Store.create(db, meta, points)
 
 
 def run_experiment(
@@ -160,10 +190,41 @@ def run_experiment(
     ``progress(done, total)`` is called after every committed run.
     """
     methods = parse_methods(",".join(methods))
+    check_tau_keys(scenario)
+    points = [Point("", scenario)]
+    meta, rows = store_meta("experiment", scenario, points, methods, runs, steps, seed)
+    return run_points(out, points, meta, rows, methods, runs, steps, seed, workers, resume,
+                      scheduler, progress, on_failure)  # fmt: skip
+
+
+def run_points(
+    out: Path,
+    points: list[Point],
+    meta: dict[str, str],
+    rows: list[tuple[str, str]],
+    methods: list[str],
+    runs: int,
+    steps: int,
+    seed: int,
+    workers: int = 1,
+    resume: bool = False,
+    scheduler: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    on_failure: Callable[[TaskFailure], None] | None = None,
+) -> ExperimentOutcome:
+    """Run every (point, method, run) not yet in the store and commit each as it ends.
+
+    Tasks go run by run (every point and method of run 0, then run 1, ...), so a sweep
+    stopped part-way has whole paired runs at every point.
+    """
     _make_dir(out)
     with own_directory(out):
-        return _run(scenario, out, methods, runs, steps, seed, workers, resume, scheduler,
-                    progress, on_failure)  # fmt: skip
+        store = prepare(out, meta, rows, resume)
+        try:
+            return _run(store, out, points, methods, runs, steps, seed, workers, scheduler,
+                        progress, on_failure)  # fmt: skip
+        finally:
+            store.close()
 
 
 def _make_dir(out: Path) -> None:
@@ -175,43 +236,46 @@ def _make_dir(out: Path) -> None:
         raise ExperimentError(f"{out}: cannot write results here ({exc.strerror or exc})") from None
 
 
-def _run(scenario, out, methods, runs, steps, seed, workers, resume, scheduler, progress,
+def _run(store, out, points, methods, runs, steps, seed, workers, scheduler, progress,
          on_failure) -> ExperimentOutcome:  # fmt: skip
-    store = prepare(out, scenario, methods, runs, steps, seed, resume)
-    try:
-        done = store.done()
-        tasks = [
-            Task(m, r, seed, steps) for r in range(runs) for m in methods if (m, r) not in done
-        ]
-        outcome = ExperimentOutcome(out, 0, len(done))
-        if progress:
-            progress(0, len(tasks))
-        if tasks:
-            # never more workers than tasks (a process per task beyond that only costs)
-            executor = make_executor(min(workers, len(tasks)), scheduler)
-            try:
-                for i, res in enumerate(executor.map_unordered(safe_task, tasks, scenario), 1):
-                    if isinstance(res, TaskFailure):
-                        outcome.failures.append(res)
-                        if on_failure:
-                            on_failure(res)
-                    else:
-                        _commit(store, res)
-                        outcome.computed += 1
-                    if progress:
-                        progress(i, len(tasks))
-            finally:
-                executor.close()
+    done = store.done()
+    tasks = [
+        Task(m, r, seed, steps, p)
+        for r in range(runs)
+        for p in range(len(points))
+        for m in methods
+        if (p, m, r) not in done
+    ]
+    outcome = ExperimentOutcome(out, 0, len(done))
+    if progress:
+        progress(0, len(tasks))
+    if not tasks:
         return outcome
+    scenarios: Points = tuple(p.scenario for p in points)
+    # never more workers than tasks (a process per task beyond that only costs)
+    executor = make_executor(min(workers, len(tasks)), scheduler)
+    try:
+        for i, res in enumerate(executor.map_unordered(safe_task, tasks, scenarios), 1):
+            if isinstance(res, TaskFailure):
+                outcome.failures.append(res)
+                if on_failure:
+                    on_failure(res)
+            else:
+                _commit(store, res)
+                outcome.computed += 1
+            if progress:
+                progress(i, len(tasks))
     finally:
-        store.close()
+        executor.close()
+    return outcome
 
 
 def _commit(store: Store, rec: RunRecord) -> None:
     try:
         store.commit_run(rec)
     except sqlite3.Error as exc:
+        where = f" at point {rec.point}" if rec.point else ""
         raise ExperimentError(
-            f"{store.path}: cannot commit run {rec.run} of {rec.method} ({exc}); "
+            f"{store.path}: cannot commit run {rec.run} of {rec.method}{where} ({exc}); "
             "every run committed before it is safe, resume with --resume"
         ) from None

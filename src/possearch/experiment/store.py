@@ -3,14 +3,18 @@
 Schema (``runs.sqlite``):
 
 - ``meta(key, value)``: provenance and the experiment's identity (resolved config TOML,
-  package version, git commit, seed, runs, steps, methods);
-- ``runs(method, run, ...)``: one row per finished (method, run), with its start poses
-  (JSON, one ``[x, y, heading]`` per drone) and true targets (JSON);
-- ``steps(method, run, k, drone, <per-step columns>)``: one row per drone per step
+  package version, git commit, seed, runs, steps, methods; ``kind`` is ``experiment`` or
+  ``sweep``, and a sweep adds its ``axes``);
+- ``points(point, label, config_toml)``: the scenarios of the store, each resolved in
+  full; an experiment has one, point 0; a sweep one per point of its grid;
+- ``runs(point, method, run, ...)``: one row per finished (point, method, run), with its
+  start poses (JSON, one ``[x, y, heading]`` per drone) and true targets (JSON);
+- ``steps(point, method, run, k, drone, <per-step columns>)``: one row per drone per step
   (:data:`possearch.records.STEP_COLUMNS`; the fleet columns repeat in each drone's row).
 
-``meta.schema`` is the layout version: 2 since possearch 0.2 (fleets); a schema-1
-database (possearch 0.1) is refused with a one-line message, never half-read.
+``meta.schema`` is the layout version: 3 since possearch 0.2 (fleets, sweeps); a database
+of another layout (possearch 0.1's schema 1, say) is refused with a one-line message, never
+half-read.
 
 A run's ``runs`` row and all its ``steps`` rows are written in one transaction, so a run
 is either wholly in the database or absent, whatever kills the process (WAL journal).
@@ -34,11 +38,19 @@ from possearch.errors import ExperimentError
 from possearch.records import INT_COLUMNS, STEP_COLUMNS, RunRecord
 
 DB_NAME = "runs.sqlite"
-SCHEMA_VERSION = "2"
+SCHEMA_VERSION = "3"
+#: earlier layouts, named in the refusal
+LAYOUTS = {
+    "1": ("possearch 0.1", "one drone, no drone column"),
+    "2": ("a possearch 0.2 development version", "no point column"),
+}
 #: meta keys that must match for ``--resume`` (and for a report to read the database)
 IDENTITY_KEYS = (
     "schema",
+    "kind",
     "config_toml",
+    "axes",
+    "points_sha256",
     "inputs_sha256",
     "version",
     "git_commit",
@@ -80,7 +92,7 @@ class Store:
         return store
 
     # -- integrity -----------------------------------------------------------------------
-    def damaged_runs(self) -> tuple[list[tuple[str, int]], list[str]]:
+    def damaged_runs(self) -> tuple[list[tuple[int, str, int]], list[str]]:
         """Runs whose rows are not whole, and problems of the database itself.
 
         A run is whole when its ``runs`` row parses (seed, JSON starts and targets) and it
@@ -96,34 +108,36 @@ class Store:
             for key in ("seed", "runs", "steps"):
                 if not str(meta.get(key, "")).isdigit():
                     problems.append(f"meta.{key} is not a whole number ({meta.get(key)!r})")
+            points = {p for (p,) in self.conn.execute("SELECT point FROM points")}
             rows = self.conn.execute(
-                "SELECT method, run, seed, starts, targets, n_steps, n_drones FROM runs"
+                "SELECT point, method, run, seed, starts, targets, n_steps, n_drones FROM runs"
             ).fetchall()
             counts = dict(
-                ((m, r), n)
-                for m, r, n in self.conn.execute(
-                    "SELECT method, run, count(*) FROM steps GROUP BY method, run"
+                ((p, m, r), n)
+                for p, m, r, n in self.conn.execute(
+                    "SELECT point, method, run, count(*) FROM steps GROUP BY point, method, run"
                 )
             )
             typed = " OR ".join(f"typeof({c}) NOT IN ('integer', 'real')" for c in STEP_COLUMNS[1:])
             bad_typed = {
-                (m, r)
-                for m, r in self.conn.execute(
-                    f"SELECT DISTINCT method, run FROM steps WHERE {typed}"
+                (p, m, r)
+                for p, m, r in self.conn.execute(
+                    f"SELECT DISTINCT point, method, run FROM steps WHERE {typed}"
                 )
             }
         except sqlite3.Error as exc:
             return [], [*problems, f"unreadable ({exc})"]
         damaged = []
-        for m, r, seed, starts, targets, n_steps, n_drones in rows:
+        for p, m, r, seed, starts, targets, n_steps, n_drones in rows:
             ok = isinstance(seed, int) and isinstance(n_steps, int) and isinstance(n_drones, int)
             try:
-                ok = ok and len(json.loads(starts)) == n_drones
+                ok = ok and len(json.loads(starts)) == n_drones and p in points
                 json.loads(targets)
             except (TypeError, ValueError):
                 ok = False
-            if not ok or counts.get((m, r), 0) != n_steps * n_drones or (m, r) in bad_typed:
-                damaged.append((m, r))
+            key = (p, m, r)
+            if not ok or counts.get(key, 0) != n_steps * n_drones or key in bad_typed:
+                damaged.append(key)
         return damaged, problems
 
     def check_integrity(self) -> None:
@@ -134,7 +148,7 @@ class Store:
         self.conn.close()
         what = "; ".join(problems)
         if damaged:
-            runs = ", ".join(f"{m} run {r}" for m, r in damaged[:3])
+            runs = ", ".join(_run_name(*key) for key in damaged[:3])
             more = f" and {len(damaged) - 3} more" if len(damaged) > 3 else ""
             what = (what + "; " if what else "") + f"incomplete or damaged: {runs}{more}"
         fix = (
@@ -154,19 +168,19 @@ class Store:
             raise ExperimentError(f"{self.path}: not a possearch database ({exc})") from None
         if have != SCHEMA_VERSION:
             self.conn.close()
-            made = "possearch 0.1" if have == "1" else f"schema {have!r}"
+            made, layout = LAYOUTS.get(have or "", (f"schema {have!r}", "another layout"))
             raise ExperimentError(
-                f"{self.path}: made by {made}, whose layout (one drone, no drone column) this "
-                f"version does not read (schema {SCHEMA_VERSION}); start the experiment again "
-                "in a new directory"
+                f"{self.path}: made by {made}, whose layout ({layout}) this version does not "
+                f"read (schema {SCHEMA_VERSION}); start the experiment again in a new directory"
             )
 
     @classmethod
-    def create(cls, path: Path, meta: dict[str, str]) -> Store:
+    def create(cls, path: Path, meta: dict[str, str], points: list[tuple[str, str]]) -> Store:
         """Create the database atomically: built aside, then renamed into place.
 
         A process killed while creating leaves no half-made ``runs.sqlite`` behind, only a
-        stale ``runs.sqlite.creating`` that the next attempt replaces.
+        stale ``runs.sqlite.creating`` that the next attempt replaces. ``points`` holds
+        each point's (label, resolved config TOML), in point order.
         """
         tmp = creating_path(path)
         for stale in (tmp, Path(f"{tmp}-journal")):
@@ -179,18 +193,25 @@ class Store:
             with conn:
                 conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
                 conn.execute(
-                    "CREATE TABLE runs (method TEXT NOT NULL, run INTEGER NOT NULL, "
-                    "seed INTEGER NOT NULL, starts TEXT NOT NULL, targets TEXT NOT NULL, "
-                    "n_steps INTEGER NOT NULL, n_drones INTEGER NOT NULL, "
-                    "PRIMARY KEY (method, run))"
+                    "CREATE TABLE points (point INTEGER PRIMARY KEY, label TEXT NOT NULL, "
+                    "config_toml TEXT NOT NULL)"
                 )
                 conn.execute(
-                    "CREATE TABLE steps (method TEXT NOT NULL, run INTEGER NOT NULL, "
-                    f"k INTEGER NOT NULL, drone INTEGER NOT NULL, {_column_sql()}, "
-                    "PRIMARY KEY (method, run, k, drone)) "
-                    "WITHOUT ROWID"
+                    "CREATE TABLE runs (point INTEGER NOT NULL, method TEXT NOT NULL, "
+                    "run INTEGER NOT NULL, seed INTEGER NOT NULL, starts TEXT NOT NULL, "
+                    "targets TEXT NOT NULL, n_steps INTEGER NOT NULL, n_drones INTEGER NOT NULL, "
+                    "PRIMARY KEY (point, method, run))"
+                )
+                conn.execute(
+                    "CREATE TABLE steps (point INTEGER NOT NULL, method TEXT NOT NULL, "
+                    "run INTEGER NOT NULL, k INTEGER NOT NULL, drone INTEGER NOT NULL, "
+                    f"{_column_sql()}, PRIMARY KEY (point, method, run, k, drone)) WITHOUT ROWID"
                 )
                 conn.executemany("INSERT INTO meta VALUES (?, ?)", sorted(meta.items()))
+                conn.executemany(
+                    "INSERT INTO points VALUES (?, ?, ?)",
+                    [(i, label, toml) for i, (label, toml) in enumerate(points)],
+                )
             conn.close()
             with open(tmp, "rb+") as fh:
                 os.fsync(fh.fileno())
@@ -202,7 +223,9 @@ class Store:
         return cls(path, _connect(path))
 
     @classmethod
-    def open_for_resume(cls, path: Path, meta: dict[str, str]) -> Store:
+    def open_for_resume(
+        cls, path: Path, meta: dict[str, str], points: list[tuple[str, str]]
+    ) -> Store:
         if path.is_symlink():
             raise ExperimentError(f"{path}: is a symbolic link; an experiment owns its database")
         conn = _connect(path)
@@ -218,11 +241,24 @@ class Store:
                 what = key
                 if key == "config_toml":
                     what, old, new = _first_difference(old, new)
+                if key == "points_sha256":
+                    what, old, new = store._point_difference(points)
                 raise ExperimentError(
                     f"{path}: cannot resume: the {what} differs from the one this experiment "
                     f"was started with (stored {_short(old)}, now {_short(new)})"
                 )
         return store
+
+    def _point_difference(self, points: list[tuple[str, str]]) -> tuple[str, str, str]:
+        """The first point (and config key) that differs from ``points``."""
+        have = self.points()
+        if len(have) != len(points):
+            return "number of points", str(len(have)), str(len(points))
+        for i, ((la, ta), (lb, tb)) in enumerate(zip(have, points, strict=True)):
+            if (la, ta) != (lb, tb):
+                what, old, new = _first_difference(ta, tb)
+                return f"{what} at point {i} ({la or 'the only point'})", old, new
+        return "points", "", ""
 
     # -- writing -----------------------------------------------------------------------
     def commit_run(self, rec: RunRecord) -> None:
@@ -230,8 +266,9 @@ class Store:
         rows = list(zip(*(rec.columns[c] for c in STEP_COLUMNS), strict=True))
         with self.conn:
             self.conn.execute(
-                "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
                 (
+                    rec.point,
                     rec.method,
                     rec.run,
                     rec.seed,
@@ -241,23 +278,35 @@ class Store:
                     len(rec.starts),
                 ),
             )
-            marks = ", ".join("?" * (len(STEP_COLUMNS) + 2))  # method, run, columns
+            marks = ", ".join("?" * (len(STEP_COLUMNS) + 3))  # point, method, run, columns
             self.conn.executemany(
                 f"INSERT INTO steps VALUES ({marks})",
-                [(rec.method, rec.run, *row) for row in rows],
+                [(rec.point, rec.method, rec.run, *row) for row in rows],
             )
 
     # -- reading -----------------------------------------------------------------------
     def meta(self) -> dict[str, str]:
         return dict(self.conn.execute("SELECT key, value FROM meta").fetchall())
 
-    def done(self) -> set[tuple[str, int]]:
-        return {(m, int(r)) for m, r in self.conn.execute("SELECT method, run FROM runs")}
+    def points(self) -> list[tuple[str, str]]:
+        """Each point's (label, resolved config TOML), in point order."""
+        return [
+            (label, toml)
+            for _, label, toml in self.conn.execute(
+                "SELECT point, label, config_toml FROM points ORDER BY point"
+            )
+        ]
 
-    def runs(self) -> list[dict[str, Any]]:
+    def done(self) -> set[tuple[int, str, int]]:
+        """Every finished (point, method, run)."""
+        rows = self.conn.execute("SELECT point, method, run FROM runs")
+        return {(int(p), m, int(r)) for p, m, r in rows}
+
+    def runs(self, point: int = 0) -> list[dict[str, Any]]:
         cur = self.conn.execute(
             "SELECT method, run, seed, starts, targets, n_steps, n_drones "
-            "FROM runs ORDER BY method, run"
+            "FROM runs WHERE point = ? ORDER BY method, run",
+            (point,),
         )
         keys = [d[0] for d in cur.description]
         out = [dict(zip(keys, row, strict=True)) for row in cur]
@@ -266,17 +315,21 @@ class Store:
             r["starts"] = np.asarray(json.loads(r["starts"]), dtype=np.float64).reshape(-1, 3)
         return out
 
-    def steps(self, method: str | None = None) -> Iterable[tuple]:
-        sql = f"SELECT method, run, {', '.join(STEP_COLUMNS)} FROM steps"
+    def steps(self, method: str | None = None, point: int = 0) -> Iterable[tuple]:
+        """The step rows ``(method, run, *STEP_COLUMNS)`` of one point."""
+        sql = f"SELECT method, run, {', '.join(STEP_COLUMNS)} FROM steps WHERE point = ?"
         if method is not None:
-            return self.conn.execute(sql + " WHERE method = ? ORDER BY run, k, drone", (method,))
-        return self.conn.execute(sql + " ORDER BY method, run, k, drone")
+            return self.conn.execute(
+                sql + " AND method = ? ORDER BY run, k, drone", (point, method)
+            )
+        return self.conn.execute(sql + " ORDER BY method, run, k, drone", (point,))
 
-    def positions(self, method: str, run: int) -> dict[int, np.ndarray]:
+    def positions(self, method: str, run: int, point: int = 0) -> dict[int, np.ndarray]:
         """Each drone's end-of-step positions ``(steps, 2)`` in one run."""
         rows = self.conn.execute(
-            "SELECT drone, x_m, y_m FROM steps WHERE method = ? AND run = ? ORDER BY drone, k",
-            (method, run),
+            "SELECT drone, x_m, y_m FROM steps WHERE point = ? AND method = ? AND run = ? "
+            "ORDER BY drone, k",
+            (point, method, run),
         ).fetchall()
         out: dict[int, list] = {}
         for d, x, y in rows:
@@ -284,7 +337,12 @@ class Store:
         return {d: np.asarray(v, dtype=np.float64) for d, v in out.items()}
 
     def metrics(
-        self, method: str, runs: list[int], steps: int, columns: Iterable[str] | None = None
+        self,
+        method: str,
+        runs: list[int],
+        steps: int,
+        columns: Iterable[str] | None = None,
+        point: int = 0,
     ) -> dict[str, np.ndarray]:
         """Every per-step column of one method as ``(len(runs), steps)`` arrays, from drone
         0's rows (the fleet columns are the same in every drone's row of a step).
@@ -294,9 +352,9 @@ class Store:
         wanted = set(columns) if columns is not None else set(STEP_COLUMNS)
         cols = [c for c in STEP_COLUMNS if c not in ("k", "drone") and c in wanted]
         rows = self.conn.execute(
-            f"SELECT run, k, {', '.join(cols)} FROM steps WHERE method = ? AND drone = 0 "
-            "ORDER BY run, k",
-            (method,),
+            f"SELECT run, k, {', '.join(cols)} FROM steps "
+            "WHERE point = ? AND method = ? AND drone = 0 ORDER BY run, k",
+            (point, method),
         ).fetchall()
         out = {c: np.full((len(runs), steps), np.nan) for c in cols}
         if not rows:
@@ -318,6 +376,10 @@ class Store:
         except sqlite3.Error:
             pass  # read-only or busy: the journal stays and is replayed on next open
         self.conn.close()
+
+
+def _run_name(point: int, method: str, run: int) -> str:
+    return f"{method} run {run}" + (f" at point {point}" if point else "")
 
 
 def creating_path(path: Path) -> Path:
@@ -392,24 +454,31 @@ def repair(path: Path) -> tuple[int, int]:
     damaged, _ = store.damaged_runs()
     bad = set(damaged)
     kept = 0
-    rebuilt = Store.create(path.with_name(path.name + ".repaired"), meta)
     try:
-        for m, r, seed, starts, targets in src.execute(
-            "SELECT method, run, seed, starts, targets FROM runs"
+        points = store.points()
+    except sqlite3.Error as exc:
+        src.close()
+        raise ExperimentError(
+            f"{path}: its points table is unreadable ({exc}); cannot repair"
+        ) from None
+    rebuilt = Store.create(path.with_name(path.name + ".repaired"), meta, points)
+    try:
+        for p, m, r, seed, starts, targets in src.execute(
+            "SELECT point, method, run, seed, starts, targets FROM runs"
         ):
-            if (m, r) in bad:
+            if (p, m, r) in bad:
                 continue
             try:
                 steps = src.execute(
-                    f"SELECT {', '.join(STEP_COLUMNS)} FROM steps WHERE method = ? AND run = ? "
-                    "ORDER BY k, drone",
-                    (m, r),
+                    f"SELECT {', '.join(STEP_COLUMNS)} FROM steps "
+                    "WHERE point = ? AND method = ? AND run = ? ORDER BY k, drone",
+                    (p, m, r),
                 ).fetchall()
             except sqlite3.Error:
-                bad.add((m, r))
+                bad.add((p, m, r))
                 continue
             columns = {c: [row[i] for row in steps] for i, c in enumerate(STEP_COLUMNS)}
-            rec = RunRecord(m, r, seed, json.loads(starts), json.loads(targets), columns)
+            rec = RunRecord(m, r, seed, json.loads(starts), json.loads(targets), columns, p)
             rebuilt.commit_run(rec)
             kept += 1
     except sqlite3.Error as exc:

@@ -54,30 +54,47 @@ class ExperimentData:
         return np.arange(1, self.steps + 1)
 
 
-def load(out: Path) -> ExperimentData:
+def open_store(out: Path) -> tuple[Store, dict[str, str]]:
+    """The store of an experiment or sweep directory, with its provenance checked."""
     store = Store.open_readonly(out / DB_NAME)
     meta = store.meta()
     missing = [k for k in IDENTITY_KEYS if k not in meta]
     if missing:
+        store.conn.close()
         raise ExperimentError(f"{out}: database lacks provenance ({', '.join(missing)})")
-    scenario = loads_toml(meta["config_toml"], f"{out}/{DB_NAME}:config_toml")
+    return store, meta
+
+
+def load(out: Path, store: Store | None = None, point: int = 0) -> ExperimentData:
+    """One point of a store as arrays (an experiment's only point by default)."""
+    if store is None:
+        store, meta = open_store(out)
+        if meta["kind"] != "experiment":
+            store.conn.close()
+            raise ExperimentError(
+                f"{out}: holds a {meta['kind']}, not an experiment (report it with "
+                f"'possearch report {out}')"
+            )
+    meta = store.meta()
+    label, toml = store.points()[point]
+    scenario = loads_toml(toml, f"{out}/{DB_NAME}:points[{point}]")
     methods = meta["methods"].split(",")
     steps = int(meta["steps"])
-    done = store.done()
+    done = {(m, r) for p, m, r in store.done() if p == point}
     stray = {m for m, _ in done} - set(methods)
     if stray:
         raise ExperimentError(
             f"{out}: database mixes runs of methods not in its config: {sorted(stray)}"
         )
     runs = sorted({r for _, r in done if all((m, r) in done for m in methods)})
-    rows = store.runs()
+    rows = store.runs(point)
     for r in rows:
         if r["n_steps"] != steps:
             raise ExperimentError(
                 f"{out}: run {r['run']} of {r['method']} has {r['n_steps']} steps, "
                 f"the experiment {steps}"
             )
-    metric = {m: store.metrics(m, runs, steps, REPORTED) for m in methods}
+    metric = {m: store.metrics(m, runs, steps, REPORTED, point) for m in methods}
     return ExperimentData(scenario, meta, methods, runs, steps, metric, rows, store)
 
 
