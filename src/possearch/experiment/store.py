@@ -127,7 +127,7 @@ class Store:
             }
         except sqlite3.Error as exc:
             return [], [*problems, f"unreadable ({exc})"]
-        damaged = []
+        damaged: list[tuple[int, str, int]] = []
         for p, m, r, seed, starts, targets, n_steps, n_drones in rows:
             ok = isinstance(seed, int) and isinstance(n_steps, int) and isinstance(n_drones, int)
             try:
@@ -135,9 +135,9 @@ class Store:
                 json.loads(targets)
             except (TypeError, ValueError):
                 ok = False
-            key = (p, m, r)
-            if not ok or counts.get(key, 0) != n_steps * n_drones or key in bad_typed:
-                damaged.append(key)
+            run_key = (p, m, r)
+            if not ok or counts.get(run_key, 0) != n_steps * n_drones or run_key in bad_typed:
+                damaged.append(run_key)
         return damaged, problems
 
     def check_integrity(self) -> None:
