@@ -138,7 +138,7 @@ def test_warns_when_true_curve_is_cut_by_max_range():
     d = preset_dict("paper")
     d["sensor"]["max_range_m"] = 5000.0
     # true Pd at 5 km: 1 - Phi((5000 - 3500) / 920) = 1 - Phi(1.630) = 0.0515 > 0.01
-    with pytest.warns(UserWarning, match=r"sensor\.pd_true is 0\.0515 at max_range_m = 5000"):
+    with pytest.warns(UserWarning, match=r"sensor\.pd_true\) is 0\.0515 at max_range_m = 5000"):
         from_dict(d)
 
 

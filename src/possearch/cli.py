@@ -95,6 +95,32 @@ def _add_scenario(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_execution(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--workers",
+        type=_positive_int("--workers"),
+        default=os.cpu_count() or 1,
+        help="local worker processes (default: all cores, %(default)s here)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="run on Dask: tcp://HOST:PORT of a scheduler, or local:N for a local "
+        "cluster of N workers (needs possearch[cluster])",
+    )
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the work in --out: finished runs are kept",
+    )
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress bar, only the one-line summary at the end"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="possearch",
@@ -173,29 +199,42 @@ def build_parser() -> argparse.ArgumentParser:
         help="steps per run (default: search.max_steps, 220 for the paper)",
     )
     e.add_argument("--seed", type=_seed, default=0, help="experiment seed (default: %(default)s)")
-    e.add_argument(
-        "--workers",
-        type=_positive_int("--workers"),
-        default=os.cpu_count() or 1,
-        help="local worker processes (default: all cores, %(default)s here)",
+    _add_execution(e)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="experiments over a grid of config values, in one database",
+        description="Run every combination of the listed values (--set KEY=V1,V2,... or "
+        "--grid FILE.toml, or a built-in sweep such as --preset robustness) with paired runs "
+        "(run i has the same targets at every point), commit each run to DIR/runs.sqlite, "
+        "then write sweep.csv, regret.csv, report.md and figures.",
     )
-    e.add_argument(
-        "--scheduler",
+    _add_scenario(sw)
+    sw.add_argument(
+        "--grid",
+        type=Path,
         default=None,
-        metavar="ADDR",
-        help="run on Dask: tcp://HOST:PORT of a scheduler, or local:N for a local "
-        "cluster of N workers (needs possearch[cluster])",
+        metavar="FILE.toml",
+        help="sweep definition: [axes], optional [zip.NAME], [set], preset/config, methods, "
+        "runs (see the README)",
     )
-    e.add_argument("--out", type=Path, required=True, help="experiment directory")
-    e.add_argument(
-        "--resume",
-        action="store_true",
-        help="continue the experiment in --out: finished runs are kept",
+    sw.add_argument(
+        "--methods",
+        default=None,
+        help="comma-separated methods (default: the grid's, else possibilistic,bayes-true,"
+        "bayes-mid)",
     )
-    e.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    e.add_argument(
-        "--quiet", action="store_true", help="no progress bar, only the one-line summary at the end"
+    sw.add_argument(
+        "--runs", type=_runs, default=None, help="runs per point and method (default: 100)"
     )
+    sw.add_argument(
+        "--steps",
+        type=_positive_int("--steps"),
+        default=None,
+        help="steps per run (default: search.max_steps)",
+    )
+    sw.add_argument("--seed", type=_seed, default=None, help="sweep seed (default: 0)")
+    _add_execution(sw)
 
     rep = sub.add_parser(
         "report", help="re-create tables, figures and report.md of an experiment from its database"
@@ -384,18 +423,12 @@ def _drone_summary(res, i: int) -> dict:
     }
 
 
-def cmd_experiment(a: argparse.Namespace) -> int:
+def _check_workers(a: argparse.Namespace, n_tasks: int) -> None:
     from possearch.experiment.executors import check_scheduler
-    from possearch.experiment.runner import run_experiment
-    from possearch.methods import parse_methods
-    from possearch.report.tables import write_outputs
 
-    sc = load_scenario(a.preset, a.config, a.sets)
-    methods = parse_methods(a.methods)
     if a.scheduler:
         check_scheduler(a.scheduler)
     elif a.workers > 1:
-        n_tasks = a.runs * len(methods)  # at most; a resume has fewer
         cores = os.cpu_count() or 1
         if a.workers > n_tasks:
             print(
@@ -405,7 +438,11 @@ def cmd_experiment(a: argparse.Namespace) -> int:
             )
         elif a.workers > cores:
             print(f"note: --workers {a.workers} on {cores} cores", file=sys.stderr)
-    steps = a.steps or sc.search.max_steps
+
+
+def _execute(a: argparse.Namespace, call):
+    """Run ``call(progress, on_failure)`` with a progress bar (unless --quiet or not a
+    terminal) and one line per failed run; returns (outcome, wall seconds)."""
     bar = None
     interactive = sys.stderr.isatty() and not a.quiet
     t0 = time.perf_counter()
@@ -423,30 +460,37 @@ def cmd_experiment(a: argparse.Namespace) -> int:
         bar.refresh()
 
     def on_failure(f) -> None:
+        where = f" at point {f.point}" if f.point else ""
         print(
-            f"error: run failed: method {f.method}, run {f.run}, seed {f.seed}: {f.message}",
+            f"error: run failed: method {f.method}, run {f.run}, seed {f.seed}{where}: {f.message}",
             file=sys.stderr,
         )
 
     try:
-        outcome = run_experiment(
-            sc,
-            a.out,
-            methods,
-            a.runs,
-            steps,
-            a.seed,
-            a.workers,
-            a.resume,
-            a.scheduler,
-            progress,
-            on_failure,
-        )
+        outcome = call(progress, on_failure)
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
     raise_pending()
+    return outcome, wall
+
+
+def cmd_experiment(a: argparse.Namespace) -> int:
+    from possearch.experiment.runner import run_experiment
+    from possearch.methods import parse_methods
+    from possearch.report.tables import write_outputs
+
+    sc = load_scenario(a.preset, a.config, a.sets)
+    methods = parse_methods(a.methods)
+    _check_workers(a, a.runs * len(methods))  # at most; a resume has fewer
+    steps = a.steps or sc.search.max_steps
+
+    def call(progress, on_failure):
+        return run_experiment(sc, a.out, methods, a.runs, steps, a.seed, a.workers, a.resume,
+                              a.scheduler, progress, on_failure)  # fmt: skip
+
+    outcome, wall = _execute(a, call)
     written = write_outputs(a.out, figures=not a.no_figures)
     print(
         f"experiment {sc.name}: {outcome.computed} runs computed, {outcome.skipped} "
@@ -456,10 +500,45 @@ def cmd_experiment(a: argparse.Namespace) -> int:
     return 1 if outcome.failures else 0
 
 
-def cmd_report(a: argparse.Namespace) -> int:
-    from possearch.report.tables import write_outputs
+def cmd_sweep(a: argparse.Namespace) -> int:
+    from possearch.experiment.sweep import plan_sweep, run_sweep
+    from possearch.report.sweep import write_sweep_outputs
 
-    written = write_outputs(a.dir, figures=not a.no_figures, time_axis=a.time_axis)
+    plan = plan_sweep(a.preset, a.config, a.grid, a.sets, a.methods, a.runs, a.steps, a.seed)
+    for text in dict.fromkeys(plan.warnings):  # each once, in order
+        print(f"warning: {text}", file=sys.stderr)
+    _check_workers(a, plan.n_missions)
+    if not a.quiet:
+        print(
+            f"sweep: {len(plan.points)} points x {len(plan.methods)} methods x {plan.runs} "
+            f"runs = {plan.n_missions} missions of {plan.steps} steps",
+            file=sys.stderr,
+        )
+
+    def call(progress, on_failure):
+        return run_sweep(plan, a.out, a.workers, a.resume, a.scheduler, progress, on_failure)
+
+    outcome, wall = _execute(a, call)
+    t0 = time.perf_counter()
+    written = write_sweep_outputs(a.out, figures=not a.no_figures)
+    print(
+        f"sweep: {len(plan.points)} points, {outcome.computed} runs computed, "
+        f"{outcome.skipped} resumed, {len(outcome.failures)} failed, {wall:.1f} s "
+        f"(report {time.perf_counter() - t0:.1f} s); wrote {', '.join(written)} to {a.out}"
+    )
+    return 1 if outcome.failures else 0
+
+
+def cmd_report(a: argparse.Namespace) -> int:
+    from possearch.report.sweep import write_sweep_outputs
+    from possearch.report.tables import open_store, write_outputs
+
+    store, meta = open_store(a.dir)
+    store.close()
+    if meta["kind"] == "sweep":
+        written = write_sweep_outputs(a.dir, figures=not a.no_figures)
+    else:
+        written = write_outputs(a.dir, figures=not a.no_figures, time_axis=a.time_axis)
     print(f"wrote {', '.join(written)} to {a.dir}")
     return 0
 
@@ -487,10 +566,14 @@ def cmd_compare(a: argparse.Namespace) -> int:
 
 
 def cmd_presets(a: argparse.Namespace) -> int:
-    from possearch.config.presets import PRESETS
+    from possearch.config.presets import PRESETS, SWEEPS
 
+    print("scenarios (run, experiment, sweep --preset NAME):")
     for name, d in PRESETS.items():
-        print(f"{name:<14} {d['description']}")
+        print(f"  {name:<14} {d['description']}")
+    print("sweeps (sweep --preset NAME):")
+    for name, d in SWEEPS.items():
+        print(f"  {name:<14} {d['description']}")
     return 0
 
 
@@ -521,6 +604,7 @@ def cmd_config(a: argparse.Namespace) -> int:
 COMMANDS = {
     "run": cmd_run,
     "experiment": cmd_experiment,
+    "sweep": cmd_sweep,
     "report": cmd_report,
     "compare": cmd_compare,
     "repair": cmd_repair,

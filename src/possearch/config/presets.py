@@ -66,6 +66,32 @@ PAPER_LOWFA["sensor"]["false_alarm"] = 0.001
 PRESETS: dict[str, dict[str, Any]] = {"paper": PAPER, "paper-lowfa": PAPER_LOWFA}
 
 
+#: built-in sweeps (``possearch sweep --preset NAME``), in the grid-file format of
+#: :mod:`possearch.experiment.sweep`
+ROBUSTNESS: dict[str, Any] = {
+    "description": "the paper's robustness claim across the band (issue 12): 5 band "
+    "positions x 2 band families x 2 false-alarm rates, start jitter on",
+    "preset": "paper",
+    "methods": ["possibilistic", "bayes-true", "bayes-mid", "bayes-lo", "bayes-hi"],
+    "runs": 100,
+    # our choice: 5 km and 30 degrees average over path geometry (the verdict moves with the
+    # start pose, README "What the paper reproduction shows")
+    "set": {"drone.start_jitter_m": 5_000.0, "drone.start_jitter_deg": 30.0},
+    "axes": {
+        "sensor.band_position": [0.0, 0.25, 0.5, 0.75, 1.0],
+        "sensor.band_family": ["mixture", "parameters"],
+        "sensor.false_alarm": [0.001, 0.005],
+    },
+}
+
+SWEEPS: dict[str, dict[str, Any]] = {"robustness": ROBUSTNESS}
+
+
+def sweep_dict(name: str) -> dict[str, Any]:
+    """A deep copy of a built-in sweep's plain data."""
+    return copy.deepcopy(SWEEPS[name])
+
+
 def preset_names() -> list[str]:
     return list(PRESETS)
 

@@ -36,11 +36,13 @@ from possearch.world._tables import MAX_TABLE
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 from possearch.world.sensor import (
+    BAND_FAMILIES,
     Band,
     Curve,
     GaussianCurve,
     SensorTruth,
     TableCurve,
+    band_member,
     first_outside_band,
     gaussian_table_nodes,
     is_non_increasing,
@@ -171,6 +173,19 @@ class SensorConfig:
         default=None,
         metadata=rule(ge=0.0, le=1.0, help="searcher's upper F (default: false_alarm)"),
     )
+    band_position: float | None = field(
+        default=None,
+        metadata=rule(
+            ge=0.0, le=1.0, help="true curve = member t of band_family (replaces pd_true)"
+        ),
+    )
+    band_family: str = field(
+        default="mixture",
+        metadata=rule(
+            choices=BAND_FAMILIES,
+            help="mixture: (1-t) lo + t hi; parameters: eq. 18 with interpolated (mu, sigma)",
+        ),
+    )
     altitude_m: float = field(default=0.0, metadata=rule(ge=0, help="flight height"))
     detection_model: str = field(
         default="combined",
@@ -188,6 +203,13 @@ class SensorConfig:
     @property
     def band(self) -> Band:
         return Band.from_pair(self.pd_a.curve(), self.pd_b.curve())
+
+    def true_curve(self) -> Curve:
+        """The simulator's curve: ``pd_true``, or member ``band_position`` of the band."""
+        if self.band_position is None:
+            return self.pd_true.curve()
+        a, b = self.pd_a.curve(), self.pd_b.curve()
+        return band_member(a, b, self.band_position, self.band_family, self.max_range_m)
 
 
 @dataclass(frozen=True)
@@ -300,7 +322,7 @@ class Scenario:
 
     @cached_property
     def true_curve(self) -> Curve:
-        return self.sensor.pd_true.curve()
+        return self.sensor.true_curve()
 
     @cached_property
     def truth(self) -> SensorTruth:
@@ -411,19 +433,28 @@ class Scenario:
                 raise ConfigError(
                     f"sensor.{key}", f"Pd increases with range at {at:g} m", "", "non-increasing"
                 )
-        out = first_outside_band(s.pd_true.curve(), s.band, s.max_range_m)
+        if s.band_family == "parameters" and (s.pd_a.kind, s.pd_b.kind) != ("gaussian",) * 2:
+            raise ConfigError(
+                "sensor.band_family",
+                "needs both band curves of kind 'gaussian' (it interpolates mu and sigma)",
+                s.band_family,
+                "'mixture', or gaussian pd_a and pd_b",
+            )
+        true_key = "sensor.pd_true" if s.band_position is None else "sensor.band_position"
+        true = s.true_curve()
+        out = first_outside_band(true, s.band, s.max_range_m)
         if out is not None:
             dd = np.array([out])
             raise ConfigError(
-                "sensor.pd_true",
+                true_key,
                 f"true curve leaves the band [min(pd_a, pd_b), max(pd_a, pd_b)] at {out:g} m",
-                float(s.pd_true.curve()(dd)[0]),
+                float(true(dd)[0]),
                 f"within [{float(s.band.lo(dd)[0]):.6g}, {float(s.band.hi(dd)[0]):.6g}]",
             )
-        tail = float(s.pd_true.curve()(np.array([s.max_range_m]))[0])
+        tail = float(true(np.array([s.max_range_m]))[0])
         if tail > 0.01:
             warnings.warn(
-                f"sensor.pd_true is {tail:.3g} at max_range_m = {s.max_range_m:g}: "
+                f"the true curve ({true_key}) is {tail:.3g} at max_range_m = {s.max_range_m:g}: "
                 "the range cut shapes the results (SPEC §2.2)",
                 UserWarning,
                 stacklevel=2,
@@ -699,10 +730,14 @@ def load_preset(name: str) -> Scenario:
 
 
 def load_config(
-    preset: str | None = None, path: str | Path | None = None, sets: typing.Sequence[str] = ()
+    preset: str | None = None,
+    path: str | Path | None = None,
+    sets: typing.Sequence[str] = (),
+    overrides: dict[str, Any] | None = None,
 ) -> Scenario:
-    """The scenario of a preset (default ``paper``) or a TOML file, with ``--set`` overrides."""
-    over = sets_to_dict(sets)
+    """The scenario of a preset (default ``paper``) or a TOML file, with ``--set`` overrides
+    and then ``overrides`` (a nested table, e.g. one point of a sweep)."""
+    over = merge(sets_to_dict(sets), overrides or {})
     if path is not None:
         p = Path(path)
         return loads_toml(_read(p), str(p), over, p.resolve().parent)

@@ -115,7 +115,7 @@ def plot_pd(ax: Any, scenario: Scenario) -> list[Any]:
     lo, hi = band.bounds(d)
     drawn = [
         ax.fill_between(d / 1e3, lo, hi, color="tab:green", alpha=0.35, label="Pd band"),
-        ax.plot(d / 1e3, s.pd_true.curve()(d), "r-", lw=2, label="true Pd")[0],
+        ax.plot(d / 1e3, scenario.true_curve(d), "r-", lw=2, label="true Pd")[0],
         ax.plot(d / 1e3, band.mid(d), "b--", lw=1.5, label="mid-point Pd")[0],
     ]
     ax.set_xlabel("range (km)")
@@ -336,3 +336,136 @@ def experiment_figures(
     ax.set_title(label(f"{sc.name}: mean OSPA over {len(data.runs)} runs, 95 % bands"))
     save(fig, out / "fig3_ospa.png", dpi=110)
     plt.close(fig)
+
+
+def _axis_ticks(axis: dict[str, Any]) -> tuple[NDArray[np.float64], list[str], bool]:
+    """x positions and labels of a sweep axis: its values when numeric, else 0, 1, ..."""
+    levels = axis["levels"]
+    texts = ["/".join(v if isinstance(v, str) else f"{v:g}" if isinstance(v, float) else str(v)
+                      for v in lv) for lv in levels]  # fmt: skip
+    numeric = all(
+        len(lv) == 1 and isinstance(lv[0], int | float) and not isinstance(lv[0], bool)
+        for lv in levels
+    )
+    x = (
+        np.array([float(lv[0]) for lv in levels])
+        if numeric
+        else np.arange(len(levels), dtype=float)
+    )
+    return x, texts, numeric
+
+
+def sweep_figures(
+    axes: list[dict[str, Any]],
+    levels: list[tuple[int, ...]],
+    methods: list[str],
+    final: dict[str, NDArray[np.float64]],
+    regret: dict[str, NDArray[np.float64]],
+    winners: list[str],
+    out: Path,
+) -> list[str]:
+    """Figures of a sweep: lines with bands against the first axis that varies, in small
+    multiples over the others (``sweep_ospa.png``, ``sweep_regret.png``); with exactly two
+    varying axes also heatmaps of the winner and of each method's regret.
+
+    ``final[m]`` / ``regret[m]``: ``(points, 3)`` mean, lower, upper (metres) per point in
+    ``levels`` order; ``winners[p]``: the best method at point p. Computes nothing.
+    """
+    plt = _plt()
+    varying = [i for i, a in enumerate(axes) if len(a["levels"]) > 1]
+    index = {lv: p for p, lv in enumerate(levels)}
+    written = []
+    x_axis = varying[0] if varying else None
+    panel_axes = varying[1:]
+    panels = (
+        [()] if not panel_axes else list(np.ndindex(*(len(axes[i]["levels"]) for i in panel_axes)))
+    )
+    n_rows = len(axes[panel_axes[0]]["levels"]) if panel_axes else 1
+    n_cols = max(1, len(panels) // n_rows)
+    for name, values, ylabel in (
+        ("sweep_ospa.png", final, "final mean OSPA (km)"),
+        ("sweep_regret.png", regret, "regret: OSPA minus the best (km)"),
+    ):
+        fig, grid = plt.subplots(
+            n_rows, n_cols, figsize=(4.2 * n_cols + 1, 3.2 * n_rows + 0.6), squeeze=False,
+            sharex=True, sharey=True,
+        )  # fmt: skip
+        for j, panel in enumerate(panels):
+            ax = grid[j % n_rows][j // n_rows]
+            fixed = dict(zip(panel_axes, panel, strict=True))
+            if x_axis is None:
+                pts = [0]
+                x, texts = np.zeros(1), [""]
+            else:
+                x, texts, numeric = _axis_ticks(axes[x_axis])
+                pts = []
+                for i in range(len(x)):
+                    lv = tuple(i if a == x_axis else fixed.get(a, 0) for a in range(len(axes)))
+                    pts.append(index[lv])
+            for m in methods:
+                v = values[m][pts] / 1e3
+                (line,) = ax.plot(x, v[:, 0], "o-", ms=3, lw=1.3, label=m, color=COLOURS.get(m))
+                ax.fill_between(x, v[:, 1], v[:, 2], color=line.get_color(), alpha=0.18)
+            if x_axis is not None:
+                ax.set_xticks(x, texts, fontsize=7)
+            title = "; ".join(
+                f"{axes[a]['name']} = {_axis_ticks(axes[a])[1][i]}" for a, i in fixed.items()
+            )
+            ax.set_title(label(title), fontsize=8)
+            ax.grid(alpha=0.3)
+        for ax in grid[-1]:
+            ax.set_xlabel(label(axes[x_axis]["name"]) if x_axis is not None else "")
+        for row in grid:
+            row[0].set_ylabel(ylabel, fontsize=8)
+        grid[0][0].legend(fontsize=7)
+        save(fig, out / name, dpi=100)
+        plt.close(fig)
+        written.append(name)
+    if len(varying) == 2:
+        written += _sweep_maps(axes, varying, index, levels, methods, regret, winners, out)
+    return written
+
+
+def _sweep_maps(axes, varying, index, levels, methods, regret, winners, out) -> list[str]:
+    from matplotlib.colors import ListedColormap
+
+    plt = _plt()
+    a, b = varying
+    xa, ta, _ = _axis_ticks(axes[a])
+    xb, tb, _ = _axis_ticks(axes[b])
+    rest = tuple(0 for _ in axes)
+
+    def point(i: int, j: int) -> int:
+        lv = list(rest)
+        lv[a], lv[b] = i, j
+        return index[tuple(lv)]
+
+    colours = [COLOURS.get(m, f"C{k}") for k, m in enumerate(methods)]
+    win = np.array([[methods.index(winners[point(i, j)]) for i in range(len(xa))]
+                    for j in range(len(xb))])  # fmt: skip
+    fig, ax = plt.subplots(figsize=(1.2 * len(xa) + 3, 0.8 * len(xb) + 2))
+    ax.imshow(win, cmap=ListedColormap(colours), vmin=-0.5, vmax=len(methods) - 0.5,
+              origin="lower", aspect="auto")  # fmt: skip
+    for j in range(len(xb)):
+        for i in range(len(xa)):
+            ax.text(i, j, methods[win[j, i]], ha="center", va="center", fontsize=7, color="w")
+    ax.set_xticks(range(len(xa)), ta)
+    ax.set_yticks(range(len(xb)), tb)
+    ax.set_xlabel(label(axes[a]["name"]))
+    ax.set_ylabel(label(axes[b]["name"]))
+    ax.set_title("best method (lowest final mean OSPA)", fontsize=9)
+    save(fig, out / "sweep_winner.png", dpi=100)
+    plt.close(fig)
+    fig, grid = plt.subplots(1, len(methods), figsize=(3.2 * len(methods) + 1, 3.2), squeeze=False)
+    top = max(float(np.max(regret[m][:, 0])) for m in methods) / 1e3 or 1.0
+    for ax, m in zip(grid[0], methods, strict=True):
+        r = np.array([[regret[m][point(i, j), 0] / 1e3 for i in range(len(xa))]
+                      for j in range(len(xb))])  # fmt: skip
+        im = ax.imshow(r, cmap="magma_r", vmin=0, vmax=top, origin="lower", aspect="auto")
+        ax.set_xticks(range(len(xa)), ta, fontsize=7)
+        ax.set_yticks(range(len(xb)), tb, fontsize=7)
+        ax.set_title(label(f"{m}: regret (km)"), fontsize=8)
+    fig.colorbar(im, ax=list(grid[0]), shrink=0.8)
+    save(fig, out / "sweep_regret_map.png", dpi=100)
+    plt.close(fig)
+    return ["sweep_winner.png", "sweep_regret_map.png"]

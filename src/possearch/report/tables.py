@@ -354,6 +354,8 @@ def scenario_table(sc: Scenario) -> list[str]:
             if isinstance(v, dict):
                 v = ", ".join(f"{a} = {b}" for a, b in v.items())
             src = "*assumption*" if full in ASSUMED else "config"
+            if full == "sensor.pd_true" and sc.sensor.band_position is not None:
+                src = "*not used*: `sensor.band_position` sets the true curve"
             out.append(f"| `{full}` | {v} | {src} |")
 
     walk(sc.to_dict(), "")

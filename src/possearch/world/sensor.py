@@ -139,6 +139,33 @@ def range_grid(max_range_m: float, n: int = 4001) -> NDArray[np.float64]:
     return np.linspace(0.0, max_range_m, n)
 
 
+#: the families of curves that span a band (SPEC §10.4)
+BAND_FAMILIES = ("mixture", "parameters")
+
+
+def band_member(a: Curve, b: Curve, t: float, family: str, max_range_m: float) -> Curve:
+    """Member ``t`` (0..1) of the family of curves spanning the band of ``a`` and ``b``.
+
+    ``"mixture"``: ``(1 - t) lo + t hi`` point-wise (t = 0 the lower curve, 1/2 the
+    mid-point of ``bayes-mid``, 1 the upper curve). ``"parameters"`` (two eq. 18 curves):
+    eq. 18 with ``(mu, sigma) = (1 - t)(mu_a, sigma_a) + t (mu_b, sigma_b)``, ``a`` the
+    curve lower at short range (the first range of :func:`range_grid` where they differ).
+    """
+    if family == "mixture":
+        return Band.from_pair(a, b).member(t)
+    if not (isinstance(a, GaussianCurve) and isinstance(b, GaussianCurve)):
+        raise ValueError("the parameters family needs two eq. 18 curves")
+    d = range_grid(max_range_m)
+    differ = np.nonzero(np.abs(a(d) - b(d)) > 1e-12)[0]
+    if differ.size and a(d[differ[:1]])[0] > b(d[differ[:1]])[0]:
+        a, b = b, a
+    t = float(t)
+    return GaussianCurve(
+        (1.0 - t) * a.mu_m + t * b.mu_m,
+        (1.0 - t) * a.sigma_m + t * b.sigma_m,
+    )
+
+
 def first_outside_band(
     true: Curve, band: Band, max_range_m: float, tol: float = 1e-12
 ) -> float | None:
