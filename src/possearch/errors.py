@@ -10,19 +10,23 @@ class PossearchError(Exception):
 class ConfigError(PossearchError):
     """A configuration value is wrong.
 
-    Formats as ``<key>: <what is wrong> (got <value>; expected <rule>)``; the CLI prints
-    it behind ``error: ``.
+    Formats as ``<key>: <what is wrong> (got <value>; expected <rule>)``, then ``, at
+    <where>`` when it is known (a sweep point, say); the CLI prints it behind ``error: ``.
     """
 
-    def __init__(self, key: str, what: str, got: object = None, expected: str = "") -> None:
+    def __init__(
+        self, key: str, what: str, got: object = None, expected: str = "", where: str = ""
+    ) -> None:
         key = key if key.isprintable() and key else repr(key)
         what = " ".join(what.split())  # always one line
         self.key = key
         self.what = what
         self.got = got
         self.expected = expected
+        self.where = where
         tail = f" (got {_show(got)}; expected {expected})" if expected else ""
-        super().__init__(f"{key}: {what}{tail}")
+        at = f", at {where}" if where else ""
+        super().__init__(f"{key}: {what}{tail}{at}")
 
 
 class ExperimentError(PossearchError):

@@ -48,9 +48,9 @@ LAYOUTS = {
 IDENTITY_KEYS = (
     "schema",
     "kind",
+    "points_sha256",  # before config_toml: its refusal names the point and the key
     "config_toml",
     "axes",
-    "points_sha256",
     "inputs_sha256",
     "version",
     "git_commit",
@@ -235,7 +235,6 @@ class Store:
         have = store.meta()
         for key in IDENTITY_KEYS:
             if have.get(key) != meta.get(key):
-                conn.close()
                 old: str | None = have.get(key)
                 new: str | None = meta.get(key)
                 what = key
@@ -243,6 +242,7 @@ class Store:
                     what, old, new = _first_difference(old, new)
                 if key == "points_sha256":
                     what, old, new = store._point_difference(points)
+                conn.close()
                 raise ExperimentError(
                     f"{path}: cannot resume: the {what} differs from the one this experiment "
                     f"was started with (stored {_short(old)}, now {_short(new)})"
@@ -257,7 +257,7 @@ class Store:
         for i, ((la, ta), (lb, tb)) in enumerate(zip(have, points, strict=True)):
             if (la, ta) != (lb, tb):
                 what, old, new = _first_difference(ta, tb)
-                return f"{what} at point {i} ({la or 'the only point'})", old, new
+                return (what if len(have) == 1 else f"{what} at point {i} ({la})"), old, new
         return "points", "", ""
 
     # -- writing -----------------------------------------------------------------------

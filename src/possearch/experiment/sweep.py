@@ -272,7 +272,7 @@ def plan_sweep(
                 check_tau_keys(sc)
             except ConfigError as exc:
                 raise ConfigError(
-                    exc.key, f"{exc.what} at {where}", exc.got, exc.expected
+                    exc.key, exc.what, exc.got, exc.expected, where
                 ) from None
         caught.extend(f"{where}: {w.message}" for w in ws)
         return sc

@@ -188,7 +188,8 @@ def write_sweep_report(data: SweepData, path: Path) -> None:
     add("## Where each method wins\n")
     for m in data.methods:
         if wins[m]:
-            add(f"- **{m}**: " + "; ".join(data.labels[p] or "the only point" for p in wins[m]))
+            add(f"- **{m}**: " + ", ".join(f"`{data.labels[p] or 'the only point'}`"
+                                           for p in wins[m]))  # fmt: skip
     add("")
     add("## Every point (final mean OSPA, km; best in bold)\n")
     add("| point | " + " | ".join(data.methods) + " |")
