@@ -271,9 +271,7 @@ def plan_sweep(
                 sc = load_config(preset, config, (), over)
                 check_tau_keys(sc)
             except ConfigError as exc:
-                raise ConfigError(
-                    exc.key, exc.what, exc.got, exc.expected, where
-                ) from None
+                raise ConfigError(exc.key, exc.what, exc.got, exc.expected, where) from None
         caught.extend(f"{where}: {w.message}" for w in ws)
         return sc
 
