@@ -21,11 +21,12 @@ from dataclasses import dataclass
 from importlib.metadata import entry_points
 
 from possearch.belief import BayesMap, GridBelief, PossibilisticMap
+from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.config.scenario import Scenario
 from possearch.errors import ConfigError
 from possearch.planning.base import Planner
 from possearch.planning.greedy import GreedyPlanner
-from possearch.world.sensor import Curve
+from possearch.world.sensor import Curve, GaussianCurve
 
 BeliefFactory = Callable[[Scenario, str], GridBelief]
 PlannerFactory = Callable[[Scenario, str], Planner]
@@ -194,7 +195,36 @@ def _possibilistic(sc: Scenario, name: str) -> GridBelief:
         s.max_range_m,
         s.altitude_m,
         sc.prior_interval,
+        sc.search.poss_reward,
     )
+
+
+def _profile(shared: bool) -> BeliefFactory:
+    def factory(sc: Scenario, name: str) -> GridBelief:
+        s = sc.sensor
+        a, b = s.pd_a.curve(), s.pd_b.curve()
+        curves = (a, b) if isinstance(a, GaussianCurve) and isinstance(b, GaussianCurve) else None
+        lo, hi = s.fa_interval
+        cls = SharedMap if shared else ProfileMap
+        return cls(
+            sc.grid,
+            s.band,
+            lo,
+            hi,
+            s.detection_model,
+            tau_for(sc, name),
+            sc.search.zeta,
+            s.max_range_m,
+            s.altitude_m,
+            sc.prior_interval,
+            sc.search.profile_family,
+            sc.search.profile_points,
+            sc.search.profile_fa_points,
+            curves,
+            sc.search.poss_reward,
+        )
+
+    return factory
 
 
 def _bayes(which: str) -> BeliefFactory:
@@ -224,6 +254,16 @@ def _bayes(which: str) -> BeliefFactory:
 
 
 register_belief("possibilistic", _possibilistic, "possibility maps on the Pd band (the paper)")
+register_belief(
+    "possibilistic-profile",
+    _profile(False),
+    "one fixed unknown curve in the band, profiled per cell (SPEC §10.8)",
+)
+register_belief(
+    "possibilistic-shared",
+    _profile(True),
+    "one unknown curve in the band for the whole map, learnt (SPEC §10.8)",
+)
 register_belief("bayes-true", _bayes("true"), "Bayes with the true Pd curve (matched)")
 register_belief("bayes-mid", _bayes("mid"), "Bayes with the mid-point of the band (mismatched)")
 register_belief("bayes-lo", _bayes("lo"), "Bayes with the lower edge of the band")

@@ -74,6 +74,33 @@ class PossForm(NamedTuple):
     combined: bool
     zeta: float
     table: Hermite | None
+    checking: bool = False  # the checking reward (docs/robust.md) instead of eq. 17
+
+
+class ProfileForm(NamedTuple):
+    """Profile-likelihood maps (SPEC §10.8) as the kernels take it.
+
+    Band positions ``t_j`` (j < n_t) times false-alarm values ``F_f`` (f < n_f; one when F
+    is precise); state rows ``L1[j n_f + f]``, ``L0[f]``, with ``shared`` the rows ``W[j n_f +
+    f]`` (the other cells' evidence on each (t, F), SPEC §10.8), then ``Pi1``, ``Pi0``.
+    The per-scan log-likelihoods come from one of (at most one table is set; its array is
+    ``tt``): ``loglik``, Hermite nodes of ``log q_j`` and ``log(1 - q_j)`` for every member
+    (columns 4j, 4j + 2; precise F); ``members``, the parameters family's eq. 18 curves
+    (columns 2j); ``pair``, the band's two eq. 18 curves; or the band's tables ``(ta, tb)``.
+    """
+
+    band: Mix
+    loglik: Hermite | None
+    members: Hermite | None
+    pair: Hermite | None
+    n_t: int
+    n_f: int
+    fa_lo: float
+    fa_hi: float
+    combined: bool
+    zeta: float
+    checking: bool
+    shared: bool
 
 
 # -- formulas, once ----------------------------------------------------------------------
@@ -159,6 +186,213 @@ def possibilistic_gain(pi1, pi0, lo, hi, f1, f0, zeta):
     if top <= 0.0:
         return 0.0
     return (1.0 - min(a1, a0) / top) - abs(pi1 - pi0)
+
+
+@njit(cache=True, inline="always")
+def checking_gain(n, m1, n1, m0, n0):
+    """The checking reward of one cell (docs/robust.md): the change of the presence degree
+    ``N = Pi1 - Pi0`` under each outcome, weighted by the outcome's possibility ``m_z``
+    normalised over both: ``(m1 |N1 - N| + m0 |N0 - N|) / (m1 + m0)``."""
+    total = m1 + m0
+    if total <= 0.0:
+        return 0.0
+    return (m1 * abs(n1 - n) + m0 * abs(n0 - n)) / total
+
+
+@njit(cache=True, inline="always")
+def possibilistic_checking(pi1, pi0, lo, hi, f1, f0):
+    """:func:`checking_gain` of the paper's maps: ``m_z`` is the normaliser of eqs. 10-13,
+    the possibility of outcome z."""
+    d1, d0 = interval_possibilities(lo, hi)
+    a1 = d1 * pi1
+    a0 = f1 * pi0
+    m1 = max(a1, a0)
+    b1 = d0 * pi1
+    b0 = f0 * pi0
+    m0 = max(b1, b0)
+    n1 = 0.0
+    if m1 > 0.0:
+        n1 = (a1 - a0) / m1
+    n0 = 0.0
+    if m0 > 0.0:
+        n0 = (b1 - b0) / m0
+    return checking_gain(pi1 - pi0, m1, n1, m0, n0)
+
+
+@njit(cache=True)  # not numba-inlined: nested in inlined overloads it trips numba's IR
+def log_likelihood(q, report):  # checks; LLVM inlines it all the same
+    """``log q`` for a report, ``log(1 - q)`` for a miss; -inf where impossible."""
+    out = -math.inf
+    if report:
+        if q > 0.0:
+            out = math.log(q)
+    elif q < 1.0:
+        out = math.log1p(-q)
+    return out
+
+
+@njit(cache=True)
+def cell_loglik(d, fa, combined, report):
+    """:func:`log_likelihood` of the cell-level ``q = D + F (1 - D)`` (or ``D``, SPEC §2.4)."""
+    q = d
+    if combined:
+        q = cell_probability(d, fa)
+    return log_likelihood(q, report)
+
+
+@njit(cache=True, inline="always")
+def possibilities_of_logs(a1, a0):
+    """``(Pi1, Pi0)`` from the log-possibilities of presence and absence (max is 1)."""
+    top = max(a1, a0)
+    if top == -math.inf:
+        return 1.0, 1.0  # both impossible: never stored (the update keeps the prior)
+    return math.exp(a1 - top), math.exp(a0 - top)
+
+
+@njit(cache=True, inline="always")
+def profile_fa(form, f):
+    """The false-alarm value ``F_f`` of the profile's grid."""
+    if form.n_f == 1:
+        return form.fa_lo
+    return form.fa_lo + f * (form.fa_hi - form.fa_lo) / (form.n_f - 1)
+
+
+def member_basis(form, ta, tb, tt, r):  # pragma: no cover - compiled overloads only
+    """What every member's log-likelihood at range ``r`` needs: ``(lo, hi, i, b0..b3)``."""
+    raise NotImplementedError
+
+
+def member_loglik(form, tt, basis, j, fa, report):  # pragma: no cover - compiled only
+    """The log-likelihood of a report (or a miss) under member j with false alarms ``fa``."""
+    raise NotImplementedError
+
+
+def _none(form, name: str) -> bool:
+    return isinstance(_field(form, name), types.NoneType)
+
+
+@overload(member_basis, inline="always")
+def _member_basis(form, ta, tb, tt, r):
+    if not _is(form, ProfileForm):
+        return None
+    for name in ("loglik", "members", "pair"):
+        if not _none(form, name):
+            if name == "pair":
+
+                def pair(form, ta, tb, tt, r):
+                    i, b0, b1, b2, b3 = hermite_basis(form.pair.h, tt.shape[0], r)
+                    va = hermite_column(tt, i, b0, b1, b2, b3, 0)
+                    vb = hermite_column(tt, i, b0, b1, b2, b3, 2)
+                    return min(va, vb), max(va, vb), i, b0, b1, b2, b3
+
+                return pair
+            if name == "loglik":
+
+                def loglik(form, ta, tb, tt, r):
+                    i, b0, b1, b2, b3 = hermite_basis(form.loglik.h, tt.shape[0], r)
+                    return 0.0, 0.0, i, b0, b1, b2, b3
+
+                return loglik
+
+            def members(form, ta, tb, tt, r):
+                i, b0, b1, b2, b3 = hermite_basis(form.members.h, tt.shape[0], r)
+                return 0.0, 0.0, i, b0, b1, b2, b3
+
+            return members
+
+    def band(form, ta, tb, tt, r):
+        lo, hi = band_bounds(form.band, ta, tb, r)
+        return lo, hi, 0, 0.0, 0.0, 0.0, 0.0
+
+    return band
+
+
+@overload(member_loglik, inline="always")
+def _member_loglik(form, tt, basis, j, fa, report):
+    if not _is(form, ProfileForm):
+        return None
+    if not _none(form, "loglik"):
+
+        def table(form, tt, basis, j, fa, report):
+            col = 4 * j + 2 - 2 * report
+            return hermite_column(tt, basis[2], basis[3], basis[4], basis[5], basis[6], col)
+
+        return table
+    if not _none(form, "members"):
+
+        def parameters(form, tt, basis, j, fa, report):
+            d = hermite_column(tt, basis[2], basis[3], basis[4], basis[5], basis[6], 2 * j)
+            return cell_loglik(d, fa, form.combined, report)
+
+        return parameters
+
+    def mixture(form, tt, basis, j, fa, report):
+        d = basis[0] + (j / (form.n_t - 1)) * (basis[1] - basis[0])
+        return cell_loglik(d, fa, form.combined, report)
+
+    return mixture
+
+
+@njit(cache=True, inline="always")
+def profile_logs(form, ta, tb, tt, state, c, r, report, write):
+    """Log-possibilities of presence and absence of cell ``c`` before and after an outcome.
+
+    Returns ``(A1, A0, A1', A0')``: ``A1 = max_k (W_k + L1_k)``, ``A0 = max_k (W_k + L0_f)``
+    (W = 0 unless shared), primed after adding the outcome's log-likelihoods; with
+    ``write`` the new ``L1``, ``L0`` are stored (the caller reverts an impossible one).
+    """
+    nk = form.n_t * form.n_f
+    basis = member_basis(form, ta, tb, tt, r)
+    a1 = -math.inf
+    a0 = -math.inf
+    n1 = -math.inf
+    n0 = -math.inf
+    for f in range(form.n_f):
+        fa = profile_fa(form, f)
+        l0 = state[nk + f, c]
+        new0 = l0 + log_likelihood(fa, report)
+        if write:
+            state[nk + f, c] = new0
+        for j in range(form.n_t):
+            k = j * form.n_f + f
+            l1 = state[k, c]
+            new1 = l1 + member_loglik(form, tt, basis, j, fa, report)
+            if write:
+                state[k, c] = new1
+            w = 0.0
+            if form.shared:
+                w = state[nk + form.n_f + k, c]
+            a1 = max(a1, w + l1)
+            a0 = max(a0, w + l0)
+            n1 = max(n1, w + new1)
+            n0 = max(n0, w + new0)
+    return a1, a0, n1, n0
+
+
+@njit(cache=True, inline="always")
+def profile_gain(form, ta, tb, tt, state, c, r):
+    """Eq. 17 (hypothesised report) or the checking reward of one profile cell."""
+    rows = state.shape[0]
+    pi1 = state[rows - 2, c]
+    pi0 = state[rows - 1, c]
+    if not form.checking:
+        _, _, n1, n0 = profile_logs(form, ta, tb, tt, state, c, r, (pi1 - pi0) > form.zeta, False)
+        if max(n1, n0) == -math.inf:
+            return 0.0
+        p1, p0 = possibilities_of_logs(n1, n0)
+        return abs(p1 - p0) - abs(pi1 - pi0)
+    a1, a0, r1, r0 = profile_logs(form, ta, tb, tt, state, c, r, True, False)
+    _, _, s1, s0 = profile_logs(form, ta, tb, tt, state, c, r, False, False)
+    top = max(a1, a0)
+    m1 = 0.0
+    if max(r1, r0) > -math.inf:
+        m1 = math.exp(max(r1, r0) - top)
+    m0 = 0.0
+    if max(s1, s0) > -math.inf:
+        m0 = math.exp(max(s1, s0) - top)
+    p1, p0 = possibilities_of_logs(r1, r0)
+    q1, q0 = possibilities_of_logs(s1, s0)
+    return checking_gain(pi1 - pi0, m1, p1 - p0, m0, q1 - q0)
 
 
 # -- the cell-level sensor of each belief ----------------------------------------------------
@@ -259,9 +493,13 @@ def _cell_gain(form, ta, tb, tt, state, c, r):
 
         def poss(form, ta, tb, tt, state, c, r):
             lo, hi = reward_terms(form, ta, tb, tt, r)
+            if form.checking:
+                return possibilistic_checking(state[0, c], state[1, c], lo, hi, form.f1, form.f0)
             return possibilistic_gain(state[0, c], state[1, c], lo, hi, form.f1, form.f0, form.zeta)
 
         return poss
+    if _is(form, ProfileForm):
+        return lambda form, ta, tb, tt, state, c, r: profile_gain(form, ta, tb, tt, state, c, r)
     return None
 
 
@@ -289,6 +527,22 @@ def _cell_update(form, ta, tb, tt, state, c, r, report):
             return abs(pi1 - pi0) - abs(n1 - n0), bad, n1 - n0
 
         return poss
+    if _is(form, ProfileForm):
+
+        def profile(form, ta, tb, tt, state, c, r, report):
+            rows = state.shape[0]
+            pi1 = state[rows - 2, c]
+            pi0 = state[rows - 1, c]
+            _, _, n1, n0 = profile_logs(form, ta, tb, tt, state, c, r, report, False)
+            if max(n1, n0) == -math.inf:
+                return 0.0, True, pi1 - pi0  # impossible under every curve: prior kept
+            profile_logs(form, ta, tb, tt, state, c, r, report, True)
+            p1, p0 = possibilities_of_logs(n1, n0)
+            state[rows - 2, c] = p1
+            state[rows - 1, c] = p0
+            return abs(pi1 - pi0) - abs(p1 - p0), False, p1 - p0
+
+        return profile
     return None
 
 
@@ -357,3 +611,58 @@ def apply_report_cells(form, ta, tb, tt, state, est, cells, ranges, report_cells
     """:func:`apply_scan` with the measurement set as sorted reporting cells (one call)."""
     reported = mark_reports(cells, report_cells)
     return apply_scan(form, ta, tb, tt, state, est, cells, ranges, reported, tau)
+
+
+@njit(cache=True)
+def shared_refresh(form, state, active, tau, est):
+    """Recompute, after the scans of a step, what the shared band position couples (SPEC
+    §10.8): ``S(k) = sum_n max(L1(n, k), L0(n, f))`` over the active cells, every cell's
+    ``W = S - M`` (its own term removed), ``Pi1``, ``Pi0``, the uncertainty sum and the
+    estimates. Returns (uncertainty sum, estimates, cells whose flag flipped, their flags,
+    ``S`` with -inf where a position is impossible)."""
+    nk = form.n_t * form.n_f
+    rows = state.shape[0]
+    cells = np.nonzero(active)[0]
+    finite = np.zeros(nk)
+    n_inf = np.zeros(nk, dtype=np.int64)
+    for c in cells:
+        for k in range(nk):
+            m = max(state[k, c], state[nk + k % form.n_f, c])
+            if m == -math.inf:
+                n_inf[k] += 1
+            else:
+                finite[k] += m
+    u = 0.0
+    n_est = 0
+    flipped = np.empty(cells.shape[0], dtype=np.int64)
+    now = np.empty(cells.shape[0], dtype=np.bool_)
+    nf = 0
+    for c in cells:
+        a1 = -math.inf
+        a0 = -math.inf
+        for k in range(nk):
+            l1 = state[k, c]
+            l0 = state[nk + k % form.n_f, c]
+            m = max(l1, l0)
+            own_inf = 1 if m == -math.inf else 0
+            if n_inf[k] - own_inf > 0:
+                w = -math.inf
+            else:
+                w = finite[k] - (m if own_inf == 0 else 0.0)
+            state[nk + form.n_f + k, c] = w
+            a1 = max(a1, w + l1)
+            a0 = max(a0, w + l0)
+        p1, p0 = possibilities_of_logs(a1, a0)
+        state[rows - 2, c] = p1
+        state[rows - 1, c] = p0
+        u += 1.0 - abs(p1 - p0)
+        e = (p1 - p0) > tau
+        if e:
+            n_est += 1
+        if e != est[c]:
+            est[c] = e
+            flipped[nf] = c
+            now[nf] = e
+            nf += 1
+    s = np.where(n_inf > 0, -math.inf, finite)
+    return u, n_est, flipped[:nf], now[:nf], s

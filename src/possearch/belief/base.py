@@ -206,11 +206,18 @@ class GridBelief(ABC):
         union = np.unique(np.concatenate([c for c, _ in scans]))
         state = self.state[:, union].copy()
         before = float(np.sum(self.uncertainty(state)))
+        checking = getattr(self, "reward", "hypothesis") == "checking"
+        total = 0.0
         for cells, ranges in scans:
             pos = np.searchsorted(union, cells)
             sub = state[:, pos]
-            new, _ = self.posterior(sub, self.hypothesis(sub), self.params(ranges))
+            params = self.params(ranges)
+            if checking:  # each scan's checking gain, the state advanced by the hypothesis
+                total += float(np.sum(self.reference_gain(sub, params)))
+            new, _ = self.posterior(sub, self.hypothesis(sub), params)
             state[:, pos] = new
+        if checking:
+            return total / self.n_active
         return (before - float(np.sum(self.uncertainty(state)))) / self.n_active
 
     def hypothesis(self, state: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -230,9 +237,12 @@ class GridBelief(ABC):
         valid &= np.asarray(admissible, dtype=bool)[:, None]
         group, slot = np.nonzero(valid)
         cells, ranges = cells[group, slot], ranges[group, slot]
-        state = self.state[:, cells]
-        gain = self.uncertainty(state) - self.expected_uncertainty(state, self.params(ranges))
+        gain = self.reference_gain(self.state[:, cells], self.params(ranges))
         return np.bincount(group, weights=gain, minlength=ex.shape[0]) / self.n_active
+
+    def reference_gain(self, state: NDArray[np.float64], params: Params) -> NDArray[np.float64]:
+        """Per-cell reward of one scan (NumPy): the expected or hypothesised decrease of u."""
+        return self.uncertainty(state) - self.expected_uncertainty(state, params)
 
     def reference_update(
         self, cells: NDArray[np.int64], ranges: NDArray[np.float64], report: NDArray[np.bool_]

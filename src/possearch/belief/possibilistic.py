@@ -154,8 +154,10 @@ class PossibilisticMap(GridBelief):
         max_range_m: float | None = None,
         altitude_m: float = 0.0,
         prior: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+        reward: str = "hypothesis",
     ) -> None:
         self.band = band
+        self.reward = reward
         self.fa_lo = float(fa_lo)
         self.fa_hi = float(fa_hi)
         self.detection_model = detection_model
@@ -176,6 +178,7 @@ class PossibilisticMap(GridBelief):
             self.detection_model == "combined",
             self.zeta,
             None if pair is None else pair[0],
+            self.reward == "checking",
         )
         return form, band.ta, band.tb, NO_ARRAY if pair is None else pair[1]
 
@@ -204,6 +207,26 @@ class PossibilisticMap(GridBelief):
     ) -> NDArray[np.float64]:
         new, _ = self.posterior(state, self.hypothesis(state), params)
         return self.uncertainty(new)
+
+    def reference_gain(self, state: NDArray[np.float64], params: Params) -> NDArray[np.float64]:
+        """Eq. 17, or the checking reward: ``sum_z m_z |N_z - N| / sum_z m_z`` with ``m_z``
+        the normaliser of eqs. 10-13 under outcome z (docs/robust.md)."""
+        if self.reward != "checking":
+            return super().reference_gain(state, params)
+        d1, d0 = params
+        pi1, pi0 = state[0], state[1]
+        n = pi1 - pi0
+        parts = []
+        for d, f in ((d1, self.f1), (d0, self.f0)):
+            a1, a0 = d * pi1, f * pi0
+            m = np.maximum(a1, a0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                parts.append((m, np.where(m > 0, (a1 - a0) / m, 0.0)))
+        (m1, n1), (m0, n0) = parts
+        total = m1 + m0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            g = (m1 * np.abs(n1 - n) + m0 * np.abs(n0 - n)) / total
+        return np.where(total > 0, g, 0.0)
 
     def maps(self) -> dict[str, NDArray[np.float64]]:
         return {

@@ -76,7 +76,14 @@ ROBUSTNESS: dict[str, Any] = {
     "runs": 100,
     # our choice: 5 km and 30 degrees average over path geometry (the verdict moves with the
     # start pose, README "What the paper reproduction shows")
-    "set": {"drone.start_jitter_m": 5_000.0, "drone.start_jitter_deg": 30.0},
+    # max_range_m: the paper's rule (SPEC §7: the range where the true Pd is below 1e-4)
+    # applied to the whole band, since the true curve moves up to the upper curve here
+    # (8 km, 2 km), which is still 0.16 at the preset's 10 km; at 16 km it is 3e-5
+    "set": {
+        "drone.start_jitter_m": 5_000.0,
+        "drone.start_jitter_deg": 30.0,
+        "sensor.max_range_m": 16_000.0,
+    },
     "axes": {
         "sensor.band_position": [0.0, 0.25, 0.5, 0.75, 1.0],
         "sensor.band_family": ["mixture", "parameters"],

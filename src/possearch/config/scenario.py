@@ -284,6 +284,27 @@ class SearchConfig:
         default="exact", metadata=rule(choices=("exact", "single"), help="Bayes reward")
     )
     tie_tolerance: float = field(default=1e-9, metadata=rule(ge=0, help="relative tie band"))
+    poss_reward: str = field(
+        default="hypothesis",
+        metadata=rule(
+            choices=("hypothesis", "checking"),
+            help="possibilistic reward: the paper's hypothesised report (eq. 17), or both "
+            "outcomes weighted by their possibilities (docs/robust.md)",
+        ),
+    )
+    profile_family: str = field(
+        default="mixture",
+        metadata=rule(
+            choices=("mixture", "parameters"),
+            help="the curves possibilistic-profile/-shared assume span the band (SPEC §10.8)",
+        ),
+    )
+    profile_points: int = field(
+        default=21, metadata=rule(ge=2, le=201, help="band positions t = 0..1 profiled")
+    )
+    profile_fa_points: int = field(
+        default=5, metadata=rule(ge=2, le=51, help="F values profiled when F is an interval")
+    )
     tau_by_method: dict[str, float] = field(
         default_factory=dict, metadata=rule(ge=0.0, le=1.0, help="per-method tau overrides")
     )
@@ -468,6 +489,20 @@ class Scenario:
                 "true F outside the searcher's interval",
                 s.false_alarm,
                 f"within [{lo:g}, {hi:g}]",
+            )
+        if (
+            self.search.profile_family == "parameters"
+            and (
+                s.pd_a.kind,
+                s.pd_b.kind,
+            )
+            != ("gaussian",) * 2
+        ):
+            raise ConfigError(
+                "search.profile_family",
+                "needs both band curves of kind 'gaussian' (it interpolates mu and sigma)",
+                self.search.profile_family,
+                "'mixture', or gaussian pd_a and pd_b",
             )
         self._check_prior()
         g = self.grid
