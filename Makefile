@@ -37,6 +37,8 @@ bench: venv
 	$(BIN)/python benchmarks/run.py
 	$(BIN)/python benchmarks/compare_versions.py
 	$(BIN)/python benchmarks/fleet.py
+	$(BIN)/python benchmarks/sweep.py
+	$(BIN)/python benchmarks/profile.py
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -330,8 +330,12 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
     frames: list[np.ndarray] = []
     poses: list[np.ndarray] = []
 
+    band: list[np.ndarray] = []  # possibilistic-shared: the possibility of each band position
+
     def on_step(k, belief, now):
         raise_pending()
+        if hasattr(belief, "band_possibility"):
+            band.append(belief.band_possibility())
         if a.animate:
             frames.append(belief.presence(belief.state).astype(np.float32))
             poses.append(now[:, :2].copy())
@@ -382,11 +386,21 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
     }
     atomic_write_text(a.out / "summary.json", json.dumps(summary, indent=2) + "\n")
     written = ["steps.csv", "targets.csv", "summary.json"]
+    if band:
+        ts = res.belief.ts
+        _write_csv(a.out / "band_possibility.csv", ["k", *(f"t={t:g}" for t in ts)],
+                   ([k + 1, *map(float, row)] for k, row in enumerate(band)))  # fmt: skip
+        written.append("band_possibility.csv")
     if not a.no_figures:
         from possearch.report import plotting
 
         if plotting.available():
             written += plotting.mission_figures(res, sc, a.out)
+            if band:
+                plotting.band_possibility_figure(
+                    np.asarray(band), res.belief.ts, sc, a.out / "band_possibility.png"
+                )
+                written.append("band_possibility.png")
             if a.animate:
                 plotting.animate(
                     frames,

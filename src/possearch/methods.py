@@ -153,20 +153,30 @@ def parse_methods(text: str, key: str = "--methods") -> list[str]:
 
 
 def check_tau_keys(scenario: Scenario) -> None:
-    """Every ``search.tau_by_method`` key must name a method."""
-    for name in sorted(scenario.search.tau_by_method):
-        key = f"search.tau_by_method.{name}"
-        parse_method(name, key)
+    """Every ``search.tau_by_method`` / ``search.poss_reward_by_method`` key must name a
+    method."""
+    for table in ("tau_by_method", "poss_reward_by_method"):
+        for name in sorted(getattr(scenario.search, table)):
+            parse_method(name, f"search.{table}.{name}")
 
 
-def tau_for(scenario: Scenario, method: str) -> float:
-    """The estimate threshold of a method: its own, its belief's, or ``search.tau``."""
-    by = scenario.search.tau_by_method
+def _by_method(by: dict, method: str, default):
     m = parse_method(method)
     for name in (m.name, m.belief):
         if name in by:
             return by[name]
-    return scenario.search.tau
+    return default
+
+
+def tau_for(scenario: Scenario, method: str) -> float:
+    """The estimate threshold of a method: its own, its belief's, or ``search.tau``."""
+    return _by_method(scenario.search.tau_by_method, method, scenario.search.tau)
+
+
+def reward_for(scenario: Scenario, method: str) -> str:
+    """The possibilistic reward of a method: its own, its belief's, or ``search.poss_reward``."""
+    s = scenario.search
+    return _by_method(s.poss_reward_by_method, method, s.poss_reward)
 
 
 def make_belief(scenario: Scenario, method: str | Method) -> GridBelief:
@@ -195,7 +205,7 @@ def _possibilistic(sc: Scenario, name: str) -> GridBelief:
         s.max_range_m,
         s.altitude_m,
         sc.prior_interval,
-        sc.search.poss_reward,
+        reward_for(sc, name),
     )
 
 
@@ -221,7 +231,7 @@ def _profile(shared: bool) -> BeliefFactory:
             sc.search.profile_points,
             sc.search.profile_fa_points,
             curves,
-            sc.search.poss_reward,
+            reward_for(sc, name),
         )
 
     return factory

@@ -305,6 +305,10 @@ class SearchConfig:
     profile_fa_points: int = field(
         default=5, metadata=rule(ge=2, le=51, help="F values profiled when F is an interval")
     )
+    poss_reward_by_method: dict[str, str] = field(
+        default_factory=dict,
+        metadata=rule(choices=("hypothesis", "checking"), help="per-method poss_reward"),
+    )
     tau_by_method: dict[str, float] = field(
         default_factory=dict, metadata=rule(ge=0.0, le=1.0, help="per-method tau overrides")
     )

@@ -469,3 +469,25 @@ def _sweep_maps(axes, varying, index, levels, methods, regret, winners, out) -> 
     save(fig, out / "sweep_regret_map.png", dpi=100)
     plt.close(fig)
     return ["sweep_winner.png", "sweep_regret_map.png"]
+
+
+def band_possibility_figure(
+    poss: NDArray[np.float64], ts: NDArray[np.float64], scenario: Scenario, path: Path
+) -> None:
+    """possibilistic-shared: the possibility of each band position t after every step
+    (a heatmap over steps), with the true position when the scenario sets one."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    im = ax.imshow(poss.T, origin="lower", aspect="auto", cmap="viridis", vmin=0, vmax=1,
+                   extent=(0.5, poss.shape[0] + 0.5, ts[0] - 0.025, ts[-1] + 0.025),
+                   interpolation="nearest")  # fmt: skip
+    t_true = scenario.sensor.band_position
+    if t_true is not None:
+        ax.axhline(t_true, color="r", ls="--", lw=1, label=f"true t = {t_true:g}")
+        ax.legend(loc="upper right", fontsize=7)
+    ax.set_xlabel("step k")
+    ax.set_ylabel(label(f"band position t ({scenario.search.profile_family})"))
+    ax.set_title("possibility of each band position", fontsize=9)
+    fig.colorbar(im, ax=ax, shrink=0.8)
+    save(fig, path, dpi=100)
+    plt.close(fig)
