@@ -310,7 +310,8 @@ def test_resume_after_a_kill_mid_sweep_equals_the_uninterrupted_sweep(tmp_path):
 def test_the_robustness_sweep_is_listed_and_plans_its_twenty_points():
     plan = plan_sweep(preset="robustness")
     assert len(plan.points) == 20 and plan.runs == 100
-    assert plan.methods == ["possibilistic", "bayes-true", "bayes-mid", "bayes-lo", "bayes-hi"]
+    assert plan.methods == ["possibilistic", "possibilistic-profile", "possibilistic-shared",
+                            "bayes-true", "bayes-mid", "bayes-lo", "bayes-hi"]  # fmt: skip
     assert all(p.scenario.drone.start_jitter_m > 0 for p in plan.points)
     r = cli("presets")
     assert r.returncode == 0 and "robustness" in r.stdout

@@ -70,9 +70,17 @@ PRESETS: dict[str, dict[str, Any]] = {"paper": PAPER, "paper-lowfa": PAPER_LOWFA
 #: :mod:`possearch.experiment.sweep`
 ROBUSTNESS: dict[str, Any] = {
     "description": "the paper's robustness claim across the band (issue 12): 5 band "
-    "positions x 2 band families x 2 false-alarm rates, start jitter on",
+    "positions x 2 band families x 2 false-alarm rates x 7 methods, start jitter on",
     "preset": "paper",
-    "methods": ["possibilistic", "bayes-true", "bayes-mid", "bayes-lo", "bayes-hi"],
+    "methods": [
+        "possibilistic",
+        "possibilistic-profile",
+        "possibilistic-shared",
+        "bayes-true",
+        "bayes-mid",
+        "bayes-lo",
+        "bayes-hi",
+    ],
     "runs": 100,
     # our choice: 5 km and 30 degrees average over path geometry (the verdict moves with the
     # start pose, README "What the paper reproduction shows")
