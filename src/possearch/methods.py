@@ -16,6 +16,7 @@ Packages can also declare entry points in the groups ``possearch.beliefs`` and
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
@@ -26,6 +27,7 @@ from possearch.config.scenario import Scenario
 from possearch.errors import ConfigError
 from possearch.planning.base import Planner
 from possearch.planning.greedy import GreedyPlanner
+from possearch.planning.lawnmower import LawnmowerPlanner, half_range
 from possearch.world.sensor import Curve, GaussianCurve
 
 BeliefFactory = Callable[[Scenario, str], GridBelief]
@@ -279,3 +281,24 @@ register_belief("bayes-mid", _bayes("mid"), "Bayes with the mid-point of the ban
 register_belief("bayes-lo", _bayes("lo"), "Bayes with the lower edge of the band")
 register_belief("bayes-hi", _bayes("hi"), "Bayes with the upper edge of the band")
 register_planner("greedy", lambda sc, name: GreedyPlanner(), "one step ahead (the paper)")
+
+
+def _lawnmower(sc: Scenario, name: str) -> Planner:
+    pl, d = sc.planner, sc.drone
+    speed = d.speed_mps
+    spacing = pl.lane_spacing_m
+    if spacing is None:
+        spacing = 2.0 * half_range(sc.sensor.band.lo, sc.sensor.max_range_m)
+        if spacing <= 0.0:
+            raise ConfigError(
+                "planner.lane_spacing_m",
+                "the lower band curve is below 0.5 at every range; give the spacing",
+                None,
+                "a spacing in metres",
+            )
+    heading = None if pl.lane_heading_deg is None else math.radians(pl.lane_heading_deg)
+    radius = min(d.actions.orbit_radii(speed))
+    return LawnmowerPlanner(sc.grid, speed, radius, spacing, heading)
+
+
+register_planner("lawnmower", _lawnmower, "boustrophedon lanes, as search crews fly (SPEC §10.6)")

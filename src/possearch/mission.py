@@ -167,6 +167,8 @@ def run_mission(
     clock = [0.0] * n_drones  # each drone's flight time, s
     single_scan = actions.scan_interval_s <= 0.0
     tie = scenario.search.tie_tolerance
+    pl = scenario.planner
+    reach = pl.reach_steps if pl.admissibility == "reachable" else 0
     for k in range(1, k_max + 1):
         info_before = belief.information
         drone_rows = []
@@ -182,6 +184,7 @@ def run_mission(
                 belief if own is None else own[i],
                 tie,
                 fleet.min_separation_m,
+                reach,
             )
             plan = planner.plan(view, planner_rng)
             a = plan.action

@@ -315,6 +315,31 @@ class SearchConfig:
 
 
 @dataclass(frozen=True)
+class PlannerConfig:
+    admissibility: str = field(
+        default="spec",
+        metadata=rule(
+            choices=("spec", "reachable"),
+            help="spec: end pose inside S (SPEC §5); reachable: and some reach_steps "
+            "further actions stay inside (SPEC §10.7)",
+        ),
+    )
+    reach_steps: int = field(
+        default=3, metadata=rule(ge=1, le=5, help="look-ahead of the reachable rule")
+    )
+    lane_heading_deg: float | None = field(
+        default=None,
+        metadata=rule(help="lawnmower lanes' direction (default: the longer side of S)"),
+    )
+    lane_spacing_m: float | None = field(
+        default=None,
+        metadata=rule(
+            gt=0, help="lawnmower lane spacing (default: 2 x the lower curve's 50 % range)"
+        ),
+    )
+
+
+@dataclass(frozen=True)
 class OspaConfig:
     cutoff_m: float = field(metadata=rule(gt=0, help="OSPA cut-off c"))
     order: float = field(metadata=rule(ge=1, help="OSPA order p"))
@@ -332,6 +357,7 @@ class Scenario:
     ospa: OspaConfig
     prior: PriorConfig = field(default_factory=PriorConfig)
     fleet: FleetConfig = field(default_factory=FleetConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
     name: str = field(default="custom", metadata=rule(help="scenario name"))
     description: str = field(default="", metadata=rule(help="free text"))
 

@@ -45,3 +45,53 @@ def choose(rewards, admissible, ex, ey, cx, cy, tie_tolerance):
         if admissible[i] and rewards[i] >= best - tol:
             return i
     return 0
+
+
+@njit(cache=True)
+def orbit_inside(x, y, th, r_left, r_right, width, height):
+    """Whether a full turn at the largest left (radius ``r_left``) or right (``r_right``)
+    turn rate from (x, y, th) stays inside the rectangle S (radius inf: no such turn)."""
+    s = np.sin(th)
+    c = np.cos(th)
+    for r, side in ((r_left, 1.0), (r_right, -1.0)):
+        if r < np.inf:
+            cx = x - side * r * s
+            cy = y + side * r * c
+            if cx - r >= 0.0 and cx + r <= width and cy - r >= 0.0 and cy + r <= height:
+                return True
+    return False
+
+
+@njit(cache=True)
+def reachable(x, y, th, half, chord, depth, width, height, r_left, r_right):
+    """Whether some sequence of at most ``depth`` actions from (x, y, th), every end pose
+    inside S, reaches a pose whose largest-rate orbit stays inside S (SPEC §10.7, with the
+    orbit as the end condition that makes the rule invariant: README). Without a turn
+    (both radii inf) it is SPEC's literal rule: ``depth`` actions inside S. ``half``,
+    ``chord``: :meth:`possearch.world.motion.ActionSet.turn_constants`. Depth first, stops
+    at the first success."""
+    literal = r_left == np.inf and r_right == np.inf
+    if not literal and orbit_inside(x, y, th, r_left, r_right, width, height):
+        return True
+    if depth == 0:
+        return literal
+    for a in range(half.shape[0]):
+        mid = th + half[a]
+        nx = x + chord[a] * np.cos(mid)
+        ny = y + chord[a] * np.sin(mid)
+        if nx >= 0.0 and nx <= width and ny >= 0.0 and ny <= height:
+            if reachable(nx, ny, th + 2.0 * half[a], half, chord, depth - 1, width, height,
+                         r_left, r_right):  # fmt: skip
+                return True
+    return False
+
+
+@njit(cache=True)
+def reachable_mask(ex, ey, eth, admissible, half, chord, depth, width, height, r_left, r_right):
+    """``admissible`` and :func:`reachable` from each end pose."""
+    out = admissible.copy()
+    for i in range(ex.shape[0]):
+        if out[i]:
+            out[i] = reachable(ex[i], ey[i], eth[i], half, chord, depth, width, height,
+                               r_left, r_right)  # fmt: skip
+    return out

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.belief.base import GridBelief
-from possearch.planning._kernels import choose, inside
+from possearch.planning._kernels import choose, inside, reachable_mask
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 
@@ -36,6 +36,9 @@ class PlanView(NamedTuple):
     belief: GridBelief
     tie_tolerance: float
     min_separation_m: float = 0.0
+    #: ``planner.admissibility = "reachable"``: an action is admissible only if this many
+    #: further actions can keep the drone inside S (SPEC §10.7); 0 = the rule of SPEC §5
+    reach_steps: int = 0
 
     @property
     def x(self) -> float:
@@ -96,11 +99,17 @@ def end_poses(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """End pose of every action from the planning drone's pose, and its admissibility
     (the end pose inside S and, in a fleet, separated from the other drones; SPEC §5,
-    §10.5)."""
+    §10.5; with ``reach_steps``, also able to stay inside S that many actions more, §10.7)."""
     ex, ey, eth = view.actions.end_poses(view.x, view.y, view.theta, view.speed)
-    admissible = inside(ex, ey, view.grid.width_m, view.grid.height_m)
+    g = view.grid
+    admissible = inside(ex, ey, g.width_m, g.height_m)
     if view.min_separation_m > 0.0:
         admissible &= separated(view, ex, ey)
+    if view.reach_steps > 0:
+        half, chord = view.actions.turn_constants(view.speed)
+        r_left, r_right = view.actions.orbit_radii(view.speed)
+        admissible = reachable_mask(ex, ey, eth, admissible, half, chord, view.reach_steps,
+                                    g.width_m, g.height_m, r_left, r_right)  # fmt: skip
     return ex, ey, eth, admissible
 
 

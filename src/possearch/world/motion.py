@@ -94,11 +94,18 @@ class ActionSet:
         The same operations as :func:`coordinated_turn`, with the pose-independent half
         angle and chord of each action computed once per speed.
         """
-        half, chord = self._turn_constants(float(speed))
+        half, chord = self.turn_constants(float(speed))
         mid = theta + half
         return x + chord * np.cos(mid), y + chord * np.sin(mid), theta + 2.0 * half
 
-    def _turn_constants(self, speed: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def orbit_radii(self, speed: float) -> tuple[float, float]:
+        """Radii of the tightest left and right turns, ``v / |omega|`` (inf without one)."""
+        left = max((w for w in self.turn_rates if w > 0), default=0.0)
+        right = -min((w for w in self.turn_rates if w < 0), default=0.0)
+        return (speed / left if left > 0 else np.inf, speed / right if right > 0 else np.inf)
+
+    def turn_constants(self, speed: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Each action's half turn angle ``omega T / 2`` and chord ``v T sinc(omega T / 2)``."""
         cache = self.__dict__.setdefault("_constants", {})
         if speed not in cache:
             half = 0.5 * self.omega * self.duration
