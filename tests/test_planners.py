@@ -115,3 +115,79 @@ def test_lawnmower_flies_the_same_path_for_every_belief_and_stays_inside():
     # it sweeps: lanes 6 km apart (the lower curve's 50 % range is 3 km), east-west
     y = a.columns["y_m"]
     assert y.max() > 30_000.0 and np.ptp(a.columns["x_m"]) > 80_000.0
+
+
+def _lateral_range(curve, max_range: float, spacing: float, x: np.ndarray) -> np.ndarray:
+    """l(x): detection probability of a target at lateral offset x from an infinite
+    straight track with glimpses every ``spacing`` at a uniformly random phase."""
+    phases = (np.arange(400) + 0.5) / 400 * spacing
+    j = np.arange(-int(max_range // spacing) - 2, int(max_range // spacing) + 3)
+    along = phases[:, None] + j[None, :] * spacing  # (phase, glimpse)
+    r = np.hypot(x[:, None, None], along[None])
+    d = np.where(r <= max_range, curve(r), 0.0)
+    return 1.0 - np.prod(1.0 - d, axis=2).mean(axis=1)
+
+
+@pytest.mark.slow
+def test_lawnmower_detections_match_the_lateral_range_prediction():
+    """Classical check (Koopman; SPEC §10.6): in one full pattern, the fraction of uniformly
+    placed targets detected matches 1 - prod_i (1 - l(x_i)), l the lateral-range curve of the
+    true Pd with the glimpse spacing and x_i the target's offset from each track, within
+    3 binomial standard deviations. Targets are counted where the tracks are straight (the
+    middle of the lanes, more than a sensing range from turns and from the transit of the
+    start); the tracks are the lines fitted to the flown scan poses there. Measured with
+    this seed: 226 of 503 detected against 224.5 +- 4.7 expected (other seeds: within 1.6 sd).
+    """
+    from possearch.methods import make_planner
+    from possearch.mission import place_targets
+    from possearch.planning.base import PlanView
+    from possearch.world.sensor import Simulator
+
+    sets = ["area.width_m=80000", "area.height_m=48000", "drone.start_x_m=40000",
+            "drone.durations_s=[60.0]", 'targets.placement="uniform"', "targets.count=3500",
+            'planner.admissibility="reachable"', "planner.lane_spacing_m=14000"]  # fmt: skip
+    sc = load_config("paper", sets=sets)  # lanes 14 km apart: coverage between them is partial
+    rng = np.random.default_rng(11)
+    targets = place_targets(rng, sc)
+    planner = make_planner(sc, "bayes-true:lawnmower")
+    sim = Simulator(sc.grid, sc.truth)
+    actions, speed = sc.drone.actions, sc.drone.speed_mps
+    pose = sc.start_poses()[0].copy()
+    detected = np.zeros(targets.shape[0], dtype=bool)
+    scans = []
+    for _ in range(2000):
+        poses = pose[None].copy()
+        poses.setflags(write=False)
+        view = PlanView(sc.grid, poses, 0, speed, actions, None, 1e-9, 0.0, 3)  # type: ignore[arg-type]
+        a = planner.plan(view, rng).action
+        if planner.route[0][2] > 0:
+            break  # the first full pattern is flown
+        ex, ey, eth = actions.end_poses(*pose, speed)
+        pose = np.array([ex[a], ey[a], eth[a]])
+        detected |= sim.scan(rng, pose[0], pose[1], targets).detected
+        scans.append(pose[:2].copy())
+    else:
+        raise AssertionError("the pattern did not end")
+    scans = np.asarray(scans)
+    spacing = 14000.0
+    lanes_y = np.arange(spacing / 2, 48000.0, spacing)
+    tracks = []
+    for y0 in lanes_y:
+        on = (
+            (np.abs(scans[:, 1] - y0) < spacing / 2) & (scans[:, 0] > 18000) & (scans[:, 0] < 62000)
+        )
+        slope, icpt = np.polyfit(scans[on, 0], scans[on, 1], 1)
+        assert on.sum() > 15 and abs(slope) < 0.05  # a straight lane across the middle
+        tracks.append((slope, icpt))
+    glimpse = speed * 60.0
+    keep = (targets[:, 0] > 30000) & (targets[:, 0] < 50000) & (targets[:, 1] > 20000)
+    tx, ty = targets[keep, 0], targets[keep, 1]
+    miss = np.ones(tx.size)
+    for slope, icpt in tracks:
+        offset = np.abs(ty - (icpt + slope * tx)) / np.hypot(1.0, slope)
+        miss *= 1.0 - _lateral_range(sc.true_curve, sc.sensor.max_range_m, glimpse, offset)
+    p = 1.0 - miss
+    observed, expected = int(detected[keep].sum()), float(p.sum())
+    sd = float(np.sqrt(np.sum(p * (1 - p))))
+    assert tx.size > 500
+    assert abs(observed - expected) <= 3 * sd, (observed, expected, sd)
