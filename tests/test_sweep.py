@@ -337,3 +337,20 @@ def test_sweep_report_figures_are_written(tmp_path):
     assert all("none mismatched" in ln for ln in claim_rows if "band_position=0;" in ln)
     assert all("bayes-lo +" in ln or "bayes-lo -" in ln
                for ln in claim_rows if "band_position=1;" in ln)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_a_sweep_on_a_local_dask_cluster_equals_the_process_pool(tmp_path):
+    pytest.importorskip("distributed")
+    cfg = _small_cfg(tmp_path)
+    outs = []
+    for name, how in (("pool", ["--workers", "2"]), ("dask", ["--scheduler", "local:2"])):
+        out = tmp_path / name
+        r = cli("sweep", "--config", str(cfg), "--set", "search.tau=0.6,0.9", "--methods",
+                "possibilistic,bayes-true", "--runs", "3", "--steps", str(STEPS), "--out",
+                str(out), "--quiet", "--no-figures", *how)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        outs.append(out)
+    for point in (0, 1):
+        assert _db_rows(outs[0] / "runs.sqlite", point) == _db_rows(outs[1] / "runs.sqlite", point)
+    assert (outs[0] / "sweep.csv").read_bytes() == (outs[1] / "sweep.csv").read_bytes()
