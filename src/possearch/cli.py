@@ -398,7 +398,11 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
             written += plotting.mission_figures(res, sc, a.out)
             if band:
                 plotting.band_possibility_figure(
-                    np.asarray(band), res.belief.ts, sc, a.out / "band_possibility.png"
+                    np.asarray(band),
+                    res.belief.ts,
+                    sc,
+                    a.out / "band_possibility.png",
+                    res.belief.family,
                 )
                 written.append("band_possibility.png")
             if a.animate:

@@ -211,6 +211,14 @@ def _possibilistic(sc: Scenario, name: str) -> GridBelief:
     )
 
 
+def _family(family: str, curves: tuple | None) -> str:
+    """``auto``: the parameters family when both band curves are eq. 18 (it did better
+    whatever family the truth came from, docs/results/robust/family), else the mixture."""
+    if family != "auto":
+        return family
+    return "parameters" if curves is not None else "mixture"
+
+
 def _profile(shared: bool) -> BeliefFactory:
     def factory(sc: Scenario, name: str) -> GridBelief:
         s = sc.sensor
@@ -229,7 +237,7 @@ def _profile(shared: bool) -> BeliefFactory:
             s.max_range_m,
             s.altitude_m,
             sc.prior_interval,
-            sc.search.profile_family,
+            _family(sc.search.profile_family, curves),
             sc.search.profile_points,
             sc.search.profile_fa_points,
             curves,

@@ -293,10 +293,11 @@ class SearchConfig:
         ),
     )
     profile_family: str = field(
-        default="mixture",
+        default="auto",
         metadata=rule(
-            choices=("mixture", "parameters"),
-            help="the curves possibilistic-profile/-shared assume span the band (SPEC §10.8)",
+            choices=("auto", "mixture", "parameters"),
+            help="the curves possibilistic-profile/-shared assume span the band (SPEC §10.8); "
+            "auto: parameters for two eq. 18 band curves, else mixture",
         ),
     )
     profile_points: int = field(

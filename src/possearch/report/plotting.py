@@ -472,7 +472,11 @@ def _sweep_maps(axes, varying, index, levels, methods, regret, winners, out) -> 
 
 
 def band_possibility_figure(
-    poss: NDArray[np.float64], ts: NDArray[np.float64], scenario: Scenario, path: Path
+    poss: NDArray[np.float64],
+    ts: NDArray[np.float64],
+    scenario: Scenario,
+    path: Path,
+    family: str = "",
 ) -> None:
     """possibilistic-shared: the possibility of each band position t after every step
     (a heatmap over steps), with the true position when the scenario sets one."""
@@ -486,7 +490,7 @@ def band_possibility_figure(
         ax.axhline(t_true, color="r", ls="--", lw=1, label=f"true t = {t_true:g}")
         ax.legend(loc="upper right", fontsize=7)
     ax.set_xlabel("step k")
-    ax.set_ylabel(label(f"band position t ({scenario.search.profile_family})"))
+    ax.set_ylabel(label(f"band position t ({family})"))
     ax.set_title("possibility of each band position", fontsize=9)
     fig.colorbar(im, ax=ax, shrink=0.8)
     save(fig, path, dpi=100)
