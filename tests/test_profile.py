@@ -218,7 +218,8 @@ def test_missions_fly_and_are_reproducible(method):
 @pytest.mark.slow
 @pytest.mark.parametrize("t_true", [0.3, 0.7])
 def test_band_possibility_concentrates_near_the_true_position(t_true):
-    """Eight 150-step missions of -shared, true curve member t (mixture family), a sensor
+    """Eight 150-step missions of -shared, true curve member t (mixture family, assumed by the
+    searcher too), a sensor
     without position noise (each report in its target's cell, as the cell model assumes):
     the most possible band position is within 0.15 of t in at least 7 of 8 (the tolerance).
 
@@ -229,6 +230,7 @@ def test_band_possibility_concentrates_near_the_true_position(t_true):
     d = small_dict()
     d["sensor"].update(band_position=t_true, sigma_range_m=0.0, sigma_bearing_deg=0.0)
     d["sensor"]["false_alarm"] = 0.001
+    d["search"]["profile_family"] = "mixture"  # the simulator's family
     d["targets"].update(count=20)
     sc = from_dict(d)
     modes = []
