@@ -604,12 +604,13 @@ def cmd_methods(a: argparse.Namespace) -> int:
         planner_names,
     )
 
+    width = max(len(n) for n in [*belief_names(), *planner_names()]) + 1
     print("belief models (a method is BELIEF or BELIEF:PLANNER):")
     for name in belief_names():
-        print(f"  {name:<16} {belief_description(name)}")
+        print(f"  {name:<{width}} {belief_description(name)}")
     print(f"planners (default {DEFAULT_PLANNER}):")
     for name in planner_names():
-        print(f"  {name:<16} {planner_description(name)}")
+        print(f"  {name:<{width}} {planner_description(name)}")
     return 0
 
 
