@@ -84,7 +84,9 @@ def test_config_round_trips_through_the_cli(tmp_path):
 def test_presets_and_methods_listed():
     r = cli("presets")
     assert r.returncode == 0
-    assert [line.split()[0] for line in r.stdout.splitlines()] == ["paper", "paper-lowfa"]
+    names = [line.split()[0] for line in r.stdout.splitlines() if line.startswith("  ")]
+    assert names == ["paper", "paper-lowfa", "robustness"]
+    assert r.stdout.splitlines()[0].startswith("scenarios") and "sweeps" in r.stdout
     m = cli("methods")
     assert {line.split()[0] for line in m.stdout.splitlines()} >= {
         "possibilistic",
@@ -92,6 +94,10 @@ def test_presets_and_methods_listed():
         "bayes-mid",
         "bayes-lo",
         "bayes-hi",
+        "possibilistic-profile",
+        "possibilistic-shared",
+        "greedy",
+        "lawnmower",
     }
 
 
