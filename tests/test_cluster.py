@@ -144,7 +144,7 @@ def test_killed_worker_is_survived(tmp_path, cluster):
     assert p.returncode == 0, err
     assert victim.poll() is not None
     d = dump(db)
-    keys = [(row[0], row[1]) for row in d["runs"]]
+    keys = [(row[1], row[2]) for row in d["runs"]]  # (point, method, run, ...)
     assert len(keys) == len(set(keys)) == 3 * runs
     assert len(d["steps"]) == 3 * runs * 40
 

@@ -26,8 +26,11 @@ def dump(db) -> dict:
     try:
         return {
             "meta": con.execute("SELECT * FROM meta ORDER BY key").fetchall(),
-            "runs": con.execute("SELECT * FROM runs ORDER BY method, run").fetchall(),
-            "steps": con.execute("SELECT * FROM steps ORDER BY method, run, k").fetchall(),
+            "points": con.execute("SELECT * FROM points ORDER BY point").fetchall(),
+            "runs": con.execute("SELECT * FROM runs ORDER BY point, method, run").fetchall(),
+            "steps": con.execute(
+                "SELECT * FROM steps ORDER BY point, method, run, k, drone"
+            ).fetchall(),
         }
     finally:
         con.close()
