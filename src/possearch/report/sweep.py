@@ -167,6 +167,7 @@ def write_sweep_report(data: SweepData, path: Path) -> None:
     add("| method | worst case (km) | at | mean regret (km) | max regret (km) | wins |")
     add("|---|---|---|---|---|---|")
     worst: dict[str, float] = {}
+    largest_regret: dict[str, float] = {}
     wins: dict[str, list[int]] = {m: [] for m in data.methods}
     for p in range(n_points):
         wins[data.best(p)].append(p)
@@ -175,15 +176,19 @@ def write_sweep_report(data: SweepData, path: Path) -> None:
         regrets = [regret(data, p, m)[0] for p in range(n_points)]
         at = int(np.argmax(means))
         worst[m] = means[at]
+        largest_regret[m] = max(regrets)
         add(
             f"| {m} | {means[at] / 1e3:.2f} | {data.labels[at] or 'the only point'} | "
             f"{np.mean(regrets) / 1e3:.2f} | {max(regrets) / 1e3:.2f} | "
             f"{len(wins[m])} of {n_points} |"
         )
     minimax = min(data.methods, key=lambda m: worst[m])
+    least = min(data.methods, key=lambda m: largest_regret[m])
     add(
         f"\n**Minimax method** (lowest worst-case final mean OSPA): **{minimax}** "
-        f"({worst[minimax] / 1e3:.2f} km).\n"
+        f"({worst[minimax] / 1e3:.2f} km). **Minimax-regret method** (lowest largest regret, "
+        f"the loss against the best method of each point): **{least}** "
+        f"({largest_regret[least] / 1e3:.2f} km).\n"
     )
     add("## Where each method wins\n")
     for m in data.methods:
