@@ -354,3 +354,29 @@ def test_a_sweep_on_a_local_dask_cluster_equals_the_process_pool(tmp_path):
     for point in (0, 1):
         assert _db_rows(outs[0] / "runs.sqlite", point) == _db_rows(outs[1] / "runs.sqlite", point)
     assert (outs[0] / "sweep.csv").read_bytes() == (outs[1] / "sweep.csv").read_bytes()
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_sweep_in_one_line_and_resume_completes(tmp_path):
+    cfg = _small_cfg(tmp_path)
+    ref = tmp_path / "ref"
+    p = _start_sweep(cfg, ref)
+    assert p.wait(timeout=300) == 0, p.communicate()[1]
+    p.communicate()
+    out = tmp_path / "int"
+    p = _start_sweep(cfg, out)
+    deadline = time.time() + 300
+    while committed(out / "runs.sqlite") < 3 and p.poll() is None and time.time() < deadline:
+        time.sleep(0.005)
+    os.killpg(p.pid, signal.SIGINT)  # what Ctrl-C sends to the foreground group
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert err.strip().splitlines() == [
+        "error: interrupted; every finished run is saved (continue with --resume)"
+    ]
+    assert 3 <= committed(out / "runs.sqlite") < 20
+    p = _start_sweep(cfg, out, "--resume")
+    assert p.wait(timeout=300) == 0, p.communicate()[1]
+    p.communicate()
+    for point in (0, 1):
+        assert _db_rows(out / "runs.sqlite", point) == _db_rows(ref / "runs.sqlite", point)

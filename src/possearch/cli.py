@@ -71,10 +71,15 @@ def _seed(text: str) -> int:
     return v
 
 
-def _add_scenario(p: argparse.ArgumentParser) -> None:
+def _add_scenario(p: argparse.ArgumentParser, sweep: bool = False) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument(
-        "--preset", default=None, help="named scenario (see 'possearch presets'); default: paper"
+        "--preset",
+        default=None,
+        help="named scenario or, for sweep, a built-in sweep (see 'possearch presets'); "
+        "default: paper"
+        if sweep
+        else "named scenario (see 'possearch presets'); default: paper",
     )
     g.add_argument(
         "--config",
@@ -90,8 +95,13 @@ def _add_scenario(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="KEY=VALUE",
         dest="sets",
-        help="override one config key after the preset or file, e.g. "
-        "--set sensor.false_alarm=0.001 (VALUE is TOML; repeatable)",
+        help=(
+            "an axis of the sweep, KEY=V1,V2,... (TOML values; one value: a fixed override), "
+            "e.g. --set sensor.false_alarm=0.001,0.005 (repeatable: the Cartesian product)"
+            if sweep
+            else "override one config key after the preset or file, e.g. "
+            "--set sensor.false_alarm=0.001 (VALUE is TOML; repeatable)"
+        ),
     )
 
 
@@ -209,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(run i has the same targets at every point), commit each run to DIR/runs.sqlite, "
         "then write sweep.csv, regret.csv, report.md and figures.",
     )
-    _add_scenario(sw)
+    _add_scenario(sw, sweep=True)
     sw.add_argument(
         "--grid",
         type=Path,
