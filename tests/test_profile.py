@@ -241,3 +241,18 @@ def test_band_possibility_concentrates_near_the_true_position(t_true):
         modes.append(float(res.belief.ts[int(np.argmax(poss))]))
     hits = sum(abs(t - t_true) <= 0.15 + 1e-12 for t in modes)
     assert hits >= 7, modes
+
+
+def test_run_writes_the_band_possibility_of_shared(tmp_path):
+    from tests.helpers import cli, write_small
+
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "run"
+    r = cli("run", "--config", str(cfg), "--method", "possibilistic-shared", "--steps", "6",
+            "--out", str(out), "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    rows = (out / "band_possibility.csv").read_text().splitlines()
+    assert rows[0].startswith("k,t=0,") and len(rows) == 7
+    values = np.array([[float(v) for v in row.split(",")[1:]] for row in rows[1:]])
+    assert values.shape[1] == 21 and np.allclose(values.max(axis=1), 1.0)
+    assert (out / "band_possibility.png").stat().st_size > 5_000
