@@ -28,6 +28,7 @@ from possearch.errors import ConfigError
 from possearch.planning.base import Planner
 from possearch.planning.greedy import GreedyPlanner
 from possearch.planning.lawnmower import LawnmowerPlanner, half_range
+from possearch.planning.lookahead import LookaheadPlanner
 from possearch.world.sensor import Curve, GaussianCurve
 
 BeliefFactory = Callable[[Scenario, str], GridBelief]
@@ -310,3 +311,18 @@ def _lawnmower(sc: Scenario, name: str) -> Planner:
 
 
 register_planner("lawnmower", _lawnmower, "boustrophedon lanes, as search crews fly (SPEC §10.6)")
+
+
+def _lookahead(depth: int) -> PlannerFactory:
+    def factory(sc: Scenario, name: str) -> Planner:
+        return LookaheadPlanner(depth, sc.planner.discount)
+
+    return factory
+
+
+for _n in range(1, 6):
+    register_planner(
+        f"lookahead-{_n}",
+        _lookahead(_n),
+        f"every sequence of {_n} actions scored exactly, branch and bound (SPEC §10.7)",
+    )

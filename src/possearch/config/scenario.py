@@ -328,6 +328,9 @@ class PlannerConfig:
     reach_steps: int = field(
         default=3, metadata=rule(ge=1, le=5, help="look-ahead of the reachable rule")
     )
+    discount: float = field(
+        default=1.0, metadata=rule(gt=0.0, le=1.0, help="lookahead: gamma of sum gamma^j R_j")
+    )
     lane_heading_deg: float | None = field(
         default=None,
         metadata=rule(help="lawnmower lanes' direction (default: the longer side of S)"),
