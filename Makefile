@@ -39,6 +39,7 @@ bench: venv
 	$(BIN)/python benchmarks/fleet.py
 	$(BIN)/python benchmarks/sweep.py
 	$(BIN)/python benchmarks/profile.py
+	$(BIN)/python benchmarks/planners.py
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .mypy_cache .ruff_cache
