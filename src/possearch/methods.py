@@ -21,6 +21,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 
+import numpy as np
+from numpy.typing import NDArray
+
 from possearch.belief import BayesMap, GridBelief, PossibilisticMap
 from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.config.scenario import Scenario
@@ -29,9 +32,11 @@ from possearch.planning.base import Planner
 from possearch.planning.greedy import GreedyPlanner
 from possearch.planning.lawnmower import LawnmowerPlanner, half_range
 from possearch.planning.lookahead import LookaheadPlanner
-from possearch.world.sensor import Curve, GaussianCurve
+from possearch.world.grid import Grid
+from possearch.world.sensor import Band, Curve, GaussianCurve
 
 BeliefFactory = Callable[[Scenario, str], GridBelief]
+Prior = tuple[NDArray[np.float64], NDArray[np.float64]] | None
 PlannerFactory = Callable[[Scenario, str], Planner]
 
 DEFAULT_PLANNER = "greedy"
@@ -194,22 +199,20 @@ def make_planner(scenario: Scenario, method: str | Method) -> Planner:
 
 
 # -- the built-in beliefs and planners -----------------------------------------------------------
-def _possibilistic(sc: Scenario, name: str) -> GridBelief:
+BandArgs = tuple[Grid, Band, float, float, str, float, float, float, float, Prior]
+
+
+def _band_args(sc: Scenario, name: str) -> BandArgs:
+    """What every belief on the band takes first: grid, band, F interval, detection model,
+    tau, zeta, range, altitude, prior."""
     s = sc.sensor
     lo, hi = s.fa_interval
-    return PossibilisticMap(
-        sc.grid,
-        s.band,
-        lo,
-        hi,
-        s.detection_model,
-        tau_for(sc, name),
-        sc.search.zeta,
-        s.max_range_m,
-        s.altitude_m,
-        sc.prior_interval,
-        reward_for(sc, name),
-    )
+    return (sc.grid, s.band, lo, hi, s.detection_model, tau_for(sc, name), sc.search.zeta,
+            s.max_range_m, s.altitude_m, sc.prior_interval)  # fmt: skip
+
+
+def _possibilistic(sc: Scenario, name: str) -> GridBelief:
+    return PossibilisticMap(*_band_args(sc, name), reward_for(sc, name))
 
 
 def _family(family: str, curves: tuple | None) -> str:
@@ -225,19 +228,9 @@ def _profile(shared: bool) -> BeliefFactory:
         s = sc.sensor
         a, b = s.pd_a.curve(), s.pd_b.curve()
         curves = (a, b) if isinstance(a, GaussianCurve) and isinstance(b, GaussianCurve) else None
-        lo, hi = s.fa_interval
         cls = SharedMap if shared else ProfileMap
         return cls(
-            sc.grid,
-            s.band,
-            lo,
-            hi,
-            s.detection_model,
-            tau_for(sc, name),
-            sc.search.zeta,
-            s.max_range_m,
-            s.altitude_m,
-            sc.prior_interval,
+            *_band_args(sc, name),
             _family(sc.search.profile_family, curves),
             sc.search.profile_points,
             sc.search.profile_fa_points,
