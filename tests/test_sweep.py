@@ -93,6 +93,10 @@ def test_band_position_errors_name_the_key_and_value():
     d["sensor"]["pd_b"] = {"kind": "table", "range_m": [0.0, 4000.0], "pd": [1.0, 0.0]}
     with pytest.raises(ConfigError, match=r"sensor\.band_family: needs both band curves"):
         from_dict(d)
+    d["sensor"].pop("band_family")
+    d["search"]["profile_family"] = "parameters"
+    with pytest.raises(ConfigError, match=r"search\.profile_family: needs both band curves"):
+        from_dict(d)
 
 
 def test_split_values():

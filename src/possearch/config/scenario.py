@@ -488,13 +488,16 @@ class Scenario:
                 raise ConfigError(
                     f"sensor.{key}", f"Pd increases with range at {at:g} m", "", "non-increasing"
                 )
-        if s.band_family == "parameters" and (s.pd_a.kind, s.pd_b.kind) != ("gaussian",) * 2:
-            raise ConfigError(
-                "sensor.band_family",
-                "needs both band curves of kind 'gaussian' (it interpolates mu and sigma)",
-                s.band_family,
-                "'mixture', or gaussian pd_a and pd_b",
-            )
+        gaussian_band = (s.pd_a.kind, s.pd_b.kind) == ("gaussian",) * 2
+        for key, family in (("sensor.band_family", s.band_family),
+                            ("search.profile_family", self.search.profile_family)):  # fmt: skip
+            if family == "parameters" and not gaussian_band:
+                raise ConfigError(
+                    key,
+                    "needs both band curves of kind 'gaussian' (it interpolates mu and sigma)",
+                    family,
+                    "'mixture', or gaussian pd_a and pd_b",
+                )
         true_key = "sensor.pd_true" if s.band_position is None else "sensor.band_position"
         true = s.true_curve()
         out = first_outside_band(true, s.band, s.max_range_m)
@@ -523,20 +526,6 @@ class Scenario:
                 "true F outside the searcher's interval",
                 s.false_alarm,
                 f"within [{lo:g}, {hi:g}]",
-            )
-        if (
-            self.search.profile_family == "parameters"
-            and (
-                s.pd_a.kind,
-                s.pd_b.kind,
-            )
-            != ("gaussian",) * 2
-        ):
-            raise ConfigError(
-                "search.profile_family",
-                "needs both band curves of kind 'gaussian' (it interpolates mu and sigma)",
-                self.search.profile_family,
-                "'mixture', or gaussian pd_a and pd_b",
             )
         self._check_prior()
         g = self.grid
