@@ -160,6 +160,8 @@ def test_a_grid_with_one_invalid_value_is_refused_before_any_mission(tmp_path):
                    "search.zeta": [0.8]}}}))  # fmt: skip
     with pytest.raises(ConfigError, match=r"search\.tau: appears on two axes"):
         plan_sweep(config=cfg, sets=["search.tau=0.5,0.6", "search.tau=0.7,0.8"])
+    with pytest.raises(ConfigError, match=r"sensor\.false_alarm: is an axis of the sweep"):
+        plan_sweep(preset="robustness", sets=["sensor.false_alarm=0.001"])
     with pytest.raises(ConfigError, match=r"sensor\.false_alrm: unknown key.*, at sweep point"):
         plan_sweep(config=cfg, sets=["sensor.false_alrm=0.1,0.2"])
 

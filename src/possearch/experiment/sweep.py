@@ -257,6 +257,17 @@ def plan_sweep(
     dup = sorted({k for k in names if names.count(k) > 1})
     if dup:
         raise ConfigError(dup[0], "appears on two axes of the sweep", dup[0], "one axis per key")
+    for key in names:  # a fixed value would be overridden by the axis, silently
+        node: Any = fixed
+        for part in key.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is not None and not isinstance(node, dict):
+            raise ConfigError(
+                key,
+                "is an axis of the sweep and also set to one value",
+                node,
+                "either the axis or the fixed value (a new grid file for one point)",
+            )
     n_points = math.prod(len(a.levels) for a in axes)
     if n_points > MAX_POINTS:
         raise ConfigError(
