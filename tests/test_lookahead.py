@@ -10,9 +10,9 @@ import pytest
 
 from possearch import load_config
 from possearch.belief import BayesMap, PossibilisticMap
-from possearch.belief.profile import ProfileMap
+from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.mission import place_targets, run_mission
-from possearch.planning.base import PlanView
+from possearch.planning.base import PlanView, end_poses
 from possearch.planning.greedy import GreedyPlanner
 from possearch.planning.lookahead import LookaheadPlanner, brute_force
 from possearch.records import STEP_COLUMNS
@@ -31,6 +31,11 @@ SPEED = 15.0  # chords 0.9 / 1.8 km on a 12 km x 10 km grid of 1 km cells
 
 
 def _belief(kind: str, grid: Grid):
+    if kind == "shared":
+        return SharedMap(grid, Band.from_pair(A, B), 0.01, 0.01, "combined", 0.8, 0.8, RANGE, 0.0,
+                         None, "parameters", 5, 3, (A, B))  # fmt: skip
+    if kind == "bayes-single":
+        return BayesMap(grid, TRUE, 0.01, "combined", 0.8, 0.8, "single", RANGE)
     if kind == "bayes":
         return BayesMap(grid, TRUE, 0.01, "combined", 0.8, 0.8, "exact", RANGE)
     if kind == "possibilistic":
@@ -82,9 +87,56 @@ def test_pruned_lookahead_equals_brute_force(kind, depth):
         planner = LookaheadPlanner(depth)
         got = planner.plan(view, rng).action
         assert got == brute_force(view, depth), (kind, depth, case)
+        if depth == 2:  # the NumPy search (other beliefs) prunes soundly too
+            assert LookaheadPlanner(2, compiled=False).plan(view, rng).action == got
         pruned += planner.last.pruned
-    if depth == 3 and kind == "bayes":
-        assert pruned > 0  # the bound did cut subtrees, and the answer stayed the optimum
+
+
+def test_pruning_cuts_and_keeps_the_optimum():
+    """Half the map resolved (P = 1e-9): the sequences that turn into it score little, the
+    Bayes bound cuts them, and the choice is brute force's. (The possibilistic box bound
+    is far looser and cuts only in nearly resolved areas: README "Planners".)"""
+    kind = "bayes"
+    grid = Grid(30, 24, 1000.0)
+    rng = np.random.default_rng(3)
+    cut = 0
+    for case in range(3):
+        b = _belief(kind, grid)
+        _history(b, grid, rng)
+        x, y = 15000.0 + 500.0 * case, 12000.0
+        west = (np.arange(grid.n_cells) % grid.nx) * grid.cell_m < x - 1500.0
+        if kind == "bayes":
+            b.state[0, west] = 1e-9
+        else:
+            b.state[0, west], b.state[1, west] = 0.0, 1.0
+        b.u_sum = float(np.sum(b.uncertainty(b.state[:, grid.active])))
+        view = _view(b, grid, x, y, math.pi / 2)  # heading north along the boundary
+        planner = LookaheadPlanner(3)
+        assert planner.plan(view, rng).action == brute_force(view, 3), case
+        cut += planner.last.pruned
+    assert cut > 0
+
+
+@pytest.mark.parametrize("kind", ["bayes", "bayes-single", "possibilistic", "profile", "shared"])
+def test_compiled_scores_equal_the_numpy_reference(kind):
+    """Every first action's best sequence score, compiled against NumPy (no pruning in
+    either), to 1e-9 of the best score: the two implementations of SPEC §10.7 agree."""
+    grid = Grid(16, 12, 1000.0)
+    rng = np.random.default_rng(len(kind))
+    for depth in (2, 3):
+        b = _belief(kind, grid)
+        _history(b, grid, rng)
+        view = _view(b, grid, 8000.0, 6000.0, rng.uniform(-math.pi, math.pi))
+        planner = LookaheadPlanner(depth)
+        ex, ey, eth, admissible = end_poses(view)
+        got = planner.compiled_best(view, ex, ey, eth, admissible, prune=False)
+        want = np.full(len(ACTIONS), -np.inf)
+        for seq, score in planner.scores(view, ex, ey, eth, admissible, prune=False):
+            want[seq[0]] = max(want[seq[0]], score)
+        assert np.isfinite(want).sum() > 10
+        np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))
+        ok = np.isfinite(want)
+        np.testing.assert_allclose(got[ok], want[ok], rtol=0, atol=1e-9 * np.max(want[ok]))
 
 
 def test_discounted_lookahead_equals_brute_force():

@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from possearch.world._geometry import buffers, gather
+from possearch.world._geometry import box, buffers, gather
 from possearch.world._tables import (
     Hermite,
     Linear,
@@ -546,6 +546,22 @@ def _cell_update(form, ta, tb, tt, state, c, r, report):
     return None
 
 
+def cell_presence(form, state, c):  # pragma: no cover - compiled overloads only
+    """Lower probability of presence of cell ``c`` (the hypothesis rule compares it with zeta)."""
+    raise NotImplementedError
+
+
+@overload(cell_presence, inline="always")
+def _cell_presence(form, state, c):
+    if _is(form, BayesForm):
+        return lambda form, state, c: state[0, c]
+    if _is(form, PossForm):
+        return lambda form, state, c: state[0, c] - state[1, c]
+    if _is(form, ProfileForm):
+        return lambda form, state, c: state[state.shape[0] - 2, c] - state[state.shape[0] - 1, c]
+    return None
+
+
 # -- shared drivers -----------------------------------------------------------------------------
 @njit(cache=True)
 def pose_rewards(form, ta, tb, tt, state, g, radius, alt, ex, ey, admissible):
@@ -666,3 +682,363 @@ def shared_refresh(form, state, active, tau, est):
             nf += 1
     s = np.where(n_inf > 0, -math.inf, finite)
     return u, n_est, flipped[:nf], now[:nf], s
+
+
+# -- sequences of scans (lookahead-N, SPEC §10.7) -----------------------------------------------
+# One depth-first driver scores every sequence of actions; per belief, one scan of a sequence
+# is either the hypothesis chain (the state advanced in place by the hypothesised report and
+# restored on the way back: possibilistic, profile, Bayes with the one-outcome reward) or, for
+# Bayes with the exact reward, the joint outcomes of each cell's scans so far: ``A`` and ``B``
+# hold the likelihood of every outcome string under presence and absence (level s, the cell's
+# s-th scan, at offsets ``2**s - 1 .. 2**(s+1) - 2``), ``HZ`` the entropy of the outcome
+# string, and a scan's gain is the increase of the mutual information
+# ``I(X; Z_1..s) = H(Z_1..s) - P sum_k h(D_k) - (1 - P) s h(F)``.
+class SequenceWork(NamedTuple):
+    """Scratch of one decision (allocated once per call of :func:`sequence_scores`)."""
+
+    cells: np.ndarray  # (depth, K) sensing area of the scan at each level
+    ranges: np.ndarray
+    size: np.ndarray  # (depth,) its number of cells
+    saved: np.ndarray  # (depth, rows, K) the chain's state before each level's scan
+    slot_of: np.ndarray  # (n_cells,) exact Bayes: the cell's slot or -1
+    slot_cell: np.ndarray
+    seen: np.ndarray  # (slots,) scans of the cell so far
+    a: np.ndarray  # (slots, 2**depth - 1)
+    b: np.ndarray
+    hz: np.ndarray  # (slots, depth + 1)
+    top: np.ndarray  # (depth + 1,) slots in use before each level, then now
+    mark: np.ndarray  # (n_cells,) scratch of the box bound
+
+
+@njit(cache=True)
+def xlog2x(p):
+    return p * math.log2(p) if p > 0.0 else 0.0
+
+
+@njit(cache=True)
+def exact_scan(form, ta, tb, tt, state, w, level, apply):
+    """Exact Bayes: the summed gain of the scan at ``level`` after the scans below it;
+    ``apply`` records its outcomes for deeper levels."""
+    f = form.fa
+    total = 0.0
+    cells, ranges, slot_of, count, wa, wb, hz, top = (
+        w.cells,
+        w.ranges,
+        w.slot_of,
+        w.seen,
+        w.a,
+        w.b,
+        w.hz,
+        w.top,
+    )
+    last = top.shape[0] - 1
+    if apply:
+        top[level] = top[last]
+    for j in range(w.size[level]):
+        c = cells[level, j]
+        d, hd = reward_terms(form, ta, tb, tt, ranges[level, j])
+        p = state[0, c]
+        k = slot_of[c]
+        s = 0 if k < 0 else count[k]
+        h_old = 0.0 if k < 0 else hz[k, s]
+        if apply and k < 0:
+            k = top[last]
+            top[last] += 1
+            slot_of[c] = k
+            w.slot_cell[k] = c
+            count[k] = 0
+            wa[k, 0] = 1.0
+            wb[k, 0] = 1.0
+            hz[k, 0] = 0.0
+        n = 1 << s
+        o = n - 1
+        o2 = 2 * n - 1
+        h_new = 0.0
+        for i in range(n):
+            ai = 1.0 if k < 0 else wa[k, o + i]
+            bi = 1.0 if k < 0 else wb[k, o + i]
+            a1 = ai * d
+            b1 = bi * f
+            a0 = ai * (1.0 - d)
+            b0 = bi * (1.0 - f)
+            h_new -= xlog2x(p * a1 + (1.0 - p) * b1) + xlog2x(p * a0 + (1.0 - p) * b0)
+            if apply:
+                wa[k, o2 + i] = a1
+                wb[k, o2 + i] = b1
+                wa[k, o2 + n + i] = a0
+                wb[k, o2 + n + i] = b0
+        if apply:
+            hz[k, s + 1] = h_new
+            count[k] = s + 1
+        total += h_new - h_old - p * hd - (1.0 - p) * form.hf
+    return total
+
+
+@njit(cache=True)
+def exact_undo(w, level):
+    for j in range(w.size[level]):
+        w.seen[w.slot_of[w.cells[level, j]]] -= 1
+    last = w.top.shape[0] - 1
+    for k in range(w.top[level], w.top[last]):
+        w.slot_of[w.slot_cell[k]] = -1
+    w.top[last] = w.top[level]
+
+
+@njit(cache=True)
+def chain_scan(form, ta, tb, tt, state, w, level, apply):
+    """Hypothesis chain: the summed gain of the scan at ``level`` on the state the scans
+    below it left; ``apply`` advances the state by the hypothesised report (and saves it)."""
+    total = 0.0
+    rows = state.shape[0]
+    cells, ranges, saved = w.cells, w.ranges, w.saved
+    for j in range(w.size[level]):
+        c = cells[level, j]
+        r = ranges[level, j]
+        total += cell_gain(form, ta, tb, tt, state, c, r)
+        if apply:
+            for v in range(rows):
+                saved[level, v, j] = state[v, c]
+            report = cell_presence(form, state, c) > form.zeta
+            cell_update(form, ta, tb, tt, state, c, r, report)
+    return total
+
+
+@njit(cache=True)
+def chain_undo(state, w, level):
+    for j in range(w.size[level]):
+        c = w.cells[level, j]
+        for v in range(state.shape[0]):
+            state[v, c] = w.saved[level, v, j]
+
+
+def seq_scan(form, ta, tb, tt, state, w, level, apply):  # pragma: no cover - compiled only
+    raise NotImplementedError
+
+
+def seq_undo(form, state, w, level):  # pragma: no cover - compiled only
+    raise NotImplementedError
+
+
+@overload(seq_scan)
+def _seq_scan(form, ta, tb, tt, state, w, level, apply):
+    if _is(form, BayesForm):
+
+        def bayes(form, ta, tb, tt, state, w, level, apply):
+            if form.exact:
+                return exact_scan(form, ta, tb, tt, state, w, level, apply)
+            return chain_scan(form, ta, tb, tt, state, w, level, apply)
+
+        return bayes
+    if _is(form, PossForm) or _is(form, ProfileForm):
+        return lambda form, ta, tb, tt, state, w, level, apply: chain_scan(
+            form, ta, tb, tt, state, w, level, apply
+        )
+    return None
+
+
+@overload(seq_undo)
+def _seq_undo(form, state, w, level):
+    if _is(form, BayesForm):
+
+        def bayes(form, state, w, level):
+            if form.exact:
+                exact_undo(w, level)
+            else:
+                chain_undo(state, w, level)
+
+        return bayes
+    if _is(form, PossForm) or _is(form, ProfileForm):
+        return lambda form, state, w, level: chain_undo(state, w, level)
+    return None
+
+
+def exact_bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):  # pragma: no cover
+    raise NotImplementedError
+
+
+@overload(exact_bound)
+def _exact_bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
+    """Bayes: the most one scan from anywhere within ``reach`` (horizontal) of ``(x, y)``
+    can bring: every cell it may see, at the least range it may see it from, on the map
+    before the sequence. Valid because the joint information is submodular in the scans
+    (they are independent given the cell) and, for a detection probability that does not
+    rise with range, a cell's information falls with range (the farther channel is a
+    garbling of the nearer one: Blackwell)."""
+    if not _is(form, BayesForm):
+        return lambda form, ta, tb, tt, state, g, radius, alt, x, y, reach: 0.0
+
+    def bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
+        ix0, iy0, sx, sy = box(x, y, g, radius + reach)
+        s = g.cell_m
+        total = 0.0
+        for oy in range(sy):
+            iy = iy0 + oy
+            dy = (iy + 0.5) * s - y
+            for ox in range(sx):
+                ix = ix0 + ox
+                c = iy * g.nx + ix
+                if not g.active[c]:
+                    continue
+                dx = (ix + 0.5) * s - x
+                dh = max(0.0, math.sqrt(dx * dx + dy * dy) - reach)
+                r = math.sqrt(dh * dh + alt * alt)
+                if r <= radius:
+                    d, hd = reward_terms(form, ta, tb, tt, r)
+                    total += bayes_gain(state[0, c], d, hd, form.fa, form.hf, form.zeta, True)
+        return total
+
+    return bound
+
+
+@njit(cache=True)
+def box_bound(g, w, depth_applied, u_root, integral, x, y, reach):
+    """Any uncertainty-decreasing reward: the remaining scans can remove at most the
+    uncertainty of the cells they can reach, each at most 1 (a hypothesised update may have
+    raised a cell the sequence has scanned): the cells lie in the box of half-side ``reach``
+    about ``(x, y)``; summed in O(1) from the integral image of the map before the sequence,
+    plus ``1 - u`` for the cells the sequence has scanned."""
+    s = g.cell_m
+    i0 = max(0, int(math.floor((x - reach) / s)))
+    i1 = min(g.nx, int(math.ceil((x + reach) / s)))
+    j0 = max(0, int(math.floor((y - reach) / s)))
+    j1 = min(g.ny, int(math.ceil((y + reach) / s)))
+    if i1 <= i0 or j1 <= j0:
+        return 0.0
+    total = integral[j1, i1] - integral[j0, i1] - integral[j1, i0] + integral[j0, i0]
+    for level in range(depth_applied):
+        for j in range(w.size[level]):
+            c = w.cells[level, j]
+            if w.mark[c]:
+                continue
+            cx = c % g.nx
+            cy = c // g.nx
+            if i0 <= cx < i1 and j0 <= cy < j1:
+                w.mark[c] = True
+                total += 1.0 - u_root[c]
+    for level in range(depth_applied):
+        for j in range(w.size[level]):
+            w.mark[w.cells[level, j]] = False
+    return total
+
+
+@njit(cache=True)
+def sequence_scores(form, ta, tb, tt, state, g, radius, alt, ex, ey, eth, order, half, chord,
+                    width, height, depth, discount, prune, tol, u_root, integral):  # fmt: skip
+    """Best score of the sequences of ``depth`` actions under each first action (SPEC §10.7).
+
+    ``ex, ey, eth``: the end poses of the first actions; ``order``: the admissible first
+    actions, in the order to explore them (best single scan first: a good incumbent early).
+    Later actions need their end pose inside the ``width x height`` rectangle. ``prune``: 0
+    none, 1 :func:`exact_bound` (Bayes, exact reward), 2 :func:`box_bound`. A subtree is cut
+    only when its bound is below the best score so far less the tie band, so each first
+    action's best survives whenever it is within the band of the optimum. Returns (best per
+    first action, -inf where none; summed gains, not divided by n_active), nodes scored,
+    leaves scored, subtrees cut.
+    """
+    n_act = half.shape[0]
+    cells0, _ = buffers(g, radius)
+    kk = cells0.shape[0]
+    rows = state.shape[0]
+    exact = _exact_mode(form)
+    slots = depth * kk if exact else 1
+    w = SequenceWork(
+        np.empty((depth, kk), dtype=np.int64),
+        np.empty((depth, kk)),
+        np.zeros(depth, dtype=np.int64),
+        np.empty((depth, rows, kk)) if not exact else np.empty((1, 1, 1)),
+        np.full(state.shape[1], -1, dtype=np.int64),
+        np.empty(slots, dtype=np.int64),
+        np.zeros(slots, dtype=np.int64),
+        np.empty((slots, (1 << depth) - 1)),
+        np.empty((slots, (1 << depth) - 1)),
+        np.empty((slots, depth + 1)),
+        np.zeros(depth + 1, dtype=np.int64),
+        np.zeros(state.shape[1], dtype=np.bool_),
+    )
+    best = np.full(n_act, -math.inf)
+    cmax = 0.0
+    for a in range(n_act):
+        cmax = max(cmax, chord[a])
+    inc = -math.inf
+    nodes = 0
+    leaves = 0
+    cut = 0
+    px = np.empty(depth)
+    py = np.empty(depth)
+    pth = np.empty(depth)
+    ps = np.empty(depth)
+    nxt = np.zeros(depth + 1, dtype=np.int64)
+    weight = np.empty(depth)
+    for j in range(depth):
+        weight[j] = discount**j
+    for a0 in order:
+        px[0] = ex[a0]
+        py[0] = ey[a0]
+        pth[0] = eth[a0]
+        w.size[0] = gather(px[0], py[0], g, radius, alt, w.cells[0], w.ranges[0])
+        nodes += 1
+        if depth == 1:
+            v = seq_scan(form, ta, tb, tt, state, w, 0, False)
+            leaves += 1
+            best[a0] = max(best[a0], v)
+            inc = max(inc, v)
+            continue
+        ps[0] = seq_scan(form, ta, tb, tt, state, w, 0, True)
+        nxt[1] = 0
+        lv = 1  # the level whose actions are being tried (its parent is at lv - 1)
+        while lv >= 1:
+            if nxt[lv] == n_act:
+                seq_undo(form, state, w, lv - 1)
+                lv -= 1
+                continue
+            a = nxt[lv]
+            nxt[lv] += 1
+            x = px[lv - 1] + chord[a] * math.cos(pth[lv - 1] + half[a])
+            y = py[lv - 1] + chord[a] * math.sin(pth[lv - 1] + half[a])
+            if not (0.0 <= x <= width and 0.0 <= y <= height):
+                continue
+            w.size[lv] = gather(x, y, g, radius, alt, w.cells[lv], w.ranges[lv])
+            nodes += 1
+            if lv == depth - 1:
+                v = ps[lv - 1] + weight[lv] * seq_scan(form, ta, tb, tt, state, w, lv, False)
+                leaves += 1
+                if v > best[a0]:
+                    best[a0] = v
+                if v > inc:
+                    inc = v
+                continue
+            s = ps[lv - 1] + weight[lv] * seq_scan(form, ta, tb, tt, state, w, lv, True)
+            if prune > 0 and inc > -math.inf:
+                ub = s
+                remaining = depth - 1 - lv
+                if prune == 1:
+                    for k in range(1, remaining + 1):
+                        b = exact_bound(form, ta, tb, tt, state, g, radius, alt, x, y, k * cmax)
+                        ub += weight[lv + k] * b
+                else:
+                    reach = remaining * cmax + radius + g.cell_m
+                    top = max(weight[lv + 1], weight[depth - 1])
+                    ub += top * box_bound(g, w, lv + 1, u_root, integral, x, y, reach)
+                ub += 1e-9 * abs(ub) + 1e-12  # rounding of the sums
+                if ub < inc - tol * abs(inc):
+                    cut += 1
+                    seq_undo(form, state, w, lv)
+                    continue
+            px[lv] = x
+            py[lv] = y
+            pth[lv] = pth[lv - 1] + 2.0 * half[a]
+            ps[lv] = s
+            nxt[lv + 1] = 0
+            lv += 1
+    return best, nodes, leaves, cut
+
+
+def _exact_mode(form):  # pragma: no cover - compiled overloads only
+    raise NotImplementedError
+
+
+@overload(_exact_mode)
+def _exact_mode_impl(form):
+    if _is(form, BayesForm):
+        return lambda form: form.exact
+    return lambda form: False

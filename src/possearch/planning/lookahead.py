@@ -22,8 +22,14 @@ from an integral image (a loose bound: it rarely cuts). A subtree is cut only wh
 that bound is below the best score so far less the tie band, so the optimum and every
 sequence tied with it survive (tests compare with brute force).
 
-This is the NumPy implementation (exact, slow: README "Planners"); a compiled one is the
-next step.
+Production runs :func:`possearch.belief._kernels.sequence_scores` (compiled, depth first,
+the state advanced and restored in place; first actions explored best single scan first, so
+a good incumbent cuts early) for the built-in beliefs; this module's NumPy search
+(:meth:`LookaheadPlanner.scores`) is its reference and serves any other belief. The compiled
+Bayes bound is tighter than the NumPy one: each remaining level adds at most what one scan
+from anywhere within reach could bring on the map before the sequence, every cell at the
+least range it could be seen from (submodularity, and Blackwell's garbling for a detection
+probability that does not rise with range; checked on the belief's curve, else no cut).
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.belief._kernels import BayesForm, PossForm, ProfileForm, sequence_scores
 from possearch.belief.bayes import BayesMap
 from possearch.planning.base import Plan, PlanView, end_poses, pick
 from possearch.planning.greedy import GreedyPlanner
@@ -50,11 +57,12 @@ class Search:
 
 
 class LookaheadPlanner:
-    def __init__(self, depth: int, discount: float = 1.0) -> None:
+    def __init__(self, depth: int, discount: float = 1.0, compiled: bool = True) -> None:
         if not 1 <= depth <= 5:
             raise ValueError("lookahead depth must be 1..5")
         self.depth = int(depth)
         self.discount = float(discount)
+        self.compiled = compiled
         self.greedy = GreedyPlanner()
         self.last = Search()
 
@@ -64,10 +72,50 @@ class LookaheadPlanner:
         ex, ey, eth, admissible = end_poses(view)
         if not admissible.any():
             return self.greedy.plan(view, rng)  # SPEC §5's fallback
+        if self.compiled and isinstance(view.belief.form[0], (BayesForm, PossForm, ProfileForm)):
+            action = self.compiled_choice(view, ex, ey, eth, admissible)
+            if action < 0:
+                return self.greedy.plan(view, rng)  # no admissible sequence of N actions
+            return Plan(action, self.last.nodes)
         scores = self.scores(view, ex, ey, eth, admissible)
         if not scores:
             return self.greedy.plan(view, rng)  # no admissible sequence of N actions
         return Plan(self.choose(scores, view.tie_tolerance), self.last.nodes)
+
+    def compiled_choice(self, view: PlanView, ex, ey, eth, admissible, prune: bool = True) -> int:
+        """The compiled search: the first action of the best sequence, -1 if none."""
+        best = self.compiled_best(view, ex, ey, eth, admissible, prune)
+        if not np.isfinite(best).any():
+            return -1
+        top = float(np.max(best))
+        tol = view.tie_tolerance
+        return int(np.argmax(best >= top - tol * abs(top)))  # first in lexicographic order
+
+    def compiled_best(self, view: PlanView, ex, ey, eth, admissible, prune: bool = True):
+        """Best score (reward units) of the sequences under each first action; -inf where
+        none survives or none is admissible."""
+        b, g = view.belief, view.grid
+        form, ta, tb, tt = b.form
+        half, chord = view.actions.turn_constants(view.speed)
+        single = b.rewards_at(ex, ey, admissible)
+        ok = np.flatnonzero(admissible)
+        order = ok[np.argsort(-single[ok], kind="stable")].astype(np.int64)
+        mode = _prune_mode(b, self.discount) if prune else 0
+        u = np.zeros(0)
+        integral = np.zeros((1, 1))
+        if mode == 2:
+            u = np.where(g.active, b.uncertainty(b.state), 0.0)
+            integral = np.zeros((g.ny + 1, g.nx + 1))
+            integral[1:, 1:] = u.reshape(g.ny, g.nx).cumsum(0).cumsum(1)
+        best, nodes, leaves, cut = sequence_scores(
+            form, ta, tb, tt, b.state.copy(), g.form, b.max_range_m, b.altitude_m,
+            np.asarray(ex, dtype=np.float64), np.asarray(ey, dtype=np.float64),
+            np.asarray(eth, dtype=np.float64), order, np.ascontiguousarray(half),
+            np.ascontiguousarray(chord), g.width_m, g.height_m, self.depth, self.discount,
+            mode, view.tie_tolerance, u, integral,
+        )  # fmt: skip
+        self.last = Search(float(np.max(best)) / b.n_active, int(nodes), int(leaves), int(cut))
+        return best / b.n_active
 
     @staticmethod
     def choose(scores: list[tuple[tuple[int, ...], float]], tol: float) -> int:
@@ -198,3 +246,33 @@ def brute_force(view: PlanView, depth: int, discount: float = 1.0) -> int:
     if not scores:
         return pick(view, np.zeros(len(view.actions)), ex, ey, admissible)
     return LookaheadPlanner.choose(scores, view.tie_tolerance)
+
+
+def _prune_mode(b, discount: float) -> int:
+    """Which bound the compiled search may cut with: 1 the exact Bayes bound (needs a
+    detection probability that does not rise with range), 2 the box bound (rewards that are
+    decreases of an uncertainty in [0, 1], discount at most 1), 0 none."""
+    if discount > 1.0:
+        return 0
+    if isinstance(b, BayesMap) and b.reward_exact:
+        return 1 if _falls_with_range(b) else 0
+    if getattr(b, "reward", "hypothesis") == "checking":
+        return 0
+    return 2
+
+
+def _falls_with_range(b) -> bool:
+    """The belief's cell-level detection probability is non-increasing on [altitude, range]
+    (on a grid of 2 001 ranges; the bound's condition)."""
+    key = id(b.form)
+    hit = _FALLS.get(key)
+    if hit is None or hit[0] is not b.form:
+        r = np.linspace(b.altitude_m, b.max_range_m, 2001)
+        d = np.asarray(b.params(r)[0], dtype=np.float64)
+        hit = (b.form, bool(np.all(np.diff(d) <= 1e-12)))
+        _FALLS.clear()
+        _FALLS[key] = hit
+    return hit[1]
+
+
+_FALLS: dict[int, tuple[object, bool]] = {}
