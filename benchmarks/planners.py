@@ -1,10 +1,12 @@
 """Cost of one decision of each planner, relative to greedy, side by side (issue 11).
 
-    python benchmarks/planners.py [--decisions 3]
+    python benchmarks/planners.py
 
 Map states from a greedy bayes-true / possibilistic mission on the paper preset (after 20,
-60, 100 steps); each planner decides from the same states. Reports the median decision time,
-its ratio to greedy's, the nodes scored and, for lookahead, the share of sequences pruned.
+60, 100, 160 steps); each planner decides from the same states. Reports the median decision
+time, its ratio to greedy's, the median nodes (sequences' scans, or tree scans) scored and,
+for lookahead, the share of the brute-force tree's leaves the bounds cut. The NumPy
+reference of lookahead-2 is timed too (the compiled path's speed-up).
 """
 
 from __future__ import annotations
@@ -21,9 +23,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from possearch import fly, load_config  # noqa: E402
-from possearch.planning.base import PlanView  # noqa: E402
+from possearch.planning.base import PlanView, end_poses  # noqa: E402
 from possearch.planning.greedy import GreedyPlanner  # noqa: E402
 from possearch.planning.lookahead import LookaheadPlanner  # noqa: E402
+from possearch.planning.mcts import TreeSearchPlanner  # noqa: E402
 
 
 def states(sc, method: str, at=(20, 60, 100)):
@@ -45,10 +48,18 @@ def main() -> int:
     print("|---|---|---|---|---|---|")
     for method in ("bayes-true", "possibilistic"):
         base = None
-        for name, planner in (("greedy", GreedyPlanner()), ("lookahead-2", LookaheadPlanner(2)),
-                              ("lookahead-3", LookaheadPlanner(3))):  # fmt: skip
-            times, nodes, pruned, leaves = [], [], [], []
-            for belief, pose in states(sc, method):
+        planners = (
+            ("greedy", GreedyPlanner()),
+            ("lookahead-2 (NumPy)", LookaheadPlanner(2, compiled=False)),
+            ("lookahead-2", LookaheadPlanner(2)),
+            ("lookahead-3", LookaheadPlanner(3)),
+            ("mcts 1000", TreeSearchPlanner(3, 1000)),
+            ("mcts 10000", TreeSearchPlanner(3, 10000)),
+        )
+        grabbed = states(sc, method, at=(20, 60, 100, 160))
+        for name, planner in planners:
+            times, nodes, cut_leaves, all_leaves = [], [], 0, 0
+            for belief, pose in grabbed:
                 poses = pose[None].copy()
                 poses.setflags(write=False)
                 view = PlanView(sc.grid, poses, 0, sc.drone.speed_mps, sc.drone.actions, belief,
@@ -58,14 +69,16 @@ def main() -> int:
                 plan = planner.plan(view, np.random.default_rng(0))
                 times.append(time.perf_counter() - t)
                 nodes.append(plan.evaluations)
-                last = getattr(planner, "last", None)
-                if last is not None and name != "greedy":
-                    pruned.append(last.pruned)
-                    leaves.append(last.leaves)
+                if isinstance(planner, LookaheadPlanner) and planner.compiled:
+                    kept = planner.last.leaves
+                    full = LookaheadPlanner(planner.depth)
+                    full.compiled_best(view, *end_poses(view), prune=False)
+                    cut_leaves += full.last.leaves - kept
+                    all_leaves += full.last.leaves
             ms = statistics.median(times) * 1e3
             base = base or ms
-            share = f"{sum(pruned) / max(1, sum(pruned) + sum(leaves)):.0%}" if pruned else "-"
-            print(f"| {method} | {name} | {ms:.2f} | {ms / base:.0f} | "
+            share = f"{cut_leaves / all_leaves:.1%}" if all_leaves else "-"
+            print(f"| {method} | {name} | {ms:.2f} | {ms / base:.1f} | "
                   f"{statistics.median(nodes):.0f} | {share} |")  # fmt: skip
     return 0
 

@@ -32,6 +32,7 @@ from possearch.planning.base import Planner
 from possearch.planning.greedy import GreedyPlanner
 from possearch.planning.lawnmower import LawnmowerPlanner, half_range
 from possearch.planning.lookahead import LookaheadPlanner
+from possearch.planning.mcts import TreeSearchPlanner
 from possearch.world.grid import Grid
 from possearch.world.sensor import Band, Curve, GaussianCurve
 
@@ -319,3 +320,13 @@ for _n in range(1, 6):
         _lookahead(_n),
         f"every sequence of {_n} actions scored exactly, branch and bound (SPEC §10.7)",
     )
+
+
+def _mcts(sc: Scenario, name: str) -> Planner:
+    pl = sc.planner
+    return TreeSearchPlanner(pl.depth, pl.iterations, pl.exploration, pl.discount)
+
+
+register_planner(
+    "mcts", _mcts, "UCT tree search, planner.depth / iterations / exploration (SPEC §10.7)"
+)

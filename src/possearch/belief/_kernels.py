@@ -1042,3 +1042,231 @@ def _exact_mode_impl(form):
     if _is(form, BayesForm):
         return lambda form: form.exact
     return lambda form: False
+
+
+# -- tree search (mcts, SPEC §10.7) -------------------------------------------------------------
+@njit(cache=True)
+def next_uniform(rs):
+    """A uniform in [0, 1) from the splitmix64 stream in ``rs[0]`` (advanced in place): the
+    search's own stream, seeded by the planner's, never numba's global generator."""
+    z = rs[0] + np.uint64(0x9E3779B97F4A7C15)
+    rs[0] = z
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def sampled_scan(form, ta, tb, tt, state, w, level, rs):
+    """Exact Bayes in the tree: the scan's expected gain on the state the sampled outcomes
+    below it left, then an outcome per cell drawn from its predictive report probability
+    ``q = D P + F (1 - P)`` and the state advanced by it (saved for the undo). Summed over
+    the levels, the gains are an unbiased estimate of the sequence's joint reward (the chain
+    rule of mutual information)."""
+    total = 0.0
+    cells, ranges, saved = w.cells, w.ranges, w.saved
+    for j in range(w.size[level]):
+        c = cells[level, j]
+        r = ranges[level, j]
+        total += cell_gain(form, ta, tb, tt, state, c, r)
+        p = state[0, c]
+        saved[level, 0, j] = p
+        q = bayes_detection(form, ta, tb, r) * p + form.fa * (1.0 - p)
+        cell_update(form, ta, tb, tt, state, c, r, next_uniform(rs) < q)
+    return total
+
+
+def tree_scan(form, ta, tb, tt, state, w, level, apply, rs):  # pragma: no cover - compiled only
+    raise NotImplementedError
+
+
+@overload(tree_scan)
+def _tree_scan(form, ta, tb, tt, state, w, level, apply, rs):
+    if _is(form, BayesForm):
+
+        def bayes(form, ta, tb, tt, state, w, level, apply, rs):
+            if form.exact and apply:
+                return sampled_scan(form, ta, tb, tt, state, w, level, rs)
+            return chain_scan(form, ta, tb, tt, state, w, level, apply)
+
+        return bayes
+    if _is(form, PossForm) or _is(form, ProfileForm):
+        return lambda form, ta, tb, tt, state, w, level, apply, rs: chain_scan(
+            form, ta, tb, tt, state, w, level, apply
+        )
+    return None
+
+
+@njit(cache=True)
+def tree_work(state, g, radius, depth):
+    """Scratch of the tree search: the chain's buffers (every level saved)."""
+    cells0, _ = buffers(g, radius)
+    kk = cells0.shape[0]
+    return SequenceWork(
+        np.empty((depth, kk), dtype=np.int64),
+        np.empty((depth, kk)),
+        np.zeros(depth, dtype=np.int64),
+        np.empty((depth, state.shape[0], kk)),
+        np.empty(1, dtype=np.int64),
+        np.empty(1, dtype=np.int64),
+        np.empty(1, dtype=np.int64),
+        np.empty((1, 1)),
+        np.empty((1, 1)),
+        np.empty((1, 1)),
+        np.zeros(1, dtype=np.int64),
+        np.empty(1, dtype=np.bool_),
+    )
+
+
+@njit(cache=True)
+def sampled_returns(form, ta, tb, tt, state, g, radius, alt, xs, ys, discount, samples, seed):
+    """The tree's return ``sum_j gamma^j R_j`` of the fixed scan poses ``(xs[j], ys[j])``,
+    ``samples`` times on one stream (tests: their mean is the exact joint reward)."""
+    depth = xs.shape[0]
+    w = tree_work(state, g, radius, depth)
+    rs = np.array([np.uint64(seed)])
+    out = np.empty(samples)
+    for i in range(samples):
+        total = 0.0
+        for lv in range(depth):
+            w.size[lv] = gather(xs[lv], ys[lv], g, radius, alt, w.cells[lv], w.ranges[lv])
+            total += discount**lv * tree_scan(form, ta, tb, tt, state, w, lv, lv < depth - 1, rs)
+        for lv in range(depth - 2, -1, -1):
+            chain_undo(state, w, lv)
+        out[i] = total
+    return out
+
+
+@njit(cache=True)
+def tree_search(form, ta, tb, tt, state, g, radius, alt, x0, y0, th0, ex, ey, eth, admissible,
+                half, chord, width, height, depth, discount, iterations, exploration, scale,
+                seed):  # fmt: skip
+    """UCT over sequences of up to ``depth`` actions (SPEC §10.7), ``iterations`` times.
+
+    Each iteration descends from the root: the first untried action of a node (in action
+    order; the root's must be ``admissible``, later ones end inside the rectangle) is
+    expanded, else the child of largest ``Q / scale + exploration sqrt(ln N / n)`` (first
+    on ties); then uniform random actions to the depth; every scan scores its gain and
+    advances the state (hypothesis chain, or a sampled outcome for exact Bayes) and the
+    state is restored at the end. Returns (the root child of most visits, ties to the larger
+    mean, then the lower index; -1 if none), scans scored, nodes, the root children's
+    visits and mean returns (summed gains, not divided by n_active).
+    """
+    n_act = half.shape[0]
+    cap = iterations + 1
+    child = np.full((cap, n_act), -1, dtype=np.int64)
+    tried = np.zeros(cap, dtype=np.int64)
+    visits = np.zeros(cap, dtype=np.int64)
+    value = np.zeros(cap)
+    px = np.empty(cap)
+    py = np.empty(cap)
+    pth = np.empty(cap)
+    px[0] = x0
+    py[0] = y0
+    pth[0] = th0
+    n_nodes = 1
+    path = np.zeros(depth + 1, dtype=np.int64)
+    gains = np.zeros(depth)
+    w = tree_work(state, g, radius, depth)
+    rs = np.array([np.uint64(seed)])
+    scans = 0
+    for _ in range(iterations):
+        node = 0
+        lv = 0  # scans taken so far on this iteration
+        while lv < depth:
+            a = tried[node]
+            while a < n_act:
+                if node == 0:
+                    if admissible[a]:
+                        break
+                else:
+                    x = px[node] + chord[a] * math.cos(pth[node] + half[a])
+                    y = py[node] + chord[a] * math.sin(pth[node] + half[a])
+                    if 0.0 <= x <= width and 0.0 <= y <= height:
+                        break
+                a += 1
+            if a < n_act:  # expand
+                tried[node] = a + 1
+                k = n_nodes
+                n_nodes += 1
+                child[node, a] = k
+                if node == 0:
+                    px[k], py[k], pth[k] = ex[a], ey[a], eth[a]
+                else:
+                    px[k] = px[node] + chord[a] * math.cos(pth[node] + half[a])
+                    py[k] = py[node] + chord[a] * math.sin(pth[node] + half[a])
+                    pth[k] = pth[node] + 2.0 * half[a]
+                node = k
+            else:
+                tried[node] = n_act
+                best = -1
+                top = -math.inf
+                log_n = math.log(max(visits[node], 1))
+                for b in range(n_act):
+                    k = child[node, b]
+                    if k < 0:
+                        continue
+                    u = value[k] / visits[k] / scale + exploration * math.sqrt(log_n / visits[k])
+                    if u > top:
+                        top = u
+                        best = k
+                if best < 0:
+                    break  # a dead end: no action keeps the drone inside
+                node = best
+            path[lv + 1] = node
+            w.size[lv] = gather(px[node], py[node], g, radius, alt, w.cells[lv], w.ranges[lv])
+            gains[lv] = tree_scan(form, ta, tb, tt, state, w, lv, lv < depth - 1, rs)
+            scans += 1
+            lv += 1
+            if a < n_act:
+                break  # one expansion per iteration, then the rollout
+        in_tree = lv
+        x, y, th = px[node], py[node], pth[node]
+        while lv < depth:  # rollout: uniform over the actions that stay inside
+            n_ok = 0
+            for b in range(n_act):
+                xb = x + chord[b] * math.cos(th + half[b])
+                yb = y + chord[b] * math.sin(th + half[b])
+                if 0.0 <= xb <= width and 0.0 <= yb <= height:
+                    n_ok += 1
+            if n_ok == 0:
+                break
+            pick = min(int(next_uniform(rs) * n_ok), n_ok - 1)
+            for b in range(n_act):
+                xb = x + chord[b] * math.cos(th + half[b])
+                yb = y + chord[b] * math.sin(th + half[b])
+                if 0.0 <= xb <= width and 0.0 <= yb <= height:
+                    if pick == 0:
+                        x, y, th = xb, yb, th + 2.0 * half[b]
+                        break
+                    pick -= 1
+            w.size[lv] = gather(x, y, g, radius, alt, w.cells[lv], w.ranges[lv])
+            gains[lv] = tree_scan(form, ta, tb, tt, state, w, lv, lv < depth - 1, rs)
+            scans += 1
+            lv += 1
+        ret = 0.0
+        for j in range(lv - 1, -1, -1):
+            ret = gains[j] + discount * ret
+            if j < in_tree:
+                visits[path[j + 1]] += 1
+                value[path[j + 1]] += ret
+        visits[0] += 1
+        for j in range(min(lv, depth - 1) - 1, -1, -1):
+            chain_undo(state, w, j)
+    root_visits = np.zeros(n_act, dtype=np.int64)
+    root_mean = np.full(n_act, -math.inf)
+    choice = -1
+    for a in range(n_act):
+        k = child[0, a]
+        if k < 0 or visits[k] == 0:
+            continue
+        root_visits[a] = visits[k]
+        root_mean[a] = value[k] / visits[k]
+        if (
+            choice < 0
+            or root_visits[a] > root_visits[choice]
+            or (root_visits[a] == root_visits[choice] and root_mean[a] > root_mean[choice])
+        ):
+            choice = a
+    return choice, scans, n_nodes, root_visits, root_mean

@@ -331,6 +331,16 @@ class PlannerConfig:
     discount: float = field(
         default=1.0, metadata=rule(gt=0.0, le=1.0, help="lookahead: gamma of sum gamma^j R_j")
     )
+    depth: int = field(
+        default=3, metadata=rule(ge=1, le=10, help="mcts: the longest action sequence in the tree")
+    )
+    iterations: int = field(
+        default=1000, metadata=rule(ge=1, le=10_000_000, help="mcts: iterations per decision")
+    )
+    exploration: float = field(
+        default=1.0 / math.sqrt(2.0),
+        metadata=rule(ge=0.0, help="mcts: UCB1 constant on returns scaled to about 1"),
+    )
     lane_heading_deg: float | None = field(
         default=None,
         metadata=rule(help="lawnmower lanes' direction (default: the longer side of S)"),
