@@ -107,6 +107,13 @@ def test_report_reproduces_tables_byte_for_byte_from_a_copied_database(tmp_path)
     report = (out / "report.md").read_text()
     assert "| 15 | possibilistic |" in report and "Bayes-matched is best" in report
     assert "*assumption*" in report and "tau = 0.8" in report
+    # the cost table against the steps' own counts (greedy: the admissible actions)
+    steps = np.genfromtxt(out / "steps.csv", delimiter=",", names=True, dtype=None,
+                          encoding="utf-8")  # fmt: skip
+    for m in ("possibilistic", "bayes-true"):
+        e = steps["planner_evaluations"][steps["method"] == m]
+        assert 0 < e.mean() <= 18
+        assert f"| {m} | {e.mean():.1f} | {e.max():.0f} | {e.sum():.0f} |" in report
 
 
 def test_non_empty_directory_is_refused_and_resume_refuses_other_config(tmp_path):

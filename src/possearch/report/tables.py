@@ -31,7 +31,14 @@ from possearch.stats import mean_band, on_time_grid
 
 CHECKPOINTS = (50, 100, 150, 220)
 #: the per-step columns the report reads
-REPORTED = ("ospa_m", "true_positives", "false_positives", "targets_detected", "elapsed_s")
+REPORTED = (
+    "ospa_m",
+    "true_positives",
+    "false_positives",
+    "targets_detected",
+    "elapsed_s",
+    "planner_evaluations",
+)
 #: points of the elapsed-time axis
 TIME_POINTS = 241
 
@@ -240,9 +247,29 @@ def write_report(data: ExperimentData, path: Path) -> None:
                 f"[{lo[0] / 1e3:+.2f}, {hi[0] / 1e3:+.2f}] | {sig} |"
             )
     add("")
+    lines.extend(decision_cost(data))
     lines.extend(paper_claims(data))
     lines.extend(scenario_table(sc))
     atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def decision_cost(data: ExperimentData) -> list[str]:
+    """What each method's planner scored per decision (``planner_evaluations``: actions
+    for greedy, scans of sequences for lookahead, tree scans for mcts), over all steps."""
+    out = ["## Cost of the decisions\n"]
+    out.append(
+        "Candidates scored per decision (greedy: actions; lookahead-N: scans of the "
+        "sequences; mcts: scans of the tree's iterations; lawnmower: actions scored by "
+        "distance to its next waypoint), over every step of every run; a count, so it does "
+        "not depend on the machine.\n"
+    )
+    out.append("| method | mean | max | total |")
+    out.append("|---|---|---|---|")
+    for m in data.methods:
+        e = data.metric[m]["planner_evaluations"]
+        out.append(f"| {m} | {e.mean():.1f} | {e.max():.0f} | {e.sum():.0f} |")
+    out.append("")
+    return out
 
 
 def _diff_at(data: ExperimentData, a: str, b: str, k: int) -> tuple[float, float, float]:
