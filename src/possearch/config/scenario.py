@@ -22,7 +22,7 @@ import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import tomli_w
@@ -47,6 +47,9 @@ from possearch.world.sensor import (
     gaussian_table_nodes,
     is_non_increasing,
 )
+
+if TYPE_CHECKING:
+    from possearch.geo.area import GeoFrame
 
 #: the largest map accepted: 2 maps x 8 bytes x 5e7 cells = 800 MB for the possibilistic state
 MAX_CELLS = 50_000_000
@@ -81,12 +84,24 @@ def rule(
 
 @dataclass(frozen=True)
 class AreaConfig:
-    width_m: float = field(metadata=rule(gt=0, help="east-west extent of S"))
-    height_m: float = field(metadata=rule(gt=0, help="north-south extent of S"))
+    width_m: float | None = field(
+        default=None, kw_only=True, metadata=rule(gt=0, help="east-west extent of S")
+    )
+    height_m: float | None = field(
+        default=None, kw_only=True, metadata=rule(gt=0, help="north-south extent of S")
+    )
     cell_size_m: float = field(metadata=rule(gt=0, help="side of a square cell"))
     mask_file: str | None = field(
         default=None,
         metadata=rule(help=".npy boolean (ny, nx) array of active cells, row 0 southern"),
+    )
+    polygon_file: str | None = field(
+        default=None,
+        metadata=rule(help="GeoJSON (Multi)Polygon in WGS84, holes allowed (SPEC §10.9)"),
+    )
+    epsg: int | None = field(
+        default=None,
+        metadata=rule(ge=1, help="projected CRS of a polygon area (default: its UTM zone)"),
     )
 
 
@@ -97,6 +112,13 @@ class PriorConfig:
     file: str | None = field(
         default=None,
         metadata=rule(help=".npy prior per cell: (ny, nx) precise or (2, ny, nx) [lo, hi]"),
+    )
+    raster: str | None = field(
+        default=None,
+        metadata=rule(help="GeoTIFF prior (any CRS), averaged over each cell; nodata: inactive"),
+    )
+    raster_hi: str | None = field(
+        default=None, metadata=rule(help="GeoTIFF upper prior: [raster, raster_hi] intervals")
     )
 
 
@@ -215,8 +237,22 @@ class SensorConfig:
 @dataclass(frozen=True)
 class DroneConfig:
     speed_mps: float = field(metadata=rule(gt=0, help="constant ground speed"))
-    start_x_m: float = field(metadata=rule(help="start position, east"))
-    start_y_m: float = field(metadata=rule(help="start position, north"))
+    start_x_m: float | None = field(
+        default=None, kw_only=True, metadata=rule(help="start position, east")
+    )
+    start_y_m: float | None = field(
+        default=None, kw_only=True, metadata=rule(help="start position, north")
+    )
+    start_lon: float | None = field(
+        default=None,
+        kw_only=True,
+        metadata=rule(ge=-180.0, le=180.0, help="start longitude (geographic areas)"),
+    )
+    start_lat: float | None = field(
+        default=None,
+        kw_only=True,
+        metadata=rule(ge=-90.0, le=90.0, help="start latitude (geographic areas)"),
+    )
     start_heading_deg: float = field(metadata=rule(help="counter-clockwise from east"))
     turn_rates_deg_s: tuple[float, ...] = field(
         metadata=rule(nonempty=True, help="turn rates of the action set, positive = left")
@@ -377,12 +413,55 @@ class Scenario:
 
     # -- derived objects (built once per scenario) --------------------------------------
     @cached_property
+    def geo(self) -> GeoFrame | None:
+        """Where a polygon area lies on the Earth (SPEC §10.9); None for a rectangle."""
+        a = self.area
+        if a.polygon_file is None:
+            return None
+        from possearch.geo.area import load_area
+
+        return load_area(a.polygon_file, float(a.cell_size_m), a.epsg, MAX_CELLS)
+
+    @cached_property
+    def raster_prior(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """``(lo, hi)`` of a raster prior on the grid, ``(ny, nx)``, NaN where no data."""
+        p = self.prior
+        if p.raster is None:
+            return None
+        if self.geo is None:
+            raise ConfigError(
+                "prior.raster", "needs a geographic area", p.raster, "area.polygon_file"
+            )
+        from possearch.geo.raster import resample
+
+        lo = resample("prior.raster", p.raster, self.geo)
+        hi = lo if p.raster_hi is None else resample("prior.raster_hi", p.raster_hi, self.geo)
+        return lo, hi
+
+    @property
+    def extent(self) -> tuple[float, float]:
+        """``(width_m, height_m)`` of the grid (a polygon's: its box in whole cells)."""
+        if self.geo is not None:
+            return self.geo.nx * self.geo.cell_m, self.geo.ny * self.geo.cell_m
+        a = self.area
+        assert a.width_m is not None and a.height_m is not None
+        return float(a.width_m), float(a.height_m)
+
+    @cached_property
     def grid(self) -> Grid:
+        a, geo = self.area, self.geo
+        if geo is not None:
+            mask = geo.mask.copy()
+            if self.raster_prior is not None:  # cells without prior data are not searched
+                lo, hi = self.raster_prior
+                mask &= np.isfinite(lo) & np.isfinite(hi)
+            return Grid(geo.nx, geo.ny, geo.cell_m, mask)
+        width, height = self.extent
         return Grid(
-            round(self.area.width_m / self.area.cell_size_m),
-            round(self.area.height_m / self.area.cell_size_m),
-            float(self.area.cell_size_m),
-            None if self.area.mask_file is None else _load_mask(self.area.mask_file, self),
+            round(width / a.cell_size_m),
+            round(height / a.cell_size_m),
+            float(a.cell_size_m),
+            None if a.mask_file is None else _load_mask(a.mask_file, self),
         )
 
     @cached_property
@@ -408,6 +487,10 @@ class Scenario:
         n = self.grid.n_cells
         if p.file is not None:
             return _load_prior(p.file, self)
+        if self.raster_prior is not None:
+            lo, hi = (np.nan_to_num(v, nan=0.0).reshape(-1) for v in self.raster_prior)
+            key = "prior.raster" if self.raster_prior[0] is self.raster_prior[1] else "prior"
+            return _check_prior_values(key, lo, hi, self.grid, p.raster or "")
         if p.lo == 0.0 and p.hi == 1.0:
             return None
         return np.full(n, float(p.lo)), np.full(n, float(p.hi))
@@ -417,19 +500,31 @@ class Scenario:
         d = self.drone
         if d.starts:
             return np.array([[x, y, math.radians(h)] for x, y, h in d.starts], dtype=np.float64)
+        x, y = self.start_xy
         return world_targets.formation(
             self.grid,
-            d.start_x_m,
-            d.start_y_m,
+            x,
+            y,
             math.radians(d.start_heading_deg),
             d.count,
             d.formation,
         )
 
+    @property
+    def start_xy(self) -> tuple[float, float]:
+        """The configured start in grid metres (from ``start_lon`` / ``start_lat`` if given)."""
+        d = self.drone
+        if d.start_lon is not None and d.start_lat is not None and self.geo is not None:
+            x, y = self.geo.to_local(d.start_lon, d.start_lat)
+            return float(x), float(y)
+        return float(d.start_x_m or 0.0), float(d.start_y_m or 0.0)
+
     # -- cross-field rules -------------------------------------------------------------
     def validate(self) -> Scenario:
         a, s, d, t = self.area, self.sensor, self.drone, self.targets
-        for key, extent in (("width_m", a.width_m), ("height_m", a.height_m)):
+        self._check_area()
+        width, height = self.extent
+        for key, extent in (("width_m", width), ("height_m", height)):
             n = extent / a.cell_size_m
             if not math.isfinite(n) or n > MAX_CELLS:
                 raise ConfigError(
@@ -445,7 +540,7 @@ class Scenario:
                     extent,
                     f"a positive multiple of area.cell_size_m = {a.cell_size_m:g}",
                 )
-        n_cells = (a.width_m / a.cell_size_m) * (a.height_m / a.cell_size_m)
+        n_cells = (width / a.cell_size_m) * (height / a.cell_size_m)
         if n_cells > MAX_CELLS:
             raise ConfigError(
                 "area.cell_size_m",
@@ -540,12 +635,67 @@ class Scenario:
         self._check_prior()
         g = self.grid
         if g.n_active == 0:
+            if self.raster_prior is not None:
+                raise ConfigError(
+                    "prior.raster", "no data over any cell of the area", self.prior.raster,
+                    "a raster that covers the polygon",
+                )  # fmt: skip
             raise ConfigError(
                 "area.mask_file", "no active cell", self.area.mask_file, "at least one True cell"
             )
         self._check_starts(g, d)
         self._check_targets(g, t)
         return self
+
+    def _check_area(self) -> None:
+        a, d = self.area, self.drone
+        if a.polygon_file is not None:
+            for key in ("width_m", "height_m", "mask_file"):
+                if getattr(a, key) is not None:
+                    raise ConfigError(
+                        f"area.{key}", "given with area.polygon_file", getattr(a, key),
+                        "leave it out: the polygon sets the grid",
+                    )  # fmt: skip
+            self.geo  # noqa: B018 - reads and checks the polygon
+        else:
+            if a.epsg is not None:
+                raise ConfigError("area.epsg", "only with area.polygon_file", a.epsg, "absent")
+            for key in ("width_m", "height_m"):
+                if getattr(a, key) is None:
+                    raise ConfigError(
+                        f"area.{key}", "missing", None, "metres (or area.polygon_file)"
+                    )
+        lon, lat = d.start_lon, d.start_lat
+        if (lon is None) != (lat is None):
+            key = "drone.start_lat" if lat is None else "drone.start_lon"
+            raise ConfigError(key, "missing", None, "both start_lon and start_lat")
+        if lon is not None:
+            if self.geo is None:
+                raise ConfigError(
+                    "drone.start_lon", "needs a geographic area", lon, "area.polygon_file"
+                )
+            if d.start_x_m is not None or d.start_y_m is not None:
+                raise ConfigError(
+                    "drone.start_x_m", "given with drone.start_lon", d.start_x_m, "one of them"
+                )
+            x, y = self.start_xy
+            if not self.geo.contains(x, y):
+                raise ConfigError(
+                    "drone.start_lon",
+                    "start outside the area polygon",
+                    (lon, lat),
+                    "a longitude, latitude inside area.polygon_file",
+                )
+        elif not d.starts and (d.start_x_m is None or d.start_y_m is None):
+            key = "drone.start_x_m" if d.start_x_m is None else "drone.start_y_m"
+            raise ConfigError(key, "missing", None, "metres (or drone.start_lon / start_lat)")
+        p = self.prior
+        if p.raster_hi is not None and p.raster is None:
+            raise ConfigError("prior.raster_hi", "without prior.raster", p.raster_hi, "both")
+        if p.raster is not None and (p.file is not None or (p.lo, p.hi) != (0.0, 1.0)):
+            raise ConfigError(
+                "prior.raster", "given with prior.file or prior.lo / hi", p.raster, "one prior"
+            )
 
     def _check_starts(self, g: Grid, d: DroneConfig) -> None:
         if d.starts:
@@ -593,6 +743,8 @@ class Scenario:
             if (p.lo, p.hi) != (0.0, 1.0):
                 raise ConfigError("prior.file", "given with prior.lo / prior.hi", p.file, "one")
             self.prior_interval  # noqa: B018 - loads and validates the file
+        elif p.raster is not None:
+            self.prior_interval  # noqa: B018 - resamples and validates the raster(s)
         elif p.lo > p.hi:
             raise ConfigError("prior.lo", "above prior.hi", p.lo, f"<= {p.hi:g}")
 
@@ -823,7 +975,13 @@ def _check_depth(value: Any, key: str, depth: int) -> None:
             _check_depth(v, key, depth + 1)
 
 
-_FILE_KEYS = (("area", "mask_file"), ("prior", "file"))
+_FILE_KEYS = (
+    ("area", "mask_file"),
+    ("area", "polygon_file"),
+    ("prior", "file"),
+    ("prior", "raster"),
+    ("prior", "raster_hi"),
+)
 
 
 def _resolve_files(data: dict[str, Any], base: Path) -> dict[str, Any]:
@@ -853,8 +1011,9 @@ def _load_array(key: str, path: str) -> NDArray:
 def _load_mask(path: str, sc: Scenario) -> NDArray[np.bool_]:
     key = "area.mask_file"
     arr = _load_array(key, path)
-    ny = round(sc.area.height_m / sc.area.cell_size_m)
-    nx = round(sc.area.width_m / sc.area.cell_size_m)
+    width, height = sc.extent
+    ny = round(height / sc.area.cell_size_m)
+    nx = round(width / sc.area.cell_size_m)
     if arr.shape != (ny, nx):
         raise ConfigError(key, f"shape {arr.shape} does not match the grid", path, f"({ny}, {nx})")
     if arr.dtype.kind != "b" and not np.all((arr == 0) | (arr == 1)):
@@ -877,6 +1036,13 @@ def _load_prior(path: str, sc: Scenario) -> tuple[NDArray[np.float64], NDArray[n
             path,
             f"({g.ny}, {g.nx}) or (2, {g.ny}, {g.nx})",
         )
+    return _check_prior_values(key, lo, hi, g, path)
+
+
+def _check_prior_values(
+    key: str, lo: NDArray[np.float64], hi: NDArray[np.float64], g: Grid, path: str
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Both bounds probabilities and ``lo <= hi`` at every cell, else a one-line error."""
     for name, v in (("value", lo), ("value", hi)):
         bad = ~np.isfinite(v) | (v < 0.0) | (v > 1.0)
         if bad.any():

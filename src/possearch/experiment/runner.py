@@ -69,10 +69,12 @@ def git_commit() -> str:
 
 
 def input_digest(*scenarios: Scenario) -> str:
-    """SHA-256 of the files the scenarios read (mask, prior), so a resume sees them change."""
+    """SHA-256 of the files the scenarios read (mask, polygon, priors), so a resume sees
+    them change."""
     h = hashlib.sha256()
     for scenario in scenarios:
-        for path in (scenario.area.mask_file, scenario.prior.file):
+        a, p = scenario.area, scenario.prior
+        for path in (a.mask_file, a.polygon_file, p.file, p.raster, p.raster_hi):
             if path is not None:
                 try:
                     h.update(Path(path).read_bytes())

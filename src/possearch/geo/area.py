@@ -1,0 +1,214 @@
+"""A search area from a GeoJSON polygon in WGS84 (SPEC §10.9).
+
+The polygon (holes allowed; a MultiPolygon, or a Feature / FeatureCollection of them) is
+projected to a local metric CRS: the UTM zone of its centroid (the standard 6-degree zones,
+no Norway / Svalbard exceptions) unless ``area.epsg`` names another projected CRS in metres.
+The grid is the polygon's bounding box in that CRS, cut into cells of ``cell_size_m`` from
+its south-west corner (the last column and row reach past the box, unless the box is within
+0.1 % of a cell of whole cells); a cell is active when
+its centre lies strictly inside the polygon. GeoJSON edges are straight in longitude and
+latitude, so they are densified to 0.01 degree before projecting.
+
+Grid coordinates stay local metres from the south-west corner (the core knows nothing
+else); :class:`GeoFrame` holds the CRS and that corner, and converts both ways.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from possearch.errors import ConfigError
+from possearch.geo import require
+
+KEY = "area.polygon_file"
+#: the largest longitude span a polygon may have in one UTM zone without ``area.epsg``
+MAX_UTM_SPAN_DEG = 12.0
+
+
+@dataclass(frozen=True)
+class GeoFrame:
+    """Where the grid lies on the Earth: a projected CRS and the grid's south-west corner."""
+
+    epsg: int
+    x0: float  # projected easting of the grid's west edge, metres
+    y0: float  # projected northing of the grid's south edge, metres
+    nx: int
+    ny: int
+    cell_m: float
+    mask: NDArray[np.bool_]  # (ny, nx), row 0 southern
+    polygon_wkb: bytes  # the projected polygon, local grid metres (for figures and checks)
+    lonlat_wkb: bytes  # the polygon as read, WGS84
+
+    @property
+    def polygon(self) -> Any:
+        """The area in local grid metres (a shapely geometry)."""
+        return require(KEY, "shapely").from_wkb(self.polygon_wkb)
+
+    def _transformer(self, inverse: bool) -> Any:
+        pyproj = require(KEY, "pyproj")
+        a, b = "EPSG:4326", f"EPSG:{self.epsg}"
+        return pyproj.Transformer.from_crs(b if inverse else a, a if inverse else b, always_xy=True)
+
+    def to_local(self, lon, lat) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """WGS84 longitude / latitude (degrees) to grid metres."""
+        e, n = self._transformer(False).transform(np.asarray(lon, float), np.asarray(lat, float))
+        return np.asarray(e) - self.x0, np.asarray(n) - self.y0
+
+    def to_lonlat(self, x, y) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Grid metres to WGS84 longitude / latitude (degrees)."""
+        t = self._transformer(True)
+        lon, lat = t.transform(np.asarray(x, float) + self.x0, np.asarray(y, float) + self.y0)
+        return np.asarray(lon), np.asarray(lat)
+
+    def contains(self, x: float, y: float) -> bool:
+        """True if the grid point lies inside the polygon (boundary included)."""
+        shapely = require(KEY, "shapely")
+        return bool(shapely.intersects_xy(self.polygon, x, y))
+
+    def transform(self) -> Any:
+        """The rasterio affine transform of the grid as a north-up raster (row 0 northern)."""
+        return north_up(self.x0, self.y0 + self.ny * self.cell_m, self.cell_m)
+
+
+def north_up(west: float, north: float, pixel_m: float) -> Any:
+    """The affine transform of a north-up raster (rasterio's ``from_origin`` without its
+    deprecated ``*`` on affines)."""
+    affine = require(KEY, "affine")
+    return affine.Affine(pixel_m, 0.0, west, 0.0, -pixel_m, north)
+
+
+def utm_epsg(lon: float, lat: float) -> int:
+    """EPSG code of the standard UTM zone (WGS84) holding a point."""
+    zone = min(60, int(math.floor((lon + 180.0) / 6.0)) + 1)
+    return (32600 if lat >= 0.0 else 32700) + zone
+
+
+def read_polygon(path: str) -> Any:
+    """The polygon of a GeoJSON file as a valid shapely (Multi)Polygon in WGS84."""
+    shapely = require(KEY, "shapely")
+    geometry = require(KEY, "shapely.geometry")
+    validation = require(KEY, "shapely.validation")
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(KEY, "file not found", path, "an existing GeoJSON file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        reason = " ".join(str(exc).split())[:100]
+        raise ConfigError(KEY, f"not readable GeoJSON ({reason})", path, "a GeoJSON file") from None
+    parts = list(_geometries(data, path))
+    if not parts:
+        raise ConfigError(KEY, "holds no polygon", path, "a Polygon or MultiPolygon")
+    shapes = []
+    for g in parts:
+        try:
+            shapes.append(geometry.shape(g))
+        except Exception as exc:  # shapely's errors for malformed rings vary by version
+            reason = " ".join(str(exc).split())[:100]
+            raise ConfigError(KEY, f"malformed coordinates ({reason})", path, "") from None
+    poly = shapes[0] if len(shapes) == 1 else shapely.union_all(shapes)
+    if poly.is_empty:
+        raise ConfigError(KEY, "empty polygon", path, "a polygon with an area")
+    coords = shapely.get_coordinates(poly)
+    bad = ~((np.abs(coords[:, 0]) <= 180.0) & (np.abs(coords[:, 1]) <= 90.0))
+    if bad.any():
+        lon, lat = coords[int(np.argmax(bad))]
+        raise ConfigError(
+            KEY,
+            f"coordinate ({lon:g}, {lat:g}) is not a WGS84 longitude, latitude",
+            path,
+            "longitude in [-180, 180], latitude in [-90, 90] (GeoJSON order: lon, lat)",
+        )
+    if not poly.is_valid:
+        raise ConfigError(
+            KEY, f"invalid polygon ({validation.explain_validity(poly)})", path, "a simple polygon"
+        )
+    if poly.area == 0.0:
+        raise ConfigError(KEY, "empty polygon (no area)", path, "a polygon with an area")
+    return poly
+
+
+def _geometries(data: Any, path: str):
+    kind = data.get("type") if isinstance(data, dict) else None
+    if kind in ("Polygon", "MultiPolygon"):
+        yield data
+    elif kind == "Feature":
+        yield from _geometries(data.get("geometry"), path)
+    elif kind == "FeatureCollection":
+        for f in data.get("features") or []:
+            yield from _geometries(f, path)
+    else:
+        raise ConfigError(
+            KEY,
+            f"not a GeoJSON Polygon or MultiPolygon (type {kind!r})",
+            path,
+            "a Polygon, MultiPolygon, or a Feature(Collection) of them",
+        )
+
+
+def load_area(path: str, cell_m: float, epsg: int | None, max_cells: int) -> GeoFrame:
+    """Read, check and project a polygon; the grid's frame and mask (SPEC §10.9)."""
+    shapely = require(KEY, "shapely")
+    pyproj = require(KEY, "pyproj")
+    poly = read_polygon(path)
+    lon0, lat0, lon1, lat1 = poly.bounds
+    if epsg is None:
+        if lon1 - lon0 > MAX_UTM_SPAN_DEG or not -80.0 <= lat0 <= lat1 <= 84.0:
+            raise ConfigError(
+                KEY,
+                f"too large for one UTM zone (longitudes {lon0:g}..{lon1:g}, latitudes "
+                f"{lat0:g}..{lat1:g})",
+                path,
+                f"a span of at most {MAX_UTM_SPAN_DEG:g} degrees within latitude -80..84, "
+                "or area.epsg",
+            )
+        c = poly.centroid
+        epsg = utm_epsg(c.x, c.y)
+    try:
+        crs = pyproj.CRS.from_epsg(epsg)
+    except pyproj.exceptions.CRSError:
+        raise ConfigError("area.epsg", "unknown EPSG code", epsg, "a projected CRS") from None
+    unit = crs.axis_info[0].unit_name if crs.axis_info else ""
+    if not crs.is_projected or unit not in ("metre", "meter"):
+        raise ConfigError(
+            "area.epsg", f"not a projected CRS in metres ({crs.name})", epsg, "e.g. a UTM zone"
+        )
+    t = pyproj.Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+    dense = shapely.segmentize(poly, 0.01)
+    projected = shapely.transform(
+        dense, lambda xy: np.column_stack(t.transform(xy[:, 0], xy[:, 1]))
+    )
+    if not np.all(np.isfinite(shapely.get_coordinates(projected))):
+        raise ConfigError(KEY, f"cannot be projected to EPSG:{epsg}", path, "another area.epsg")
+    x0, y0, x1, y1 = projected.bounds
+    # whole cells covering the box; a side within 0.1 % of a cell of a whole number of
+    # cells (projection rounding, centimetres) does not add a column or row
+    nx = max(1, math.ceil((x1 - x0) / cell_m - 1e-3))
+    ny = max(1, math.ceil((y1 - y0) / cell_m - 1e-3))
+    if nx * ny > max_cells:
+        raise ConfigError(
+            "area.cell_size_m",
+            f"the polygon's box needs {nx} x {ny} cells",
+            cell_m,
+            f"at most {max_cells:.0e} cells (larger cells)",
+        )
+    local = require(KEY, "shapely.affinity").translate(projected, -x0, -y0)
+    xs = (np.arange(nx) + 0.5) * cell_m
+    ys = (np.arange(ny) + 0.5) * cell_m
+    gx, gy = np.meshgrid(xs, ys)
+    mask = np.asarray(shapely.contains_xy(local, gx, gy), dtype=bool)
+    if not mask.any():
+        raise ConfigError(
+            "area.cell_size_m",
+            "no cell centre lies inside the polygon",
+            cell_m,
+            f"cells smaller than the polygon ({x1 - x0:.0f} m x {y1 - y0:.0f} m)",
+        )
+    return GeoFrame(int(epsg), float(x0), float(y0), nx, ny, float(cell_m), mask,
+                    shapely.to_wkb(local), shapely.to_wkb(poly))  # fmt: skip
