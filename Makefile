@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= results/paper
 
-.PHONY: reproduce test lint bench venv clean
+.PHONY: reproduce test lint bench venv clean browser
 
 $(BIN)/python:
 	$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "possearch needs Python 3.11 or newer")'
@@ -20,8 +20,12 @@ reproduce: $(BIN)/python
 	$(BIN)/possearch experiment --preset paper --out $(OUT) --resume
 	@echo "figures and report.md are in $(OUT)"
 
+## browser: Debian's headless Chromium for the viewer test, when missing (.ci/chromium.sh)
+browser:
+	bash .ci/chromium.sh
+
 ## test: lint, type-check and the whole test suite (slow end-to-end tests included)
-test: venv
+test: venv browser
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/mypy src

@@ -6,14 +6,15 @@ import json
 import math
 
 import numpy as np
+import pyproj  # the [geo] extra: make test installs it (dev)
 import pytest
+import rasterio
+import tomli_w
 
-pyproj = pytest.importorskip("pyproj")  # the [geo] extra; make test installs it (dev)
-rasterio = pytest.importorskip("rasterio")
-
-from possearch import ConfigError, from_dict  # noqa: E402
-from possearch.geo.area import load_area, north_up, utm_epsg  # noqa: E402
-from tests.conftest import small_dict  # noqa: E402
+from possearch import ConfigError, fly, from_dict
+from possearch.geo.area import load_area, north_up, utm_epsg
+from tests.conftest import small_dict
+from tests.helpers import cli
 
 UTM32 = 32632
 # a 10 km x 8 km square on the central meridian of UTM zone 32 (lon 9 E), a 4 km x 2 km hole
@@ -82,8 +83,6 @@ def test_polygon_with_a_hole_gives_the_hand_computed_mask(tmp_path):
 
 
 def test_a_geographic_scenario_flies_inside_its_polygon(tmp_path):
-    from possearch import fly
-
     sc = from_dict(geo_dict(tmp_path))
     g = sc.grid
     assert (g.nx, g.ny, g.n_active) == (10, 9, 72)
@@ -212,3 +211,61 @@ def test_a_raster_prior_outside_zero_one_is_refused(tmp_path):
     with pytest.raises(ConfigError, match=r"^prior.raster: .*file not found"):
         from_dict(geo_dict(tmp_path, prior={"raster": str(tmp_path / "none.tif")}))
     assert math.isfinite(frame.x0)
+
+
+def test_run_exports_geotiff_geojson_and_lon_lat(tmp_path):
+    """``possearch run`` on a polygon: maps.tif read back (CRS, transform, values equal to the
+    final maps of the same mission flown in-process, NaN outside), mission.geojson (WGS84
+    ranges, one trajectory per drone, one point per estimate and per target), and lon/lat
+    columns in steps.csv that are the metres converted."""
+    d = geo_dict(tmp_path)
+    d["drone"]["count"] = 2
+    cfg = tmp_path / "geo.toml"
+    cfg.write_text(tomli_w.dumps(d))
+    out = tmp_path / "run"
+    r = cli("run", "--config", str(cfg), "--method", "possibilistic", "--steps", "8", "--out",
+            str(out), "--no-figures", "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    sc = from_dict(d)
+    res = fly(sc, "possibilistic", 0, 0, 8)
+    g, frame = sc.grid, sc.geo
+    with rasterio.open(out / "maps.tif") as src:
+        assert src.crs.to_epsg() == UTM32
+        assert tuple(src.transform)[:6] == tuple(frame.transform())[:6]
+        assert src.descriptions == ("necessity", "possibility")
+        bands = src.read().astype(np.float64)
+    want = {"necessity": 1.0 - res.belief.maps()["Pi0"], "possibility": res.belief.maps()["Pi1"]}
+    for band, values in zip(bands, want.values(), strict=True):
+        grid = band[::-1].reshape(-1)  # north-up file, row 0 southern in the grid
+        np.testing.assert_array_equal(np.isnan(grid), ~g.active)
+        np.testing.assert_allclose(grid[g.active], values[g.active], rtol=1e-6, atol=1e-7)
+    fc = json.loads((out / "mission.geojson").read_text())
+    kinds = [f["properties"]["kind"] for f in fc["features"]]
+    assert kinds.count("area") == 1 and kinds.count("trajectory") == 2
+    assert kinds.count("estimate") == int(res.belief.estimate_mask.sum())
+    assert kinds.count("target") == 6
+    lon0, lat0 = _lonlat([(0, 0)])[0]
+    for f in fc["features"]:
+        coords = np.array(f["geometry"]["coordinates"], dtype=object)
+        flat = np.array([c for c in _flatten(f["geometry"]["coordinates"])]).reshape(-1, 2)
+        assert coords.size and np.all(np.abs(flat[:, 0] - lon0) < 0.3)
+        assert np.all(np.abs(flat[:, 1] - lat0) < 0.2)
+    traj = [f for f in fc["features"] if f["properties"]["kind"] == "trajectory"]
+    assert len(traj[0]["geometry"]["coordinates"]) == 9  # the start and 8 steps
+    steps = np.genfromtxt(out / "steps.csv", delimiter=",", names=True)
+    lon, lat = frame.to_lonlat(steps["x_m"], steps["y_m"])
+    np.testing.assert_allclose(steps["lon"], lon, atol=1e-9)
+    np.testing.assert_allclose(steps["lat"], lat, atol=1e-9)
+    r = cli("view", str(out))
+    assert r.returncode == 0, r.stderr
+    page = (out / "mission.html").read_text()
+    assert '"epsg":32632' in page and '"rings":[[[' in page
+
+
+def _flatten(c):
+    if isinstance(c[0], int | float):
+        yield c[0]
+        yield c[1]
+        return
+    for x in c:
+        yield from _flatten(x)

@@ -277,6 +277,18 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--out", type=Path, required=True, help="output directory")
     cmp_.add_argument("--no-figures", action="store_true", help="skip the PNG figure")
 
+    v = sub.add_parser(
+        "view",
+        help="write DIR/mission.html: the run in the browser, offline (maps at every step)",
+        description="Write one self-contained HTML page of a 'possearch run' directory: the "
+        "area and its mask, the map layers at any step (slider, player), the trajectories "
+        "and the estimates against the true targets. It requests nothing from any host.",
+    )
+    v.add_argument("dir", type=Path, help="directory written by 'possearch run'")
+    v.add_argument(
+        "--out", type=Path, default=None, help="page to write (default DIR/mission.html)"
+    )
+
     sub.add_parser("presets", help="list the preset scenarios")
     sub.add_parser("methods", help="list the belief models and planners")
     c = sub.add_parser("config", help="print a scenario as TOML that --config accepts")
@@ -336,14 +348,17 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
     from possearch.methods import tau_for
     from possearch.mission import fly
     from possearch.records import STEP_COLUMNS
+    from possearch.report.viewer import MissionHistory
 
     frames: list[np.ndarray] = []
     poses: list[np.ndarray] = []
 
     band: list[np.ndarray] = []  # possibilistic-shared: the possibility of each band position
+    history = MissionHistory()  # what `possearch view` draws
 
     def on_step(k, belief, now):
         raise_pending()
+        history.add(belief)
         if hasattr(belief, "band_possibility"):
             band.append(belief.band_possibility())
         if a.animate:
@@ -361,8 +376,15 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
         on_step=on_step,
     )
     wall = time.perf_counter() - t0
+    header = list(STEP_COLUMNS)
     cols = [res.columns[c].tolist() for c in STEP_COLUMNS]
-    _write_csv(a.out / "steps.csv", STEP_COLUMNS, zip(*cols, strict=True))
+    geo = sc.geo
+    if geo is not None:  # longitude and latitude beside the metres (SPEC §10.9)
+        lon, lat = geo.to_lonlat(res.columns["x_m"], res.columns["y_m"])
+        at = header.index("y_m") + 1
+        header[at:at] = ["lon", "lat"]
+        cols[at:at] = [lon.tolist(), lat.tolist()]
+    _write_csv(a.out / "steps.csv", header, zip(*cols, strict=True))
     _write_csv(a.out / "targets.csv", ("x_m", "y_m"), res.targets.tolist())
     tau = tau_for(sc, method)
     summary = {
@@ -396,6 +418,10 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
     }
     atomic_write_text(a.out / "summary.json", json.dumps(summary, indent=2) + "\n")
     written = ["steps.csv", "targets.csv", "summary.json"]
+    history.save(a.out / "history.npz", res, sc)
+    written.append("history.npz")
+    if geo is not None:
+        written += _geo_exports(a.out, sc, res, method, a.seed)
     if band:
         ts = res.belief.ts
         _write_csv(a.out / "band_possibility.csv", ["k", *(f"t={t:g}" for t in ts)],
@@ -439,6 +465,24 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
         )
         print(f"wrote {', '.join(written)} to {a.out}")
     return 0
+
+
+def _geo_exports(out: Path, sc, res, method: str, seed: int) -> list[str]:
+    """``maps.tif`` and ``mission.geojson`` of a mission on a geographic area."""
+    import numpy as np
+
+    from possearch.geo.export import mission_features, write_maps_tif, write_mission_geojson
+    from possearch.records import presence_layers
+
+    g = sc.grid
+    layers = presence_layers(res.belief.maps())
+    write_maps_tif(out / "maps.tif", sc.geo, layers, g.active)
+    estimates = np.flatnonzero(res.belief.estimate_mask & g.active)
+    props = {"scenario": sc.name, "method": method, "seed": seed, "steps": res.n_steps}
+    collection = mission_features(sc.geo, res.paths, res.targets, estimates, layers,
+                                  g.centres, props)  # fmt: skip
+    write_mission_geojson(out / "mission.geojson", collection)
+    return ["maps.tif", "mission.geojson"]
 
 
 def _drone_summary(res, i: int) -> dict:
@@ -630,11 +674,20 @@ def cmd_config(a: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(a: argparse.Namespace) -> int:
+    from possearch.report.viewer import write_viewer
+
+    path = write_viewer(a.dir, a.out)
+    print(f"wrote {path}")
+    return 0
+
+
 COMMANDS = {
     "run": cmd_run,
     "experiment": cmd_experiment,
     "sweep": cmd_sweep,
     "report": cmd_report,
+    "view": cmd_view,
     "compare": cmd_compare,
     "repair": cmd_repair,
     "presets": cmd_presets,

@@ -65,6 +65,14 @@ class Pose:
     theta: float
 
 
+def presence_layers(maps: dict[str, NDArray[np.float64]]) -> dict[str, NDArray[np.float64]]:
+    """The map layers a user reads and the exports hold: the threat map ``P`` (Bayes), or
+    the necessity ``1 - Pi0`` and the possibility ``Pi1`` of presence (possibilistic)."""
+    if "P" in maps:
+        return {"P": maps["P"]}
+    return {"necessity": 1.0 - maps["Pi0"], "possibility": maps["Pi1"]}
+
+
 @dataclass
 class MissionResult:
     """What one mission produced.

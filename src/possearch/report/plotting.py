@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from possearch.config.scenario import Scenario
 from possearch.files import atomic_target
+from possearch.records import presence_layers
 from possearch.stats import mean_band
 from possearch.world.grid import Grid
 from possearch.world.sensor import range_grid
@@ -212,12 +213,12 @@ def plot_map(ax: Any, grid: Grid, values: NDArray[np.float64], title: str) -> An
 
 def presence_maps(belief_maps: dict[str, NDArray[np.float64]]) -> dict[str, NDArray]:
     """The maps a user reads: threat map, or necessity and possibility of presence."""
-    if "P" in belief_maps:
-        return {"threat map P": belief_maps["P"]}
-    return {
-        "necessity of presence 1 - Pi0": 1.0 - belief_maps["Pi0"],
-        "possibility of presence Pi1": belief_maps["Pi1"],
+    titles = {
+        "P": "threat map P",
+        "necessity": "necessity of presence 1 - Pi0",
+        "possibility": "possibility of presence Pi1",
     }
+    return {titles[k]: v for k, v in presence_layers(belief_maps).items()}
 
 
 def mission_figures(result: Any, scenario: Scenario, out: Path) -> list[str]:

@@ -1,0 +1,285 @@
+"""The mission viewer: one self-contained HTML file per run (``possearch view DIR``).
+
+``possearch run`` records, after every step, the map layers a user reads (``P``, or the
+necessity and possibility of presence) quantised to 256 levels, and the estimate flags of
+every cell, into ``history.npz``, beside the area's mask and polygon. :func:`write_viewer`
+packs that, the trajectories (``steps.csv`` via the history), the true targets and the
+OSPA of each step into ``mission.html``: the data travel inside the page (zlib-compressed,
+base64; the browser inflates them with its own ``DecompressionStream``), the script is
+inline, nothing is fetched from any host, so the file works offline from ``file://``.
+
+The page holds no science: it draws what the run recorded. Its state is exposed for tests
+and scripts as ``window.possearchViewer`` (``ready``, ``step``, ``drawnStep``, ``layer``,
+``setStep(k)``, ``setLayer(name)``).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import zlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from possearch.errors import ExperimentError
+from possearch.files import atomic_write_text
+from possearch.records import presence_layers
+
+LEVELS = 255  # a layer value v is stored as round(255 v)
+
+
+class MissionHistory:
+    """The layers and estimates of every step of one mission, as the viewer draws them."""
+
+    def __init__(self) -> None:
+        self.names: list[str] = []
+        self.layers: list[NDArray[np.uint8]] = []
+        self.estimates: list[NDArray[np.uint8]] = []
+
+    def add(self, belief: Any) -> None:
+        layers = presence_layers(belief.maps())
+        self.names = list(layers)
+        q = [np.clip(np.rint(v * LEVELS), 0, LEVELS).astype(np.uint8) for v in layers.values()]
+        self.layers.append(np.stack(q))
+        self.estimates.append(np.packbits(belief.estimate_mask))
+
+    def save(self, path: Path, res: Any, sc: Any) -> None:
+        g = sc.grid
+        k = np.asarray(res.columns["k"])
+        poses = np.zeros((res.n_steps + 1, res.n_drones, 2))
+        poses[0] = res.starts[:, :2]
+        drone = np.asarray(res.columns["drone"])
+        poses[k, drone, 0] = res.columns["x_m"]
+        poses[k, drone, 1] = res.columns["y_m"]
+        first = drone == 0
+        rings: list[list[list[float]]] = []
+        epsg = 0
+        if sc.geo is not None:
+            epsg = sc.geo.epsg
+            for part in getattr(sc.geo.polygon, "geoms", [sc.geo.polygon]):
+                for ring in (part.exterior, *part.interiors):
+                    rings.append(np.round(np.asarray(ring.coords), 1).tolist())
+        with open(path, "wb") as fh:
+            np.savez_compressed(
+                fh,
+                layers=np.stack(self.layers) if self.layers else np.zeros((0, 1, g.n_cells), "u1"),
+                estimates=np.stack(self.estimates) if self.estimates else np.zeros((0, 1), "u1"),
+                names=np.array(self.names or ["P"]),
+                mask=g.active.reshape(g.ny, g.nx),
+                shape=np.array([g.nx, g.ny]),
+                cell_m=np.array(g.cell_m),
+                poses=poses,
+                targets=np.asarray(res.targets, dtype=np.float64).reshape(-1, 2),
+                ospa_m=np.asarray(res.columns["ospa_m"])[first],
+                n_estimates=np.asarray(res.columns["n_estimates"])[first],
+                rings=np.array(json.dumps(rings)),
+                epsg=np.array(epsg),
+                title=np.array(f"{sc.name}: {res.method}"),
+            )
+
+
+def _pack(a: NDArray) -> str:
+    return base64.b64encode(zlib.compress(np.ascontiguousarray(a).tobytes(), 6)).decode("ascii")
+
+
+def payload(run_dir: Path) -> dict[str, Any]:
+    """What the page needs, from a run directory's ``history.npz``."""
+    path = run_dir / "history.npz"
+    if not path.is_file():
+        raise ExperimentError(
+            f"{run_dir}: holds no history.npz (a directory written by 'possearch run')"
+        )
+    try:
+        h = np.load(path, allow_pickle=False)
+        nx, ny = (int(v) for v in h["shape"])
+        layers = h["layers"]
+        steps = int(layers.shape[0])
+        data = {
+            "title": str(h["title"]),
+            "nx": nx,
+            "ny": ny,
+            "cell": float(h["cell_m"]),
+            "names": [str(n) for n in h["names"]],
+            "steps": steps,
+            "mask": _pack(np.packbits(h["mask"].reshape(-1))),
+            "layers": _pack(layers),
+            "estimates": _pack(h["estimates"]),
+            "estimateBytes": int(h["estimates"].shape[1]) if steps else 0,
+            "poses": np.round(h["poses"], 1).tolist(),
+            "targets": np.round(h["targets"], 1).tolist(),
+            "ospa": np.round(h["ospa_m"], 1).tolist(),
+            "nEstimates": h["n_estimates"].astype(int).tolist(),
+            "rings": json.loads(str(h["rings"])),
+            "epsg": int(h["epsg"]),
+        }
+    except (OSError, KeyError, ValueError) as exc:
+        raise ExperimentError(f"{path}: not a possearch history ({exc})") from None
+    if steps == 0:
+        raise ExperimentError(f"{path}: the mission has no step to show")
+    return data
+
+
+def write_viewer(run_dir: Path, out: Path | None = None) -> Path:
+    """Write ``mission.html`` (default inside ``run_dir``) and return its path."""
+    data = payload(run_dir)
+    target = out or run_dir / "mission.html"
+    page = PAGE.replace("__TITLE__", _escape(data["title"])).replace(
+        "__DATA__", json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+    )
+    atomic_write_text(target, page)
+    return target
+
+
+def _escape(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+PAGE = """<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>possearch: __TITLE__</title>
+<style>
+ body { font: 14px system-ui, sans-serif; margin: 16px; color: #222; }
+ #bar { display: flex; gap: 12px; align-items: center; flex-wrap: wrap; margin: 8px 0; }
+ #step { width: 360px; }
+ canvas { border: 1px solid #999; image-rendering: pixelated; }
+ #legend { display: flex; align-items: center; gap: 6px; }
+ #ramp { width: 160px; height: 12px; border: 1px solid #999; }
+ .key span { display: inline-block; width: 10px; height: 10px; margin: 0 4px 0 10px; }
+</style>
+</head>
+<body>
+<h2>__TITLE__</h2>
+<div id="bar">
+ <button id="play" type="button">play</button>
+ <input id="step" type="range" min="1" max="1" value="1" aria-label="step">
+ <span id="status">loading...</span>
+ <label>layer <select id="layer"></select></label>
+ <span id="legend">0 <canvas id="ramp" width="160" height="12"></canvas> 1</span>
+</div>
+<canvas id="map" width="10" height="10"></canvas>
+<div class="key"><span style="background:#fff;border:1px solid #000"></span>drone path
+ <span style="background:#e8175d"></span>estimates at this step
+ <span style="background:#fff;border:2px solid #111"></span>true targets (crosses)
+ <span style="background:#bbb"></span>not searched (outside the area)</div>
+<p id="note"></p>
+<script>
+"use strict";
+const D = __DATA__;
+const VIRIDIS = [[68,1,84],[72,40,120],[62,74,137],[49,104,142],[38,130,142],[31,158,137],
+  [53,183,121],[109,205,89],[180,222,44],[253,231,37]];
+function colour(v) {
+  const t = v / 255 * (VIRIDIS.length - 1), i = Math.min(Math.floor(t), VIRIDIS.length - 2);
+  const f = t - i, a = VIRIDIS[i], b = VIRIDIS[i + 1];
+  return [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])];
+}
+async function inflate(text) {
+  const bytes = Uint8Array.from(atob(text), c => c.charCodeAt(0));
+  const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("deflate"));
+  return new Uint8Array(await new Response(stream).arrayBuffer());
+}
+function bit(packed, offset, i) { return (packed[offset + (i >> 3)] >> (7 - (i & 7))) & 1; }
+const V = window.possearchViewer = { ready: false, step: 1, drawnStep: 0, layer: D.names[0] };
+const map = document.getElementById("map"), ctx = map.getContext("2d");
+const slider = document.getElementById("step"), status = document.getElementById("status");
+const select = document.getElementById("layer");
+const n = D.nx * D.ny, scale = Math.max(1, Math.floor(760 / Math.max(D.nx, D.ny)));
+map.width = D.nx * scale; map.height = D.ny * scale;
+const cells = document.createElement("canvas"); cells.width = D.nx; cells.height = D.ny;
+const cctx = cells.getContext("2d"), image = cctx.createImageData(D.nx, D.ny);
+let mask, layers, estimates, timer = null;
+const px = x => x / D.cell * scale, py = y => (D.ny - y / D.cell) * scale;
+function draw() {
+  const k = V.step, li = D.names.indexOf(V.layer), base = ((k - 1) * D.names.length + li) * n;
+  for (let j = 0; j < D.ny; j++) {
+    for (let i = 0; i < D.nx; i++) {
+      const c = j * D.nx + i, o = ((D.ny - 1 - j) * D.nx + i) * 4;
+      const rgb = bit(mask, 0, c) ? colour(layers[base + c]) : [187, 187, 187];
+      image.data[o] = rgb[0]; image.data[o + 1] = rgb[1]; image.data[o + 2] = rgb[2];
+      image.data[o + 3] = 255;
+    }
+  }
+  cctx.putImageData(image, 0, 0);
+  ctx.imageSmoothingEnabled = false;
+  ctx.drawImage(cells, 0, 0, map.width, map.height);
+  ctx.lineWidth = 1.5; ctx.strokeStyle = "#333";
+  for (const ring of D.rings) {
+    ctx.beginPath();
+    ring.forEach((p, i) => i ? ctx.lineTo(px(p[0]), py(p[1])) : ctx.moveTo(px(p[0]), py(p[1])));
+    ctx.stroke();
+  }
+  const eo = (k - 1) * D.estimateBytes, half = Math.max(2, scale / 2);
+  ctx.strokeStyle = "#e8175d"; ctx.lineWidth = 1.5;
+  for (let c = 0; c < n; c++) {
+    if (bit(estimates, eo, c)) {
+      const x = (c % D.nx + 0.5) * D.cell, y = (Math.floor(c / D.nx) + 0.5) * D.cell;
+      ctx.strokeRect(px(x) - half, py(y) - half, 2 * half, 2 * half);
+    }
+  }
+  for (const [colourOf, width] of [["#111", 4], ["#fff", 1.8]]) {  // white cross, dark halo
+    ctx.strokeStyle = colourOf; ctx.lineWidth = width;
+    for (const t of D.targets) {
+      const x = px(t[0]), y = py(t[1]);
+      ctx.beginPath(); ctx.moveTo(x - 4, y - 4); ctx.lineTo(x + 4, y + 4);
+      ctx.moveTo(x - 4, y + 4); ctx.lineTo(x + 4, y - 4); ctx.stroke();
+    }
+  }
+  const drones = D.poses[0].length;
+  for (let d = 0; d < drones; d++) {
+    ctx.strokeStyle = "#fff"; ctx.lineWidth = 1.5; ctx.beginPath();
+    for (let s = 0; s <= k; s++) {
+      const p = D.poses[s][d];
+      s ? ctx.lineTo(px(p[0]), py(p[1])) : ctx.moveTo(px(p[0]), py(p[1]));
+    }
+    ctx.stroke();
+    const p = D.poses[k][d];
+    ctx.fillStyle = "#ff8c00"; ctx.beginPath();
+    ctx.arc(px(p[0]), py(p[1]), 5, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
+  }
+  const km = (D.ospa[k - 1] / 1000).toFixed(2);
+  status.textContent = `step ${k} / ${D.steps} \u00b7 OSPA ${km} km` +
+    ` \u00b7 ${D.nEstimates[k - 1]} estimates`;
+  slider.value = String(k);
+  map.dataset.step = String(k);
+  V.drawnStep = k;
+}
+V.setStep = k => { V.step = Math.min(D.steps, Math.max(1, Math.round(k))); draw(); };
+V.setLayer = name => {
+  if (D.names.includes(name)) { V.layer = name; select.value = name; draw(); }
+};
+slider.addEventListener("input", () => V.setStep(Number(slider.value)));
+select.addEventListener("change", () => V.setLayer(select.value));
+document.getElementById("play").addEventListener("click", ev => {
+  if (timer) { clearInterval(timer); timer = null; ev.target.textContent = "play"; return; }
+  if (V.step >= D.steps) V.setStep(1);
+  ev.target.textContent = "pause";
+  timer = setInterval(() => {
+    if (V.step >= D.steps) { clearInterval(timer); timer = null; ev.target.textContent = "play"; }
+    else V.setStep(V.step + 1);
+  }, 80);
+});
+(async () => {
+  [mask, layers, estimates] = await Promise.all([inflate(D.mask), inflate(D.layers),
+                                                 inflate(D.estimates)]);
+  for (const name of D.names) {
+    const o = document.createElement("option"); o.value = o.textContent = name; select.append(o);
+  }
+  const ramp = document.getElementById("ramp").getContext("2d");
+  for (let x = 0; x < 160; x++) {
+    const c = colour(x / 159 * 255); ramp.fillStyle = `rgb(${c[0]},${c[1]},${c[2]})`;
+    ramp.fillRect(x, 0, 1, 12);
+  }
+  slider.max = String(D.steps);
+  document.getElementById("note").textContent = `${D.nx} x ${D.ny} cells of ${D.cell} m` +
+    (D.epsg ? `, EPSG:${D.epsg}` : "") + `; layer values in 256 levels.`;
+  V.setStep(D.steps);
+  V.ready = true;
+})();
+</script>
+</body>
+</html>
+"""
