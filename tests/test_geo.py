@@ -269,3 +269,68 @@ def _flatten(c):
         return
     for x in c:
         yield from _flatten(x)
+
+
+def test_an_experiment_on_a_polygon_exports_the_mean_final_maps(tmp_path):
+    """maps_<method>.tif holds each layer's mean over the runs' final maps: checked against
+    the missions flown again in-process; the report recreates it."""
+    from possearch.experiment.runner import run_experiment
+
+    d = geo_dict(tmp_path)
+    sc = from_dict(d)
+    out = tmp_path / "exp"
+    from possearch.report.tables import write_outputs
+
+    run_experiment(sc, out, ["bayes-true", "possibilistic"], runs=3, steps=6, seed=2, workers=1)
+    assert "maps_possibilistic.tif" in write_outputs(out, figures=False)
+    g = sc.grid
+    for m, key in (("bayes-true", "P"), ("possibilistic", "possibility")):
+        finals = [fly(sc, m, 2, r, 6, stop_epsilon=0.0).belief.maps() for r in range(3)]
+        if key == "P":
+            want = np.mean([f["P"] for f in finals], axis=0)
+        else:
+            want = np.mean([f["Pi1"] for f in finals], axis=0)
+        with rasterio.open(out / f"maps_{m}.tif") as src:
+            band = src.read(src.descriptions.index(key) + 1).astype(np.float64)[::-1].reshape(-1)
+            assert src.crs.to_epsg() == UTM32
+        np.testing.assert_allclose(band[g.active], want[g.active], rtol=1e-6, atol=1e-7)
+        assert np.isnan(band[~g.active]).all()
+    first = (out / "maps_bayes-true.tif").read_bytes()
+    (out / "maps_bayes-true.tif").unlink()
+    r = cli("report", str(out), "--no-figures")
+    assert r.returncode == 0, r.stderr
+    assert (out / "maps_bayes-true.tif").read_bytes() == first
+
+
+def test_the_lake_example_loads_and_is_made_by_its_script(tmp_path):
+    """examples/lake: the script makes the committed files byte for byte; the config gives
+    a polygon with an island left out, a prior interval reprojected from EPSG:4326 rasters,
+    and a start on the west shore."""
+    import shutil
+    import subprocess
+    import sys
+
+    from tests.helpers import ROOT
+
+    src = ROOT / "examples" / "lake"
+    copy = tmp_path / "lake"
+    shutil.copytree(src, copy)
+    for name in ("area.geojson", "prior_lo.tif", "prior_hi.tif"):
+        (copy / name).unlink()
+    subprocess.run([sys.executable, str(copy / "make_example.py")], check=True,
+                   capture_output=True)  # fmt: skip
+    for name in ("area.geojson", "prior_lo.tif", "prior_hi.tif"):
+        assert (copy / name).read_bytes() == (src / name).read_bytes(), name
+    from possearch import load_config
+
+    sc = load_config(path=src / "config.toml")
+    g = sc.grid
+    assert sc.geo.epsg == 32632 and g.cell_m == 500.0
+    assert 2500 < g.n_active < g.n_cells
+    lo, hi = sc.prior_interval
+    a = g.active
+    assert np.all((0.0 <= lo[a]) & (lo[a] <= hi[a]) & (hi[a] <= 1.0)) and hi[a].max() > 0.2
+    x, y = sc.start_xy
+    assert g.active[int(y // 500) * g.nx + int(x // 500)]
+    hole = sc.geo.polygon.interiors if hasattr(sc.geo.polygon, "interiors") else []
+    assert len(list(hole)) == 1

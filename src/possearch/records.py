@@ -10,6 +10,7 @@ repeat in each drone's row of that step, so any one drone's rows carry the fleet
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -137,6 +138,8 @@ class RunRecord:
     targets: list[list[float]]
     columns: dict[str, list]
     point: int = 0  # the sweep point (0 in an experiment)
+    #: geographic areas: the final map layers, float32 ``(layers, n_cells)``, zlib-compressed
+    maps: bytes | None = None
 
     @property
     def n_rows(self) -> int:
@@ -170,8 +173,19 @@ class TaskFailure:
     point: int = 0
 
 
-def record_from_result(res: MissionResult, run: int, seed: int, point: int = 0) -> RunRecord:
-    """The storable form of a mission result."""
+def pack_layers(layers: dict[str, NDArray[np.float64]]) -> bytes:
+    """Final map layers as stored with a run: float32 rows in layer order, zlib."""
+    return zlib.compress(np.stack(list(layers.values())).astype("<f4").tobytes(), 6)
+
+
+def unpack_layers(blob: bytes, n_cells: int) -> NDArray[np.float32]:
+    return np.frombuffer(zlib.decompress(blob), dtype="<f4").reshape(-1, n_cells)
+
+
+def record_from_result(
+    res: MissionResult, run: int, seed: int, point: int = 0, maps: bool = False
+) -> RunRecord:
+    """The storable form of a mission result (``maps``: with its final layers)."""
     return RunRecord(
         method=res.method,
         run=run,
@@ -180,4 +194,5 @@ def record_from_result(res: MissionResult, run: int, seed: int, point: int = 0) 
         targets=res.targets.tolist(),
         columns={c: res.columns[c].tolist() for c in STEP_COLUMNS},
         point=point,
+        maps=pack_layers(presence_layers(res.belief.maps())) if maps else None,
     )

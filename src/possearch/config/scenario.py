@@ -935,14 +935,36 @@ def from_dict(
     _check_depth(data, "config", 0)
     data = dict(data)
     base = data.pop("preset", None)
+    own = merge(data, overrides) if overrides else data
     if base is not None:
         if not isinstance(base, str):
             raise ConfigError("preset", "wrong type", base, "a preset name")
-        data = merge(preset_dict(base), data)
+        data = _geographic_replaces(merge(preset_dict(base), data), own)
     if overrides:
         data = merge(data, overrides)
     data = _resolve_files(data, Path(base_dir) if base_dir is not None else Path.cwd())
     return _build(Scenario, data, "").validate()
+
+
+#: keys a geographic config sets, and the preset keys they replace (not merge with)
+_REPLACES = {
+    ("area", "polygon_file"): ("width_m", "height_m", "mask_file"),
+    ("drone", "start_lon"): ("start_x_m", "start_y_m"),
+}
+
+
+def _geographic_replaces(merged: dict[str, Any], own: dict[str, Any]) -> dict[str, Any]:
+    """A polygon (or a lon/lat start) on top of a preset drops the preset's rectangle (or
+    metre start) unless the config itself also gives those keys (which is then refused)."""
+    for (section, key), dropped in _REPLACES.items():
+        mine = own.get(section)
+        if isinstance(mine, dict) and key in mine and isinstance(merged.get(section), dict):
+            table = dict(merged[section])
+            for k in dropped:
+                if k not in mine:
+                    table.pop(k, None)
+            merged = {**merged, section: table}
+    return merged
 
 
 def load_preset(name: str) -> Scenario:

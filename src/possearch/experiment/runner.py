@@ -37,8 +37,10 @@ Points = tuple[Scenario, ...]
 
 def run_task(points: Points, task: Task) -> RunRecord:
     """The unit of work an executor runs: one (point, method, run), stopping rule off."""
-    res = fly(points[task.point], task.method, task.seed, task.run, task.steps, stop_epsilon=0.0)
-    return record_from_result(res, task.run, task.seed, task.point)
+    sc = points[task.point]
+    res = fly(sc, task.method, task.seed, task.run, task.steps, stop_epsilon=0.0)
+    # a geographic area keeps each run's final maps: the report exports their means
+    return record_from_result(res, task.run, task.seed, task.point, maps=sc.geo is not None)
 
 
 def safe_task(points: Points, task: Task) -> RunRecord | TaskFailure:

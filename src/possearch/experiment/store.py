@@ -39,6 +39,11 @@ from possearch.records import INT_COLUMNS, STEP_COLUMNS, RunRecord
 
 DB_NAME = "runs.sqlite"
 SCHEMA_VERSION = "3"
+#: geographic areas add this table to a schema 3 database (final map layers of each run)
+MAPS_TABLE = (
+    "CREATE TABLE IF NOT EXISTS maps (point INTEGER NOT NULL, method TEXT NOT NULL, "
+    "run INTEGER NOT NULL, layers BLOB NOT NULL, PRIMARY KEY (point, method, run))"
+)
 #: earlier layouts, named in the refusal
 LAYOUTS = {
     "1": ("possearch 0.1", "one drone, no drone column"),
@@ -283,6 +288,26 @@ class Store:
                 f"INSERT INTO steps VALUES ({marks})",
                 [(rec.point, rec.method, rec.run, *row) for row in rows],
             )
+            if rec.maps is not None:
+                self.conn.execute(MAPS_TABLE)
+                self.conn.execute(
+                    "INSERT INTO maps VALUES (?, ?, ?, ?)",
+                    (rec.point, rec.method, rec.run, sqlite3.Binary(rec.maps)),
+                )
+
+    def final_maps(self, point: int, method: str, runs: list[int]) -> list[bytes]:
+        """The stored final maps of ``runs`` (geographic areas; empty if none stored)."""
+        have = self.conn.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table' AND name = 'maps'"
+        ).fetchone()
+        if have is None or not runs:
+            return []
+        rows = self.conn.execute(
+            "SELECT run, layers FROM maps WHERE point = ? AND method = ? ORDER BY run",
+            (point, method),
+        ).fetchall()
+        want = set(runs)
+        return [bytes(blob) for run, blob in rows if run in want]
 
     # -- reading -----------------------------------------------------------------------
     def meta(self) -> dict[str, str]:
@@ -478,7 +503,9 @@ def repair(path: Path) -> tuple[int, int]:
                 bad.add((p, m, r))
                 continue
             columns = {c: [row[i] for row in steps] for i, c in enumerate(STEP_COLUMNS)}
-            rec = RunRecord(m, r, seed, json.loads(starts), json.loads(targets), columns, p)
+            maps = store.final_maps(p, m, [r])
+            rec = RunRecord(m, r, seed, json.loads(starts), json.loads(targets), columns, p,
+                            maps[0] if maps else None)  # fmt: skip
             rebuilt.commit_run(rec)
             kept += 1
     except sqlite3.Error as exc:

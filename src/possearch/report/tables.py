@@ -25,7 +25,7 @@ from possearch.errors import ExperimentError
 from possearch.experiment.store import DB_NAME, IDENTITY_KEYS, Store
 from possearch.files import atomic_target, atomic_write_text, own_directory
 from possearch.methods import tau_for
-from possearch.records import STEP_COLUMNS
+from possearch.records import STEP_COLUMNS, presence_layers, unpack_layers
 from possearch.report import plotting
 from possearch.stats import mean_band, on_time_grid
 
@@ -419,6 +419,7 @@ def _write_outputs(out: Path, figures: bool, time_axis: bool) -> list[str]:
                 drawing.join()
             raise
         written = ["mean_ospa.csv", "diff_ospa.csv", "steps.csv", "report.md"]
+        written += write_mean_maps(data, out)
         if drawing is not None:
             _wait(drawing)
             written += figure_names
@@ -427,6 +428,30 @@ def _write_outputs(out: Path, figures: bool, time_axis: bool) -> list[str]:
         return written
     finally:
         data.store.close()
+
+
+def write_mean_maps(data: ExperimentData, out: Path, point: int = 0) -> list[str]:
+    """Geographic areas: ``maps_<method>.tif``, each layer's mean over the paired runs'
+    final maps (SPEC §10.9); nothing for a rectangle."""
+    sc = data.scenario
+    if sc.geo is None or not data.runs:
+        return []
+    from possearch.geo.export import write_maps_tif
+    from possearch.methods import make_belief
+
+    g = sc.grid
+    written = []
+    for m in data.methods:
+        blobs = data.store.final_maps(point, m, data.runs)
+        if len(blobs) != len(data.runs):
+            continue  # runs stored before the maps were kept
+        stack = np.stack([unpack_layers(b, g.n_cells) for b in blobs]).astype(np.float64)
+        mean = list(stack.mean(axis=0))
+        names = presence_layers(make_belief(sc, m).maps())
+        name = f"maps_{m.replace(':', '_')}.tif"
+        write_maps_tif(out / name, sc.geo, dict(zip(names, mean, strict=True)), g.active)
+        written.append(name)
+    return written
 
 
 def _draw_beside(data: ExperimentData, out: Path, time_axis: bool) -> Any:
