@@ -111,7 +111,7 @@ def test_the_viewer_in_headless_chromium(tmp_path):
     with sync.sync_playwright() as p:
         browser, page, seen = _open(p, url)
         state = page.evaluate("({...window.possearchViewer})")
-        assert state["drawnStep"] == 15 and state["layer"] == "necessity"
+        assert state["drawnStep"] == 15 and state["layer"] == "necessity" and state["frame"] == 14
         before = page.evaluate("document.getElementById('map').toDataURL()")
         page.focus("#step")
         page.keyboard.press("Home")  # the slider, moved as a person moves it
@@ -141,3 +141,27 @@ def test_the_viewer_in_headless_chromium(tmp_path):
 
     image = matplotlib.image.imread(str(shot))
     assert image.shape[0] > 500 and float(np.std(image[..., :3])) > 0.05
+
+
+def test_a_large_mission_keeps_every_sth_step_and_the_last(tmp_path):
+    """Past the byte budget the history keeps steps 1, 1 + s, 1 + 2s, ... and the last one,
+    each frame exactly the layers of its step."""
+    from possearch.report.viewer import MissionHistory
+
+    sc = from_dict(small_dict())
+    n = sc.grid.n_cells
+    history = MissionHistory(n, 10, budget=2 * n * 3)  # three steps' worth: stride 4
+    seen = {}
+
+    def on_step(k, belief, poses):
+        history.add(belief, k)
+        seen[k] = (1.0 - belief.maps()["Pi0"]).copy()
+
+    res = fly(sc, "possibilistic", 0, 0, 10, stop_epsilon=0.0, on_step=on_step)
+    history.save(tmp_path / "history.npz", res, sc)
+    data = payload(tmp_path)
+    assert history.stride == 4 and data["ks"] == [1, 5, 9, 10]
+    assert data["frames"] == 4 and data["steps"] == 10
+    layers = _inflate(data["layers"]).reshape(4, 2, n)
+    for f, k in enumerate(data["ks"]):
+        np.testing.assert_allclose(layers[f, 0] / LEVELS, seen[k], atol=0.5 / LEVELS)

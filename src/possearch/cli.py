@@ -354,11 +354,12 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
     poses: list[np.ndarray] = []
 
     band: list[np.ndarray] = []  # possibilistic-shared: the possibility of each band position
-    history = MissionHistory()  # what `possearch view` draws
+    steps = a.steps if a.steps is not None else sc.search.max_steps
+    history = MissionHistory(sc.grid.n_cells, steps)  # what `possearch view` draws
 
     def on_step(k, belief, now):
         raise_pending()
-        history.add(belief)
+        history.add(belief, k)
         if hasattr(belief, "band_possibility"):
             band.append(belief.band_possibility())
         if a.animate:

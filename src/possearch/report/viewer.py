@@ -29,24 +29,45 @@ from possearch.files import atomic_write_text
 from possearch.records import presence_layers
 
 LEVELS = 255  # a layer value v is stored as round(255 v)
+#: the most bytes of layers a history keeps; a longer or larger mission keeps every s-th step
+BUDGET = 64 * 2**20
 
 
 class MissionHistory:
-    """The layers and estimates of every step of one mission, as the viewer draws them."""
+    """The layers and estimates of one mission's steps, as the viewer draws them.
 
-    def __init__(self) -> None:
+    Every step while the layers of ``steps`` steps fit in ``budget`` bytes; otherwise every
+    s-th step (the smallest s that fits) and always the last one.
+    """
+
+    def __init__(self, n_cells: int = 0, steps: int = 0, budget: int = BUDGET) -> None:
+        per_step = 2 * max(1, n_cells)  # at most two layers
+        self.stride = max(1, -(-per_step * max(1, steps) // budget))
         self.names: list[str] = []
         self.layers: list[NDArray[np.uint8]] = []
         self.estimates: list[NDArray[np.uint8]] = []
+        self.ks: list[int] = []
+        self._last: tuple[int, Any] | None = None
 
-    def add(self, belief: Any) -> None:
+    def add(self, belief: Any, k: int | None = None) -> None:
+        k = len(self.ks) + 1 if k is None else int(k)
+        if (k - 1) % self.stride:
+            self._last = (k, belief.copy())  # kept in case it is the final step
+            return
+        self._take(k, belief)
+
+    def _take(self, k: int, belief: Any) -> None:
         layers = presence_layers(belief.maps())
         self.names = list(layers)
         q = [np.clip(np.rint(v * LEVELS), 0, LEVELS).astype(np.uint8) for v in layers.values()]
         self.layers.append(np.stack(q))
         self.estimates.append(np.packbits(belief.estimate_mask))
+        self.ks.append(k)
+        self._last = None
 
     def save(self, path: Path, res: Any, sc: Any) -> None:
+        if self._last is not None and (not self.ks or self._last[0] > self.ks[-1]):
+            self._take(*self._last)
         g = sc.grid
         k = np.asarray(res.columns["k"])
         poses = np.zeros((res.n_steps + 1, res.n_drones, 2))
@@ -68,6 +89,7 @@ class MissionHistory:
                 layers=np.stack(self.layers) if self.layers else np.zeros((0, 1, g.n_cells), "u1"),
                 estimates=np.stack(self.estimates) if self.estimates else np.zeros((0, 1), "u1"),
                 names=np.array(self.names or ["P"]),
+                ks=np.array(self.ks, dtype=np.int64),
                 mask=g.active.reshape(g.ny, g.nx),
                 shape=np.array([g.nx, g.ny]),
                 cell_m=np.array(g.cell_m),
@@ -103,7 +125,9 @@ def payload(run_dir: Path) -> dict[str, Any]:
             "ny": ny,
             "cell": float(h["cell_m"]),
             "names": [str(n) for n in h["names"]],
-            "steps": steps,
+            "steps": int(h["poses"].shape[0]) - 1,
+            "frames": steps,
+            "ks": h["ks"].astype(int).tolist(),
             "mask": _pack(np.packbits(h["mask"].reshape(-1))),
             "layers": _pack(layers),
             "estimates": _pack(h["estimates"]),
@@ -156,7 +180,7 @@ PAGE = """<!DOCTYPE html>
 <h2>__TITLE__</h2>
 <div id="bar">
  <button id="play" type="button">play</button>
- <input id="step" type="range" min="1" max="1" value="1" aria-label="step">
+ <input id="step" type="range" min="0" max="0" value="0" aria-label="step">
  <span id="status">loading...</span>
  <label>layer <select id="layer"></select></label>
  <span id="legend">0 <canvas id="ramp" width="160" height="12"></canvas> 1</span>
@@ -183,7 +207,8 @@ async function inflate(text) {
   return new Uint8Array(await new Response(stream).arrayBuffer());
 }
 function bit(packed, offset, i) { return (packed[offset + (i >> 3)] >> (7 - (i & 7))) & 1; }
-const V = window.possearchViewer = { ready: false, step: 1, drawnStep: 0, layer: D.names[0] };
+const V = window.possearchViewer = { ready: false, step: 1, drawnStep: 0, layer: D.names[0],
+                                     frame: 0 };
 const map = document.getElementById("map"), ctx = map.getContext("2d");
 const slider = document.getElementById("step"), status = document.getElementById("status");
 const select = document.getElementById("layer");
@@ -194,7 +219,8 @@ const cctx = cells.getContext("2d"), image = cctx.createImageData(D.nx, D.ny);
 let mask, layers, estimates, timer = null;
 const px = x => x / D.cell * scale, py = y => (D.ny - y / D.cell) * scale;
 function draw() {
-  const k = V.step, li = D.names.indexOf(V.layer), base = ((k - 1) * D.names.length + li) * n;
+  const f = V.frame, k = D.ks[f], li = D.names.indexOf(V.layer);
+  const base = (f * D.names.length + li) * n;
   for (let j = 0; j < D.ny; j++) {
     for (let i = 0; i < D.nx; i++) {
       const c = j * D.nx + i, o = ((D.ny - 1 - j) * D.nx + i) * 4;
@@ -212,7 +238,7 @@ function draw() {
     ring.forEach((p, i) => i ? ctx.lineTo(px(p[0]), py(p[1])) : ctx.moveTo(px(p[0]), py(p[1])));
     ctx.stroke();
   }
-  const eo = (k - 1) * D.estimateBytes, half = Math.max(2, scale / 2);
+  const eo = f * D.estimateBytes, half = Math.max(2, scale / 2);
   ctx.strokeStyle = "#e8175d"; ctx.lineWidth = 1.5;
   for (let c = 0; c < n; c++) {
     if (bit(estimates, eo, c)) {
@@ -243,23 +269,30 @@ function draw() {
   const km = (D.ospa[k - 1] / 1000).toFixed(2);
   status.textContent = `step ${k} / ${D.steps} \u00b7 OSPA ${km} km` +
     ` \u00b7 ${D.nEstimates[k - 1]} estimates`;
-  slider.value = String(k);
+  slider.value = String(f);
   map.dataset.step = String(k);
+  V.step = k;
   V.drawnStep = k;
 }
-V.setStep = k => { V.step = Math.min(D.steps, Math.max(1, Math.round(k))); draw(); };
+V.setFrame = f => { V.frame = Math.min(D.frames - 1, Math.max(0, Math.round(f))); draw(); };
+V.setStep = k => {  // the last recorded frame at or before step k
+  let f = 0;
+  while (f + 1 < D.frames && D.ks[f + 1] <= k) f++;
+  V.setFrame(f);
+};
 V.setLayer = name => {
   if (D.names.includes(name)) { V.layer = name; select.value = name; draw(); }
 };
-slider.addEventListener("input", () => V.setStep(Number(slider.value)));
+slider.addEventListener("input", () => V.setFrame(Number(slider.value)));
 select.addEventListener("change", () => V.setLayer(select.value));
 document.getElementById("play").addEventListener("click", ev => {
   if (timer) { clearInterval(timer); timer = null; ev.target.textContent = "play"; return; }
-  if (V.step >= D.steps) V.setStep(1);
+  if (V.frame >= D.frames - 1) V.setFrame(0);
   ev.target.textContent = "pause";
   timer = setInterval(() => {
-    if (V.step >= D.steps) { clearInterval(timer); timer = null; ev.target.textContent = "play"; }
-    else V.setStep(V.step + 1);
+    if (V.frame >= D.frames - 1) {
+      clearInterval(timer); timer = null; ev.target.textContent = "play";
+    } else V.setFrame(V.frame + 1);
   }, 80);
 });
 (async () => {
@@ -273,10 +306,12 @@ document.getElementById("play").addEventListener("click", ev => {
     const c = colour(x / 159 * 255); ramp.fillStyle = `rgb(${c[0]},${c[1]},${c[2]})`;
     ramp.fillRect(x, 0, 1, 12);
   }
-  slider.max = String(D.steps);
+  slider.min = "0";
+  slider.max = String(D.frames - 1);
   document.getElementById("note").textContent = `${D.nx} x ${D.ny} cells of ${D.cell} m` +
-    (D.epsg ? `, EPSG:${D.epsg}` : "") + `; layer values in 256 levels.`;
-  V.setStep(D.steps);
+    (D.epsg ? `, EPSG:${D.epsg}` : "") + `; layer values in 256 levels` +
+    (D.frames < D.steps ? `; maps of ${D.frames} of the ${D.steps} steps.` : ".");
+  V.setFrame(D.frames - 1);
   V.ready = true;
 })();
 </script>
