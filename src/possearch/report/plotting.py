@@ -28,6 +28,26 @@ COLOURS = {
     "bayes-lo": "tab:orange",
     "bayes-hi": "tab:green",
 }
+#: line styles of the planners, in order of appearance in a figure (greedy always solid)
+DASHES: tuple[Any, ...] = ("--", ":", "-.", (0, (5, 1)), (0, (1, 1)), (0, (3, 1, 1, 1, 1, 1)))
+
+
+def styles(names: list[str]) -> dict[str, tuple[str, Any]]:
+    """A colour per belief and a line style per planner, so that ``BELIEF:PLANNER`` curves
+    read as a grid: the belief's fixed colour (or the next free one), greedy solid."""
+    spare = [f"C{i}" for i in range(10) if f"C{i}" not in ("C0", "C1", "C2", "C3")]
+    colour: dict[str, str] = {}
+    dash: dict[str, Any] = {"greedy": "-"}
+    out = {}
+    for name in names:
+        belief, _, planner = name.partition(":")
+        planner = planner or "greedy"
+        if belief not in colour:
+            colour[belief] = COLOURS.get(belief) or spare[len(colour) % len(spare)]
+        if planner not in dash:
+            dash[planner] = DASHES[(len(dash) - 1) % len(DASHES)]
+        out[name] = (colour[belief], dash[planner])
+    return out
 
 
 def save(fig: Any, path: Path, dpi: int) -> None:
@@ -95,8 +115,10 @@ def plot_scenario(
             zorder=3,
         )
     )
+    look = styles(list(paths or {}))
     for name, p in (paths or {}).items():
-        (line,) = ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, lw=1.2, label=name, color=COLOURS.get(name))
+        c, ls = look[name]
+        (line,) = ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, lw=1.2, label=name, color=c, ls=ls)
         ax.plot(p[0, 0] / 1e3, p[0, 1] / 1e3, "o", color=line.get_color(), ms=4)
         drawn.append(line)
     ax.set_xlim(0, g.width_m / 1e3)
@@ -136,8 +158,10 @@ def plot_ospa(
 ) -> list[Any]:
     """Figure 3: mean OSPA versus k (or any x) with a 95 % band per curve (km)."""
     drawn = []
+    look = styles(list(bands))
     for name, (mean, lo, hi) in bands.items():
-        (line,) = ax.plot(k, mean / 1e3, lw=1.6, label=name, color=COLOURS.get(name))
+        c, ls = look[name]
+        (line,) = ax.plot(k, mean / 1e3, lw=1.6, label=name, color=c, ls=ls)
         drawn.append(line)
         drawn.append(ax.fill_between(k, lo / 1e3, hi / 1e3, alpha=0.2, color=line.get_color()))
     ax.axhline(cutoff_m / 1e3, color="grey", lw=0.8, ls=":")
@@ -403,9 +427,11 @@ def sweep_figures(
                 for i in range(len(x)):
                     lv = tuple(i if a == x_axis else fixed.get(a, 0) for a in range(len(axes)))
                     pts.append(index[lv])
+            look = styles(list(methods))
             for m in methods:
                 v = values[m][pts] / 1e3
-                (line,) = ax.plot(x, v[:, 0], "o-", ms=3, lw=1.3, label=m, color=COLOURS.get(m))
+                c, ls = look[m]
+                (line,) = ax.plot(x, v[:, 0], marker="o", ls=ls, ms=3, lw=1.3, label=m, color=c)
                 ax.fill_between(x, v[:, 1], v[:, 2], color=line.get_color(), alpha=0.18)
             if x_axis is not None:
                 ax.set_xticks(x, texts, fontsize=7)
