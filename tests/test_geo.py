@@ -295,6 +295,11 @@ def test_an_experiment_on_a_polygon_exports_the_mean_final_maps(tmp_path):
             assert src.crs.to_epsg() == UTM32
         np.testing.assert_allclose(band[g.active], want[g.active], rtol=1e-6, atol=1e-7)
         assert np.isnan(band[~g.active]).all()
+    steps = np.genfromtxt(out / "steps.csv", delimiter=",", names=True, dtype=None,
+                          encoding="utf-8")  # fmt: skip
+    lon, lat = sc.geo.to_lonlat(steps["x_m"], steps["y_m"])
+    np.testing.assert_allclose(steps["lon"], lon, atol=1e-9)
+    np.testing.assert_allclose(steps["lat"], lat, atol=1e-9)
     first = (out / "maps_bayes-true.tif").read_bytes()
     (out / "maps_bayes-true.tif").unlink()
     r = cli("report", str(out), "--no-figures")

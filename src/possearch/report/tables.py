@@ -164,10 +164,23 @@ def write_diff_ospa(data: ExperimentData, path: Path) -> None:
 def write_steps(data: ExperimentData, path: Path) -> None:
     # the csv module writes a float as str(), its shortest round-trip repr: the values read
     # back exactly (and it does so in C, 3x faster than joining in Python)
+    header = ["method", "run", *STEP_COLUMNS]
+    geo = data.scenario.geo
     with atomic_target(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
-        w.writerow(["method", "run", *STEP_COLUMNS])
-        w.writerows(data.store.steps())
+        if geo is None:
+            w.writerow(header)
+            w.writerows(data.store.steps())
+            return
+        # a geographic area: longitude and latitude beside the metres (SPEC §10.9)
+        at = header.index("y_m") + 1
+        w.writerow([*header[:at], "lon", "lat", *header[at:]])
+        rows = list(data.store.steps())
+        if rows:
+            xy = np.array([(r[at - 2], r[at - 1]) for r in rows], dtype=np.float64)
+            lon, lat = geo.to_lonlat(xy[:, 0], xy[:, 1])
+            w.writerows((*r[:at], float(a), float(b), *r[at:])
+                        for r, a, b in zip(rows, lon, lat, strict=True))  # fmt: skip
 
 
 def checkpoints(steps: int) -> list[int]:
