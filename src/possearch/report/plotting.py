@@ -117,8 +117,8 @@ def plot_scenario(
     )
     look = styles(list(paths or {}))
     for name, p in (paths or {}).items():
-        c, ls = look[name]
-        (line,) = ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, lw=1.2, label=name, color=c, ls=ls)
+        colour, dash = look[name]
+        (line,) = ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, lw=1.2, label=name, color=colour, ls=dash)
         ax.plot(p[0, 0] / 1e3, p[0, 1] / 1e3, "o", color=line.get_color(), ms=4)
         drawn.append(line)
     ax.set_xlim(0, g.width_m / 1e3)
