@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sqlite3
 import subprocess
 import sys
@@ -37,6 +38,14 @@ def write_small(path: Path, **over) -> Path:
     return path
 
 
+def as_foreground() -> None:
+    """``preexec_fn`` of a child the tests interrupt: Ctrl-C's default disposition, as in a
+    terminal's foreground job. A background job of a non-interactive shell (``cmd &``, as
+    when a test run is started that way) inherits SIGINT ignored, and Python then installs no
+    KeyboardInterrupt handler: the child would ignore the test's SIGINT."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_experiment(cfg: Path, out: Path, *args: str) -> subprocess.Popen:
     """``possearch experiment --config cfg --out out ARGS`` in the background, own session.
 
@@ -61,6 +70,7 @@ def start_experiment(cfg: Path, out: Path, *args: str) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        preexec_fn=as_foreground,
     )
 
 

@@ -21,7 +21,7 @@ from possearch.mission import fly, place_targets, run_mission
 from possearch.records import STEP_COLUMNS
 from possearch.seeding import streams
 from tests.conftest import small_dict
-from tests.helpers import ROOT, cli, committed, write_small
+from tests.helpers import ROOT, as_foreground, cli, committed, write_small
 
 STEPS = 12
 #: the upper band curve is cut by max_range_m (warned about; expected at high t here)
@@ -280,7 +280,7 @@ def _start_sweep(cfg, out, *args):
          "--steps", str(STEPS), "--out", str(out), "--quiet", "--no-figures", "--workers",
          "2", *args],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        start_new_session=True,
+        start_new_session=True, preexec_fn=as_foreground,
     )  # fmt: skip
 
 
