@@ -111,6 +111,9 @@ def test_a_geographic_scenario_flies_inside_its_polygon(tmp_path):
         ("width", "area.width_m", "given with area.polygon_file"),
         ("epsg", "area.epsg", "not a projected CRS in metres"),
         ("missing", "area.polygon_file", "file not found"),
+        ("unknown-epsg", "area.epsg", "unknown EPSG code"),
+        ("rectangle-start", "drone.start_lon", "needs a geographic area"),
+        ("rectangle-raster", "prior.raster", "needs a geographic area"),
     ],
 )
 def test_bad_areas_are_refused_in_one_line(tmp_path, change, key, match):
@@ -143,6 +146,13 @@ def test_bad_areas_are_refused_in_one_line(tmp_path, change, key, match):
         d["area"]["width_m"] = 10_000.0
     elif change == "epsg":
         d["area"]["epsg"] = 4326
+    elif change == "unknown-epsg":
+        d["area"]["epsg"] = 999_999
+    elif change.startswith("rectangle"):
+        d["area"] = {"width_m": 10_000.0, "height_m": 8_000.0, "cell_size_m": 1000.0}
+        if change == "rectangle-raster":
+            d["drone"] = {**small_dict()["drone"], "start_x_m": 5_000.0, "start_y_m": 100.0}
+            d["prior"] = {"raster": str(tmp_path / "any.tif")}
     with pytest.raises(ConfigError, match=match) as err:
         from_dict(d)
     text = str(err.value)
