@@ -1168,6 +1168,7 @@ def tree_search(form, ta, tb, tt, state, g, radius, alt, x0, y0, th0, ex, ey, et
     n_nodes = 1
     path = np.zeros(depth + 1, dtype=np.int64)
     gains = np.zeros(depth)
+    ok = np.empty(n_act, dtype=np.int64)  # the rollout's actions that stay inside
     w = tree_work(state, g, radius, depth)
     rs = np.array([np.uint64(seed)])
     scans = 0
@@ -1229,18 +1230,13 @@ def tree_search(form, ta, tb, tt, state, g, radius, alt, x0, y0, th0, ex, ey, et
                 xb = x + chord[b] * math.cos(th + half[b])
                 yb = y + chord[b] * math.sin(th + half[b])
                 if 0.0 <= xb <= width and 0.0 <= yb <= height:
+                    ok[n_ok] = b
                     n_ok += 1
             if n_ok == 0:
                 break
-            pick = min(int(next_uniform(rs) * n_ok), n_ok - 1)
-            for b in range(n_act):
-                xb = x + chord[b] * math.cos(th + half[b])
-                yb = y + chord[b] * math.sin(th + half[b])
-                if 0.0 <= xb <= width and 0.0 <= yb <= height:
-                    if pick == 0:
-                        x, y, th = xb, yb, th + 2.0 * half[b]
-                        break
-                    pick -= 1
+            b = ok[min(int(next_uniform(rs) * n_ok), n_ok - 1)]
+            x, y = x + chord[b] * math.cos(th + half[b]), y + chord[b] * math.sin(th + half[b])
+            th = th + 2.0 * half[b]
             w.size[lv] = gather(x, y, g, radius, alt, w.cells[lv], w.ranges[lv])
             gains[lv] = tree_scan(form, ta, tb, tt, state, w, lv, lv < depth - 1, rs)
             scans += 1

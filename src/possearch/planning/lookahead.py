@@ -263,16 +263,7 @@ def _prune_mode(b, discount: float) -> int:
 
 def _falls_with_range(b) -> bool:
     """The belief's cell-level detection probability is non-increasing on [altitude, range]
-    (on a grid of 2 001 ranges; the bound's condition)."""
-    key = id(b.form)
-    hit = _FALLS.get(key)
-    if hit is None or hit[0] is not b.form:
-        r = np.linspace(b.altitude_m, b.max_range_m, 2001)
-        d = np.asarray(b.params(r)[0], dtype=np.float64)
-        hit = (b.form, bool(np.all(np.diff(d) <= 1e-12)))
-        _FALLS.clear()
-        _FALLS[key] = hit
-    return hit[1]
-
-
-_FALLS: dict[int, tuple[object, bool]] = {}
+    (on a grid of 2 001 ranges; the bound's condition; about 1 % of a lookahead-2 decision)."""
+    r = np.linspace(b.altitude_m, b.max_range_m, 2001)
+    d = np.asarray(b.params(r)[0], dtype=np.float64)
+    return bool(np.all(np.diff(d) <= 1e-12))

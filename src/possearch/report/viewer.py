@@ -47,14 +47,13 @@ class MissionHistory:
         self.layers: list[NDArray[np.uint8]] = []
         self.estimates: list[NDArray[np.uint8]] = []
         self.ks: list[int] = []
-        self._last: tuple[int, Any] | None = None
+        self.last_k = 0  # the last step seen: saved from the final belief if skipped
 
     def add(self, belief: Any, k: int | None = None) -> None:
         k = len(self.ks) + 1 if k is None else int(k)
-        if (k - 1) % self.stride:
-            self._last = (k, belief.copy())  # kept in case it is the final step
-            return
-        self._take(k, belief)
+        self.last_k = k
+        if (k - 1) % self.stride == 0:
+            self._take(k, belief)
 
     def _take(self, k: int, belief: Any) -> None:
         layers = presence_layers(belief.maps())
@@ -63,11 +62,10 @@ class MissionHistory:
         self.layers.append(np.stack(q))
         self.estimates.append(np.packbits(belief.estimate_mask))
         self.ks.append(k)
-        self._last = None
 
     def save(self, path: Path, res: Any, sc: Any) -> None:
-        if self._last is not None and (not self.ks or self._last[0] > self.ks[-1]):
-            self._take(*self._last)
+        if self.last_k and (not self.ks or self.last_k > self.ks[-1]):
+            self._take(self.last_k, res.belief)  # the final step: the mission's own belief
         g = sc.grid
         k = np.asarray(res.columns["k"])
         poses = np.zeros((res.n_steps + 1, res.n_drones, 2))
