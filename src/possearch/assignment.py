@@ -145,6 +145,9 @@ class IncrementalOSPA:
         self.n = n
         cap = 64
         self.w = np.zeros((cap, n))
+        # the transpose kept C-contiguous beside it: a removal works from a column, and one
+        # array layout means one compiled specialisation of the kernels (first-run time)
+        self.wt = np.zeros((n, cap))
         self.u = np.zeros(cap)
         self.v = np.zeros(n)
         self.rmatch = np.full(cap, -1, dtype=np.int64)
@@ -158,6 +161,7 @@ class IncrementalOSPA:
     def _grow(self) -> None:
         cap = self.w.shape[0]
         self.w = np.vstack([self.w, np.zeros((cap, self.n))])
+        self.wt = np.ascontiguousarray(self.w.T)
         self.u = np.concatenate([self.u, np.zeros(cap)])
         self.rmatch = np.concatenate([self.rmatch, np.full(cap, -1, dtype=np.int64)])
         self.active = np.concatenate([self.active, np.zeros(cap, dtype=bool)])
@@ -179,6 +183,7 @@ class IncrementalOSPA:
             r = self.free.pop()
             self.slot[key] = r
             self.w[r] = row
+            self.wt[:, r] = row
             self.active[r] = True
             if self.n:
                 _add_row(self.w, self.u, self.v, self.rmatch, self.cmatch, self.all_cols, r)
@@ -193,7 +198,7 @@ class IncrementalOSPA:
         self.free.append(r)
         if j >= 0:
             self.cmatch[j] = -1
-            _add_row(self.w.T, self.v, self.u, self.cmatch, self.rmatch, self.active, j)
+            _add_row(self.wt, self.v, self.u, self.cmatch, self.rmatch, self.active, j)
 
     @property
     def m(self) -> int:

@@ -104,7 +104,7 @@ class ProfileForm(NamedTuple):
 
 
 # -- formulas, once ----------------------------------------------------------------------
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def binary_entropy(p):
     """``-p log2 p - (1-p) log2(1-p)`` in bits, ``0 log 0 = 0`` (eq. 1 summand)."""
     r = 0.0
@@ -116,7 +116,7 @@ def binary_entropy(p):
     return r
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def bayes_posterior(p, report, d, f):
     """Eqs. 2-3 for one cell; returns (posterior, impossible)."""
     if report:
@@ -130,14 +130,14 @@ def bayes_posterior(p, report, d, f):
     return num / den, False
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def interval_possibilities(lo, hi):
     """Eqs. 8-9: possibilities of a report and of no report from ``[lo, hi]``."""
     m = max(1.0 - lo, hi)
     return hi / m, (1.0 - lo) / m
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def possibilistic_posterior(pi1, pi0, report, d1, d0, f1, f0):
     """Eqs. 10-13 for one cell; returns (Pi1', Pi0', impossible)."""
     if report:
@@ -152,7 +152,7 @@ def possibilistic_posterior(pi1, pi0, report, d1, d0, f1, f0):
     return a1 / m, a0 / m, False
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def bayes_gain(p, d, hd, f, hf, zeta, exact):
     """Expected entropy decrease of one cell (eq. 4 summand), given ``d`` and ``h(d)``.
 
@@ -167,7 +167,7 @@ def bayes_gain(p, d, hd, f, hf, zeta, exact):
     return binary_entropy(p) - binary_entropy(pnew)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def possibilistic_gain(pi1, pi0, lo, hi, f1, f0, zeta):
     """Decrease of ``1 - |Pi1 - Pi0|`` under the hypothesised measurement (eq. 17 summand).
 
@@ -188,7 +188,7 @@ def possibilistic_gain(pi1, pi0, lo, hi, f1, f0, zeta):
     return (1.0 - min(a1, a0) / top) - abs(pi1 - pi0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def checking_gain(n, m1, n1, m0, n0):
     """The checking reward of one cell (docs/robust.md): the change of the presence degree
     ``N = Pi1 - Pi0`` under each outcome, weighted by the outcome's possibility ``m_z``
@@ -199,7 +199,7 @@ def checking_gain(n, m1, n1, m0, n0):
     return (m1 * abs(n1 - n) + m0 * abs(n0 - n)) / total
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def possibilistic_checking(pi1, pi0, lo, hi, f1, f0):
     """:func:`checking_gain` of the paper's maps: ``m_z`` is the normaliser of eqs. 10-13,
     the possibility of outcome z."""
@@ -240,7 +240,7 @@ def cell_loglik(d, fa, combined, report):
     return log_likelihood(q, report)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def possibilities_of_logs(a1, a0):
     """``(Pi1, Pi0)`` from the log-possibilities of presence and absence (max is 1)."""
     top = max(a1, a0)
@@ -249,7 +249,7 @@ def possibilities_of_logs(a1, a0):
     return math.exp(a1 - top), math.exp(a0 - top)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def profile_fa(form, f):
     """The false-alarm value ``F_f`` of the profile's grid."""
     if form.n_f == 1:
@@ -333,7 +333,7 @@ def _member_loglik(form, tt, basis, j, fa, report):
     return mixture
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def profile_logs(form, ta, tb, tt, state, c, r, report, write):
     """Log-possibilities of presence and absence of cell ``c`` before and after an outcome.
 
@@ -369,7 +369,7 @@ def profile_logs(form, ta, tb, tt, state, c, r, report, write):
     return a1, a0, n1, n0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def profile_gain(form, ta, tb, tt, state, c, r):
     """Eq. 17 (hypothesised report) or the checking reward of one profile cell."""
     rows = state.shape[0]
@@ -396,7 +396,7 @@ def profile_gain(form, ta, tb, tt, state, c, r):
 
 
 # -- the cell-level sensor of each belief ----------------------------------------------------
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def bayes_detection(form, ta, tb, r):
     """The searcher's cell-level ``D~(r)`` (SPEC §2.4)."""
     d = curve_value(form.pd, ta, tb, r)
@@ -405,7 +405,7 @@ def bayes_detection(form, ta, tb, r):
     return d
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def band_detection(form, ta, tb, r):
     """The band's cell-level ``(D~_lo(r), D~_hi(r))`` (SPEC §2.4)."""
     lo, hi = band_bounds(form.band, ta, tb, r)

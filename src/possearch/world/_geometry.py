@@ -23,7 +23,7 @@ class GridForm(NamedTuple):
     active: NDArray[np.bool_]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def box(x, y, g, radius):
     """The bounding box of :meth:`Grid.disks`: origin and sides, in cells."""
     half = int(math.ceil(radius / g.cell_m)) + 1
@@ -35,14 +35,14 @@ def box(x, y, g, radius):
     return ix0, iy0, sx, sy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def buffers(g, radius):
     """Scratch arrays that can hold the cells and ranges of any one sensing area."""
     _, _, sx, sy = box(0.0, 0.0, g, radius)
     return np.empty(sx * sy, dtype=np.int64), np.empty(sx * sy)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def gather(x, y, g, radius, alt, cells, ranges):
     """Write the sensing area of ``(x, y)`` into ``cells``/``ranges``; return its size.
 
@@ -75,7 +75,7 @@ def disk(x, y, g, radius, alt):
     return cells[:m], ranges[:m]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def active_cell(x, y, g):
     """The active cell holding point (x, y), or -1 (outside S or inactive)."""
     width = g.nx * g.cell_m

@@ -25,7 +25,8 @@ class TruthForm(NamedTuple):
 
 @njit(cache=True)
 def scan_reports(x, y, targets, truth, ta, tb, u, noise, fa_u, fov_cells, g):
-    """Sorted distinct reporting cells and per-target detection flags, given the draws.
+    """Reporting cells (unsorted, repeats possible) and per-target detection flags, given the
+    draws; the caller sorts them (``np.unique`` compiled costs seconds of first-run time).
 
     ``ta, tb``: the arrays of the true curve's form ``truth.pd``.
     """
@@ -52,4 +53,4 @@ def scan_reports(x, y, targets, truth, ta, tb, u, noise, fa_u, fov_cells, g):
         if fa_u[j] < truth.false_alarm:
             cells[k] = fov_cells[j]
             k += 1
-    return np.unique(cells[:k]), detected
+    return cells[:k], detected

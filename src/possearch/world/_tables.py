@@ -96,7 +96,7 @@ def hermite_at_midnodes(t: NDArray[np.float64], col: int) -> NDArray[np.float64]
     return 0.5 * (t[:-1, col] + t[1:, col]) + 0.125 * (t[:-1, col + 1] - t[1:, col + 1])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def hermite_basis(h, n, d):
     """Node index and the four cubic Hermite weights at range ``d`` (clamped at the end)."""
     x = d / h
@@ -107,7 +107,7 @@ def hermite_basis(h, n, d):
     return i, 2.0 * u3 - 3.0 * u2 + 1.0, u3 - 2.0 * u2 + u, 3.0 * u2 - 2.0 * u3, u3 - u2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def hermite_column(t, i, b0, b1, b2, b3, col):
     """The interpolant of column pair ``col`` with the weights of :func:`hermite_basis`."""
     return b0 * t[i, col] + b1 * t[i, col + 1] + b2 * t[i + 1, col] + b3 * t[i + 1, col + 1]
@@ -147,7 +147,7 @@ def _is(tp, cls) -> bool:
     return getattr(tp, "instance_class", None) is cls
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def hermite_value(h, t, d):
     """The first column pair of a Hermite table at range ``d``."""
     i, b0, b1, b2, b3 = hermite_basis(h, t.shape[0], d)
@@ -194,7 +194,7 @@ def _band_bounds(form, ta, tb, d):
     return None
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def cell_probability(d, f):
     """Probability of a report from a cell with a target: ``1 - (1 - D)(1 - F)`` (§2.4).
 
