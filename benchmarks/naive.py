@@ -19,8 +19,9 @@ from scipy.special import ndtr
 from possearch.config.scenario import Scenario
 from possearch.methods import tau_for
 from possearch.mission import place_targets, start_pose
+from possearch.reference.sensor import simulate_scan
 from possearch.seeding import streams
-from possearch.world.sensor import simulate_scan
+from possearch.world.build import world  # noqa: E402
 
 
 def _pd(sc: Scenario, which: str, r: np.ndarray) -> np.ndarray:
@@ -46,7 +47,7 @@ class NaiveMission:
     def __init__(self, sc: Scenario, method: str):
         self.sc = sc
         self.method = method
-        g = sc.grid
+        g = world(sc).grid
         self.centres = g.centres
         self.n = g.n_cells
         self.F = sc.sensor.false_alarm
@@ -111,7 +112,7 @@ class NaiveMission:
     # the mission ------------------------------------------------------------------
     def run(self, seed: int, run: int = 0, steps: int | None = None) -> dict[str, list]:
         sc = self.sc
-        g = sc.grid
+        g = world(sc).grid
         s = streams(seed, run, self.method)
         rt, rs, rj = s.targets, s.sensing, s.jitter
         targets = place_targets(rt, sc)
@@ -160,7 +161,7 @@ class NaiveMission:
                 cx, cy = g.centre
                 a = int(np.argmin([math.hypot(e[0] - cx, e[1] - cy) for e in ends]))
             x, y, th = ends[a]
-            scan = simulate_scan(rs, g, x, y, targets, sc.truth)
+            scan = simulate_scan(rs, g, x, y, targets, world(sc).truth)
             detected |= scan.detected
             r = self._ranges(x, y)
             report = np.zeros(self.n, bool)

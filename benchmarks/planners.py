@@ -27,6 +27,7 @@ from possearch.planning.base import PlanView, end_poses  # noqa: E402
 from possearch.planning.greedy import GreedyPlanner  # noqa: E402
 from possearch.planning.lookahead import LookaheadPlanner  # noqa: E402
 from possearch.planning.mcts import TreeSearchPlanner  # noqa: E402
+from possearch.world.build import world  # noqa: E402
 
 
 def states(sc, method: str, at=(20, 60, 100)):
@@ -62,7 +63,8 @@ def main() -> int:
             for belief, pose in grabbed:
                 poses = pose[None].copy()
                 poses.setflags(write=False)
-                view = PlanView(sc.grid, poses, 0, sc.drone.speed_mps, sc.drone.actions, belief,
+                w = world(sc)
+                view = PlanView(w.grid, poses, 0, sc.drone.speed_mps, w.actions, belief,
                                 sc.search.tie_tolerance)  # fmt: skip
                 planner.plan(view, np.random.default_rng(0))  # warm
                 t = time.perf_counter()

@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from possearch import fly, load_config  # noqa: E402
+from possearch.world.build import world  # noqa: E402
 
 
 def step_ms(sc, method: str, steps: int, repeats: int) -> float:
@@ -60,7 +61,7 @@ def main() -> int:
         sc = load_config("paper", sets=sets)
         p = step_ms(sc, "possibilistic-profile", a.steps, a.repeats)
         s = step_ms(sc, "possibilistic-shared", a.steps, a.repeats)
-        print(f"| {sc.grid.n_cells} | {p:.3f} | {s:.3f} |")
+        print(f"| {world(sc).grid.n_cells} | {p:.3f} | {s:.3f} |")
     return 0
 
 

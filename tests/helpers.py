@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
+from possearch.reference import beliefs as reference
 from tests.conftest import small_dict
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -76,11 +77,11 @@ def start_experiment(cfg: Path, out: Path, *args: str) -> subprocess.Popen:
 
 def oracle(belief):
     """``belief`` with its production (compiled) methods replaced by the NumPy reference."""
-    belief.rewards_at = belief.reference_rewards
+    belief.rewards_at = belief.numpy_rewards
 
     def update_reports(cells, ranges, report_cells):
         before = belief.estimate_mask.copy()
-        belief.reference_update(cells, ranges, np.isin(cells, report_cells))
+        reference.update(belief, cells, ranges, np.isin(cells, report_cells))
         changed = np.nonzero(before != belief.estimate_mask)[0].astype(np.int64)
         return changed, belief.estimate_mask[changed]
 

@@ -3,7 +3,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from possearch.assignment import IncrementalOSPA
-from possearch.metrics import ospa, ospa_bruteforce
+from possearch.metrics import ospa
+from possearch.reference.metrics import ospa_bruteforce
 
 
 @st.composite

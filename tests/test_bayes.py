@@ -6,8 +6,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from possearch.belief import BayesMap, bayes_posterior, binary_entropy, expected_entropy
+from possearch.reference.beliefs import full_information
 from possearch.world.grid import Grid
 from possearch.world.sensor import GaussianCurve
+from possearch.world.sensor import SensorKnowledge as Know
 
 prob = st.floats(0.0, 1.0)
 edge_prob = st.one_of(st.sampled_from([0.0, 1e-300, 1e-12, 0.5, 1 - 1e-12, 1.0]), prob)
@@ -82,20 +84,20 @@ def test_expected_entropy_matches_enumeration_and_never_increases_on_average(p, 
 @given(st.lists(st.tuples(st.booleans(), edge_prob, edge_prob), min_size=1, max_size=30))
 def test_map_sequences_stay_in_unit_interval(seq):
     # a map with a 2-cell sensing area, driven by random (report, D, F) sequences
-    m = BayesMap(3, lambda r: np.full(np.shape(r), 0.5), 0.01)
+    m = BayesMap(3, Know(None, 0.01), lambda r: np.full(np.shape(r), 0.5))
     for report, d, f in seq:
         m.pd = lambda r, d=d: np.full(np.shape(r), d)
         m.false_alarm = f
         m.update(np.array([0, 2]), np.array([0.0, 0.0]), np.array([report, not report]))
         assert np.isfinite(m.state).all()
         assert ((m.state >= 0) & (m.state <= 1)).all()
-        assert m.information == pytest.approx(m.full_information(), abs=1e-12)
+        assert m.information == pytest.approx(full_information(m), abs=1e-12)
         assert m.n_estimates == int(np.count_nonzero(m.state[0] > m.tau))
 
 
 def test_impossible_observation_is_counted_not_propagated():
     # D~ = 1 (paper model, D = 1) and P = 1: a non-report is impossible
-    m = BayesMap(2, lambda r: np.ones(np.shape(r)), 0.0, detection_model="paper")
+    m = BayesMap(2, Know(None, 0.0, detection_model="paper"), lambda r: np.ones(np.shape(r)))
     m.state[0] = 1.0
     m.update(np.array([0, 1]), np.array([0.0, 0.0]), np.array([False, True]))
     assert m.impossible == 1
@@ -105,7 +107,7 @@ def test_impossible_observation_is_counted_not_propagated():
 def _row_map():
     # ten 1 km cells in a row; a scan from (2.3 km, 0.5 km) with a 6 km range sees cells 0..8
     pd = GaussianCurve(3000.0, 800.0)
-    m = BayesMap(Grid(10, 1, 1000.0), pd, 0.005, max_range_m=6000.0)
+    m = BayesMap(Grid(10, 1, 1000.0), Know(None, 0.005, max_range_m=6000.0), pd)
     m.state[0] = np.linspace(0.05, 0.95, 10)
     return m, pd
 
@@ -134,7 +136,9 @@ def test_multi_scan_reward_reduces_to_single_scan():
 def test_multi_scan_reward_matches_brute_force_tree():
     # two scans of one cell: enumerate the 4 outcome sequences by hand
     d1, d2, f, p = 0.7, 0.4, 0.05, 0.3
-    m = BayesMap(1, lambda r: np.where(np.asarray(r) < 1, d1, d2), f, detection_model="paper")
+    m = BayesMap(
+        1, Know(None, f, detection_model="paper"), lambda r: np.where(np.asarray(r) < 1, d1, d2)
+    )
     m.state[0] = p
 
     def h(x):

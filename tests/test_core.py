@@ -26,9 +26,14 @@ from possearch.methods import (
 from possearch.mission import fly, place_targets, run_mission, start_poses
 from possearch.planning.base import Plan, PlanView
 from possearch.records import STEP_COLUMNS
+from possearch.reference.beliefs import full_information
+from possearch.reference.geometry import naive_disk
+from possearch.reference.sensor import scan_in_area
 from possearch.seeding import streams
+from possearch.world.build import world
 from possearch.world.grid import Grid
-from possearch.world.sensor import Simulator, scan_in_area
+from possearch.world.sensor import SensorKnowledge as Know
+from possearch.world.sensor import Simulator
 from tests.conftest import small_dict
 from tests.helpers import log_scans
 
@@ -87,7 +92,9 @@ def test_belief_and_planner_registered_from_outside_run_in_an_experiment(tmp_pat
 
     def optimist(sc, name):
         s = sc.sensor
-        return BayesMap(sc.grid, s.band.hi, s.false_alarm, max_range_m=s.max_range_m)
+        return BayesMap(
+            world(sc).grid, Know(None, s.false_alarm, max_range_m=s.max_range_m), world(sc).band.hi
+        )
 
     register_belief("bayes-optimist", optimist, "Bayes with the upper curve (test)")
     register_planner("straight", lambda sc, name: StraightPlanner(), "never turn (test)")
@@ -127,19 +134,19 @@ def _masked(tmp_path: Path, **over) -> object:
 
 def test_l_shaped_mask_no_target_report_or_estimate_on_a_masked_cell(tmp_path):
     sc = _masked(tmp_path)
-    g = sc.grid
+    g = world(sc).grid
     assert g.n_active == 20 * 18 - 10 * 9
     inactive = ~g.active
     for seed in range(5):
         t = place_targets(np.random.default_rng(seed), sc)
         assert not inactive[g.cell_of(t[:, 0], t[:, 1])].any()
-    sim = Simulator(g, sc.truth)
+    sim = Simulator(g, world(sc).truth)
     rng = np.random.default_rng(0)
     t = place_targets(rng, sc)
     for x, y in ((15_000.0, 14_000.0), (10_000.0, 9_000.0), (5_000.0, 5_000.0)):
         s = sim.scan(rng, x, y, t)
         assert not inactive[s.fov_cells].any() and not inactive[s.report_cells].any()
-        ref_cells, ref_ranges = g.naive_disk(x, y, sc.sensor.max_range_m)
+        ref_cells, ref_ranges = naive_disk(g, x, y, sc.sensor.max_range_m)
         np.testing.assert_array_equal(s.fov_cells, ref_cells)
     for method in ("possibilistic", "bayes-true"):
         res = fly(sc, method, seed=1, steps=40)
@@ -147,7 +154,7 @@ def test_l_shaped_mask_no_target_report_or_estimate_on_a_masked_cell(tmp_path):
         assert not b.estimate_mask[inactive].any()
         np.testing.assert_array_equal(b.state[:, inactive], 1.0 if b.state.shape[0] == 2 else 0.5)
         # H and G average over the active cells only
-        assert b.information == pytest.approx(b.full_information(), abs=1e-12)
+        assert b.information == pytest.approx(full_information(b), abs=1e-12)
 
 
 def test_information_averages_over_active_cells_by_hand():
@@ -158,14 +165,14 @@ def test_information_averages_over_active_cells_by_hand():
 
     g = Grid(2, 2, 1000.0, np.array([[True, True], [True, False]]))
     lo = np.array([0.5, 0.25, 0.9, 0.0])
-    b = BayesMap(g, GaussianCurve(1000.0, 300.0), 0.01, prior=(lo, lo))
+    b = BayesMap(g, Know(None, 0.01), GaussianCurve(1000.0, 300.0), prior=(lo, lo))
     assert b.information == pytest.approx(0.7600914, abs=1e-6)
     assert b.n_active == 3
     # possibilistic, prior [0, 1] on active cells: G = 1; prior [0.2, 0.6] on cell 0:
     # Pi1 = 0.6/0.8 = 0.75, Pi0 = 1, so G = (1 - 0.25 + 1 + 1) / 3
     plo, phi = np.array([0.2, 0.0, 0.0, 0.0]), np.array([0.6, 1.0, 1.0, 1.0])
     band = Band.from_pair(GaussianCurve(1000.0, 300.0), GaussianCurve(2000.0, 500.0))
-    p = PossibilisticMap(g, band, 0.01, 0.01, prior=(plo, phi))
+    p = PossibilisticMap(g, Know(band, 0.01, 0.01), prior=(plo, phi))
     np.testing.assert_allclose(p.state[:, 0], [0.75, 1.0])
     assert p.information == pytest.approx((0.75 + 1 + 1) / 3, abs=1e-15)
 
@@ -178,14 +185,14 @@ def test_non_uniform_prior_first_greedy_action_by_hand(tmp_path):
     d = small_dict()
     d["drone"].update(start_x_m=11_000.0, start_y_m=1_000.0)
     sc0 = from_dict(d)
-    g = sc0.grid
+    g = world(sc0).grid
     prior = np.zeros((g.ny, g.nx))
     prior[:, 13:] = 0.5
     np.save(tmp_path / "prior.npy", prior)
     d["prior"] = {"file": str(tmp_path / "prior.npy")}
     sc = from_dict(d)
     res = fly(sc, "bayes-true", seed=0, steps=1)
-    acts = sc.drone.actions
+    acts = world(sc).actions
     ex, ey, _ = acts.end_poses(11_000.0, 1_000.0, math.pi / 2, sc.drone.speed_mps)
     p = prior.reshape(-1)
     c = g.centres
@@ -193,7 +200,7 @@ def test_non_uniform_prior_first_greedy_action_by_hand(tmp_path):
     for x, y in zip(ex, ey, strict=True):
         r = np.hypot(c[:, 0] - x, c[:, 1] - y)
         seen = r <= sc.sensor.max_range_m
-        dd = sc.true_curve(r[seen])
+        dd = world(sc).true_curve(r[seen])
         dd = dd + 0.005 * (1 - dd)
         gain = binary_entropy(p[seen]) - expected_entropy(p[seen], dd, 0.005)
         rewards.append(gain.sum() / g.n_cells if g.contains(x, y) else -np.inf)
@@ -376,7 +383,7 @@ def test_the_package_has_no_import_cycle():
 
 
 def test_simulator_matches_its_numpy_reference(small):
-    g, truth = small.grid, small.truth
+    g, truth = world(small).grid, world(small).truth
     sim = Simulator(g, truth)
     t = place_targets(np.random.default_rng(4), small)
     for seed, (x, y) in enumerate(((3000.0, 3000.0), (10_000.0, 9_000.0), (19_500.0, 500.0))):

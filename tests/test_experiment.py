@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from possearch.config.scenario import from_dict
+from possearch.config.scenario import from_dict, replace
 from possearch.errors import ExperimentError
 from possearch.experiment.runner import run_experiment
 from possearch.report.tables import write_outputs
@@ -122,7 +122,7 @@ def test_non_empty_directory_is_refused_and_resume_refuses_other_config(tmp_path
     run_experiment(sc, out, METHODS, runs=2, steps=5, seed=1, workers=1)
     with pytest.raises(ExperimentError, match="not empty .* pass --resume"):
         run_experiment(sc, out, METHODS, runs=2, steps=5, seed=1, workers=1)
-    other = sc.replace(search=sc.search.__class__(**{**sc.search.__dict__, "tau": 0.9}))
+    other = replace(sc, search=sc.search.__class__(**{**sc.search.__dict__, "tau": 0.9}))
     with pytest.raises(
         ExperimentError,
         match=r"cannot resume: the config key search.tau differs .*\(stored .0.8., now .0.9.\)",

@@ -14,6 +14,7 @@ from possearch.planning.base import Plan, PlanView
 from possearch.planning.greedy import GreedyPlanner
 from possearch.records import STEP_COLUMNS
 from possearch.seeding import streams
+from possearch.world.build import world
 from tests.conftest import small_dict
 from tests.helpers import log_scans
 
@@ -68,7 +69,7 @@ def test_independent_far_apart_drones_are_two_single_missions_merged():
     res = run_mission(fleet_sc, "bayes-true", targets,
                       [np.random.default_rng(10), np.random.default_rng(11)], steps=8)  # fmt: skip
     merged = make_belief(fleet_sc, "bayes-true").state.copy()
-    seen = np.zeros(fleet_sc.grid.n_cells, dtype=bool)
+    seen = np.zeros(world(fleet_sc).grid.n_cells, dtype=bool)
     for i, seed in enumerate((10, 11)):
         d1 = preset_dict("paper")
         d1["drone"]["starts"] = [d["drone"]["starts"][i]]
@@ -114,9 +115,9 @@ def test_formations_and_validation():
     d = small_dict()
     d["drone"].update(count=4, formation="spread")
     sc = from_dict(d)
-    p = sc.start_poses()
+    p = world(sc).start_poses()
     assert p.shape == (4, 3)
-    g = sc.grid
+    g = world(sc).grid
     assert np.all(g.contains(p[:, 0], p[:, 1]))
     # every drone heads for the centre
     cx, cy = g.centre

@@ -13,6 +13,7 @@ import tomli_w
 
 from possearch import ConfigError, fly, from_dict
 from possearch.geo.area import load_area, north_up, utm_epsg
+from possearch.world.build import world
 from tests.conftest import small_dict
 from tests.helpers import cli
 
@@ -84,17 +85,17 @@ def test_polygon_with_a_hole_gives_the_hand_computed_mask(tmp_path):
 
 def test_a_geographic_scenario_flies_inside_its_polygon(tmp_path):
     sc = from_dict(geo_dict(tmp_path))
-    g = sc.grid
+    g = world(sc).grid
     assert (g.nx, g.ny, g.n_active) == (10, 9, 72)
-    x, y = sc.start_xy
-    geo = sc.geo
+    x, y = world(sc).start_xy
+    geo = world(sc).geo
     assert x == pytest.approx(E0 + 1_500.0 - geo.x0, abs=1e-6)
     assert y == pytest.approx(N0 + 6_500.0 - geo.y0, abs=1e-6)
     res = fly(sc, "bayes-true", 0, 0, 5)
     cells = (res.targets[:, 1] // 1000).astype(int) * g.nx + (res.targets[:, 0] // 1000).astype(int)
     assert g.active[cells].all()  # targets only in active cells (not in the hole)
     assert sc.to_dict()["area"]["polygon_file"].endswith("area.geojson")
-    assert from_dict(sc.to_dict()).grid.n_active == 72  # the config round trip
+    assert world(from_dict(sc.to_dict())).grid.n_active == 72  # the config round trip
 
 
 @pytest.mark.parametrize(
@@ -195,8 +196,8 @@ def test_a_raster_prior_is_averaged_over_each_cell_by_hand(tmp_path):
     lo = _write_raster(tmp_path / "lo.tif", px, t, nodata=-9999.0)
     hi = _write_raster(tmp_path / "hi.tif", np.where(px < 0, px, px + 0.3), t, nodata=-9999.0)
     sc = from_dict(geo_dict(tmp_path, prior={"raster": str(lo), "raster_hi": str(hi)}))
-    g = sc.grid
-    p_lo, p_hi = sc.prior_interval
+    g = world(sc).grid
+    p_lo, p_hi = world(sc).prior_interval
     for j in range(9):  # j: grid row from the south
         for i in range(10):
             block = px[2 * (8 - j) : 2 * (8 - j) + 2, 2 * i : 2 * i + 2]
@@ -238,7 +239,7 @@ def test_run_exports_geotiff_geojson_and_lon_lat(tmp_path):
     assert r.returncode == 0, r.stderr
     sc = from_dict(d)
     res = fly(sc, "possibilistic", 0, 0, 8)
-    g, frame = sc.grid, sc.geo
+    g, frame = world(sc).grid, world(sc).geo
     with rasterio.open(out / "maps.tif") as src:
         assert src.crs.to_epsg() == UTM32
         assert tuple(src.transform)[:6] == tuple(frame.transform())[:6]
@@ -293,7 +294,7 @@ def test_an_experiment_on_a_polygon_exports_the_mean_final_maps(tmp_path):
 
     run_experiment(sc, out, ["bayes-true", "possibilistic"], runs=3, steps=6, seed=2, workers=1)
     assert "maps_possibilistic.tif" in write_outputs(out, figures=False)
-    g = sc.grid
+    g = world(sc).grid
     for m, key in (("bayes-true", "P"), ("possibilistic", "possibility")):
         finals = [fly(sc, m, 2, r, 6, stop_epsilon=0.0).belief.maps() for r in range(3)]
         if key == "P":
@@ -307,7 +308,7 @@ def test_an_experiment_on_a_polygon_exports_the_mean_final_maps(tmp_path):
         assert np.isnan(band[~g.active]).all()
     steps = np.genfromtxt(out / "steps.csv", delimiter=",", names=True, dtype=None,
                           encoding="utf-8")  # fmt: skip
-    lon, lat = sc.geo.to_lonlat(steps["x_m"], steps["y_m"])
+    lon, lat = world(sc).geo.to_lonlat(steps["x_m"], steps["y_m"])
     np.testing.assert_allclose(steps["lon"], lon, atol=1e-9)
     np.testing.assert_allclose(steps["lat"], lat, atol=1e-9)
     first = (out / "maps_bayes-true.tif").read_bytes()
@@ -339,13 +340,13 @@ def test_the_lake_example_loads_and_is_made_by_its_script(tmp_path):
     from possearch import load_config
 
     sc = load_config(path=src / "config.toml")
-    g = sc.grid
-    assert sc.geo.epsg == 32632 and g.cell_m == 500.0
+    g = world(sc).grid
+    assert world(sc).geo.epsg == 32632 and g.cell_m == 500.0
     assert 2500 < g.n_active < g.n_cells
-    lo, hi = sc.prior_interval
+    lo, hi = world(sc).prior_interval
     a = g.active
     assert np.all((0.0 <= lo[a]) & (lo[a] <= hi[a]) & (hi[a] <= 1.0)) and hi[a].max() > 0.2
-    x, y = sc.start_xy
+    x, y = world(sc).start_xy
     assert g.active[int(y // 500) * g.nx + int(x // 500)]
-    hole = sc.geo.polygon.interiors if hasattr(sc.geo.polygon, "interiors") else []
+    hole = world(sc).geo.polygon.interiors if hasattr(world(sc).geo.polygon, "interiors") else []
     assert len(list(hole)) == 1

@@ -3,6 +3,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from possearch.reference.geometry import naive_disk
 from possearch.world.grid import Grid
 
 G = Grid(20, 18, 1000.0)
@@ -17,7 +18,7 @@ G = Grid(20, 18, 1000.0)
 def test_disk_matches_whole_map_oracle(x, y, r, h):
     # oracle: every cell centre's distance computed over the whole map
     cells, ranges = G.disk(x, y, r, h)
-    ref_cells, ref_ranges = G.naive_disk(x, y, r, h)
+    ref_cells, ref_ranges = naive_disk(G, x, y, r, h)
     np.testing.assert_array_equal(cells, ref_cells)
     np.testing.assert_allclose(ranges, ref_ranges, rtol=0, atol=1e-9)
 

@@ -14,11 +14,13 @@ from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.mission import place_targets, run_mission
 from possearch.planning.base import PlanView, end_poses
 from possearch.planning.greedy import GreedyPlanner
-from possearch.planning.lookahead import LookaheadPlanner, brute_force
+from possearch.planning.lookahead import LookaheadPlanner
 from possearch.records import STEP_COLUMNS
+from possearch.reference.planning import brute_force
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 from possearch.world.sensor import Band, GaussianCurve
+from possearch.world.sensor import SensorKnowledge as Know
 
 A, B, TRUE = (
     GaussianCurve(1200.0, 320.0),
@@ -32,15 +34,17 @@ SPEED = 15.0  # chords 0.9 / 1.8 km on a 12 km x 10 km grid of 1 km cells
 
 def _belief(kind: str, grid: Grid):
     if kind == "shared":
-        return SharedMap(grid, Band.from_pair(A, B), 0.01, 0.01, "combined", 0.8, 0.8, RANGE, 0.0,
+        return SharedMap(grid, Know(Band.from_pair(A, B), 0.01, 0.01, "combined", RANGE), 0.8, 0.8,
                          None, "parameters", 5, 3, (A, B))  # fmt: skip
     if kind == "bayes-single":
-        return BayesMap(grid, TRUE, 0.01, "combined", 0.8, 0.8, "single", RANGE)
+        return BayesMap(grid, Know(None, 0.01, 0.01, "combined", RANGE), TRUE, 0.8, 0.8, "single")
     if kind == "bayes":
-        return BayesMap(grid, TRUE, 0.01, "combined", 0.8, 0.8, "exact", RANGE)
+        return BayesMap(grid, Know(None, 0.01, 0.01, "combined", RANGE), TRUE, 0.8, 0.8, "exact")
     if kind == "possibilistic":
-        return PossibilisticMap(grid, Band.from_pair(A, B), 0.01, 0.01, "combined", 0.8, 0.8, RANGE)
-    return ProfileMap(grid, Band.from_pair(A, B), 0.01, 0.01, "combined", 0.8, 0.8, RANGE, 0.0,
+        return PossibilisticMap(
+            grid, Know(Band.from_pair(A, B), 0.01, 0.01, "combined", RANGE), 0.8, 0.8
+        )
+    return ProfileMap(grid, Know(Band.from_pair(A, B), 0.01, 0.01, "combined", RANGE), 0.8, 0.8,
                       None, "parameters", 5, 3, (A, B))  # fmt: skip
 
 

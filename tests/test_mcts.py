@@ -9,7 +9,7 @@ import pytest
 from test_lookahead import ACTIONS, RANGE, _belief, _history, _view
 
 from possearch import ConfigError, fly, load_config
-from possearch.belief._kernels import sampled_returns
+from possearch.planning._search import sampled_returns
 from possearch.planning.base import end_poses
 from possearch.planning.lookahead import LookaheadPlanner
 from possearch.planning.mcts import TreeSearchPlanner

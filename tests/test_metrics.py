@@ -3,7 +3,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from possearch.metrics import ospa, ospa_bruteforce
+from possearch.metrics import ospa
+from possearch.reference.metrics import ospa_bruteforce
 
 points = st.lists(
     st.tuples(st.floats(-100, 100), st.floats(-100, 100)), min_size=0, max_size=6

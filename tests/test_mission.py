@@ -6,8 +6,11 @@ from possearch.config.scenario import from_dict
 from possearch.methods import make_belief, method_names
 from possearch.mission import fly, place_targets
 from possearch.records import STEP_COLUMNS
+from possearch.reference import beliefs as reference
+from possearch.reference.beliefs import full_information
 from possearch.seeding import streams
 from possearch.world._tables import Hermite, curve_value, hermite_table
+from possearch.world.build import world
 from possearch.world.grid import Grid
 from possearch.world.sensor import GaussianCurve, gaussian_nodes, gaussian_pd, tabulate
 from tests.conftest import small_dict
@@ -25,7 +28,7 @@ def test_all_methods_registered():
 def test_targets_in_corners_distinct_cells(paper):
     t = place_targets(np.random.default_rng(1), paper)
     assert t.shape == (80, 2)
-    cells = paper.grid.cell_of(t[:, 0], t[:, 1])
+    cells = world(paper).grid.cell_of(t[:, 0], t[:, 1])
     assert len(set(cells.tolist())) == 80
     nw = (t[:, 0] <= 25_000) & (t[:, 1] >= 65_000)
     se = (t[:, 0] >= 75_000) & (t[:, 1] <= 25_000)
@@ -44,16 +47,17 @@ def test_common_random_numbers_same_targets_for_every_method(small):
 def test_incremental_summaries_match_full_recomputation(small, method):
     res = fly(small, method, seed=11, steps=40)
     b = res.belief
-    assert b.information == pytest.approx(b.full_information(), abs=1e-12)
+    assert b.information == pytest.approx(full_information(b), abs=1e-12)
     est = np.nonzero(b.presence(b.state) > b.tau)[0]
     assert res.columns["n_estimates"][-1] == est.size
-    target_cells = set(small.grid.cell_of(res.targets[:, 0], res.targets[:, 1]).tolist())
+    target_cells = set(world(small).grid.cell_of(res.targets[:, 0], res.targets[:, 1]).tolist())
     tp = len(set(est.tolist()) & target_cells)
     assert res.columns["true_positives"][-1] == tp
     assert res.columns["false_positives"][-1] == est.size - tp
-    from possearch.metrics import ospa, ospa_bruteforce
+    from possearch.metrics import ospa
+    from possearch.reference.metrics import ospa_bruteforce
 
-    centres = small.grid.cell_centre(est)
+    centres = world(small).grid.cell_centre(est)
     assert res.columns["ospa_m"][-1] == pytest.approx(
         ospa(centres, res.targets, small.ospa.cutoff_m), rel=1e-12
     )
@@ -84,7 +88,7 @@ def test_compiled_and_numpy_reference_fly_the_same_mission(small, method):
 
 def test_kernel_rewards_match_numpy_rewards(small):
     rng = np.random.default_rng(0)
-    g: Grid = small.grid
+    g: Grid = world(small).grid
     for method in METHODS:
         fast = make_belief(small, method)
         slow = make_belief(small, method)
@@ -101,7 +105,7 @@ def test_kernel_rewards_match_numpy_rewards(small):
         ey = rng.uniform(0, g.height_m, 30)
         adm = rng.random(30) < 0.8
         a = fast.rewards_at(ex, ey, adm)
-        b = slow.reference_rewards(ex, ey, adm)
+        b = reference.rewards(slow, ex, ey, adm)
         np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-15, err_msg=method)
         assert np.all(a[~adm] == 0)
 
@@ -176,10 +180,10 @@ def test_excursions_outside_a_tight_area_come_back(small):
     # 20 km x 18 km with a 2.9 km turn radius: at times no action keeps every scan inside
     # S; the fallback (end pose nearest the centre) must bring the drone back (SPEC §5)
     res = fly(small, "bayes-true", seed=8, steps=40)
-    inside = small.grid.contains(res.columns["x_m"], res.columns["y_m"])
+    inside = world(small).grid.contains(res.columns["x_m"], res.columns["y_m"])
     assert inside[-1] or inside[-2]
     leg = small.drone.speed_mps * max(small.drone.durations_s)
-    cx, cy = small.grid.centre
+    cx, cy = world(small).grid.centre
     far = np.hypot(res.columns["x_m"] - cx, res.columns["y_m"] - cy)
     assert far.max() < np.hypot(cx, cy) + leg
 

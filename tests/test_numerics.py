@@ -11,6 +11,8 @@ from possearch.config.scenario import from_dict
 from possearch.methods import make_belief
 from possearch.mission import fly
 from possearch.records import STEP_COLUMNS
+from possearch.reference import beliefs as reference
+from possearch.world.build import world
 from tests.conftest import small_dict
 
 edge = st.sampled_from([0.0, 1e-12, 1e-3, 0.5, 1 - 1e-12, 1.0])
@@ -66,7 +68,7 @@ def test_missions_stay_finite_at_the_limits(sc, method):
 @settings(max_examples=30)
 @given(sc=extreme(), method=st.sampled_from(["possibilistic", "bayes-true", "bayes-lo"]))
 def test_rewards_finite_and_compiled_agrees_with_reference_at_the_limits(sc, method):
-    g = sc.grid
+    g = world(sc).grid
     rng = np.random.default_rng(0)
     a, b = make_belief(sc, method), make_belief(sc, method)
     if a.state.shape[0] == 1:
@@ -81,6 +83,6 @@ def test_rewards_finite_and_compiled_agrees_with_reference_at_the_limits(sc, met
     ey = rng.uniform(0, g.height_m, 12)
     adm = np.ones(12, dtype=bool)
     ra = a.rewards_at(ex, ey, adm)
-    rb = b.reference_rewards(ex, ey, adm)
+    rb = reference.rewards(b, ex, ey, adm)
     assert np.all(np.isfinite(ra)) and np.all(np.isfinite(rb))
     np.testing.assert_allclose(ra, rb, rtol=1e-9, atol=1e-12)

@@ -6,6 +6,7 @@ import json
 import pytest
 
 from possearch.config.scenario import load_preset
+from possearch.world.build import world
 from tests.helpers import cli
 
 
@@ -20,7 +21,7 @@ def test_paper_preset_220_steps(tmp_path, method):
     rows = list(csv.DictReader((out / "steps.csv").read_text().splitlines()))
     assert len(rows) == 220
     sc = load_preset("paper")
-    g = sc.grid
+    g = world(sc).grid
     leg = sc.drone.speed_mps * max(sc.drone.durations_s)
     for row in rows:
         # SPEC §5: with no admissible action the drone flies the action ending nearest the

@@ -11,6 +11,7 @@ import pytest
 from possearch import fly, load_config
 from possearch.planning._kernels import orbit_inside, reachable
 from possearch.planning.lawnmower import half_range, lanes, pattern
+from possearch.world.build import world
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet, coordinated_turn
 from possearch.world.sensor import GaussianCurve
@@ -150,15 +151,15 @@ def test_lawnmower_detections_match_the_lateral_range_prediction():
     rng = np.random.default_rng(11)
     targets = place_targets(rng, sc)
     planner = make_planner(sc, "bayes-true:lawnmower")
-    sim = Simulator(sc.grid, sc.truth)
-    actions, speed = sc.drone.actions, sc.drone.speed_mps
-    pose = sc.start_poses()[0].copy()
+    sim = Simulator(world(sc).grid, world(sc).truth)
+    actions, speed = world(sc).actions, sc.drone.speed_mps
+    pose = world(sc).start_poses()[0].copy()
     detected = np.zeros(targets.shape[0], dtype=bool)
     scans = []
     for _ in range(2000):
         poses = pose[None].copy()
         poses.setflags(write=False)
-        view = PlanView(sc.grid, poses, 0, speed, actions, None, 1e-9, 0.0, 3)  # type: ignore[arg-type]
+        view = PlanView(world(sc).grid, poses, 0, speed, actions, None, 1e-9, 0.0, 3)  # type: ignore[arg-type]
         a = planner.plan(view, rng).action
         if planner.route[0][2] > 0:
             break  # the first full pattern is flown
@@ -185,7 +186,7 @@ def test_lawnmower_detections_match_the_lateral_range_prediction():
     miss = np.ones(tx.size)
     for slope, icpt in tracks:
         offset = np.abs(ty - (icpt + slope * tx)) / np.hypot(1.0, slope)
-        miss *= 1.0 - _lateral_range(sc.true_curve, sc.sensor.max_range_m, glimpse, offset)
+        miss *= 1.0 - _lateral_range(world(sc).true_curve, sc.sensor.max_range_m, glimpse, offset)
     p = 1.0 - miss
     observed, expected = int(detected[keep].sum()), float(p.sum())
     sd = float(np.sqrt(np.sum(p * (1 - p))))

@@ -9,7 +9,9 @@ from possearch.belief import (
     possibilistic_posterior,
     possibilistic_uncertainty,
 )
+from possearch.reference.beliefs import full_information
 from possearch.world.sensor import Band, GaussianCurve
+from possearch.world.sensor import SensorKnowledge as Know
 
 edge = st.one_of(st.sampled_from([0.0, 1e-300, 1e-9, 0.5, 1 - 1e-9, 1.0]), st.floats(0, 1))
 
@@ -86,7 +88,7 @@ def test_maps_stay_normalised_under_any_sequence(seq):
 def test_impossible_observation_counted():
     # D_lo = D_hi = 0 -> D1 = 0; F = 0 -> F1 = 0: a report is impossible
     zero = GaussianCurve(-1e9, 1.0)
-    m = PossibilisticMap(2, Band(zero, zero), 0.0, 0.0, detection_model="paper")
+    m = PossibilisticMap(2, Know(Band(zero, zero), 0.0, 0.0, detection_model="paper"))
     m.update(np.array([0, 1]), np.array([10.0, 10.0]), np.array([True, False]))
     assert m.impossible == 1
     np.testing.assert_array_equal(m.state, np.ones((2, 2)))
@@ -97,7 +99,7 @@ def _paper_band():
 
 
 def test_reward_is_hypothesised_decrease_of_G():
-    m = PossibilisticMap(10, _paper_band(), 0.005, 0.005, zeta=0.8)
+    m = PossibilisticMap(10, Know(_paper_band(), 0.005, 0.005), zeta=0.8)
     m.state[0] = [1, 1, 1, 0.5, 1, 1, 0.2, 1, 1, 1]
     m.state[1] = [1, 0.1, 0.15, 1, 1, 0.5, 1, 1, 1, 1]
     cells = np.array([1, 2, 3, 4, 5])
@@ -118,11 +120,11 @@ def test_reward_is_hypothesised_decrease_of_G():
 
 def test_running_G_matches_full_sum_after_updates():
     rng = np.random.default_rng(0)
-    m = PossibilisticMap(50, _paper_band(), 0.001, 0.01)
+    m = PossibilisticMap(50, Know(_paper_band(), 0.001, 0.01))
     for _ in range(200):
         cells = rng.choice(50, size=12, replace=False)
         ranges = rng.uniform(0, 10000, size=12)
         m.update(cells, ranges, rng.random(12) < 0.3)
-    assert m.information == pytest.approx(m.full_information(), abs=1e-12)
+    assert m.information == pytest.approx(full_information(m), abs=1e-12)
     assert m.n_estimates == int(np.count_nonzero(m.state[0] - m.state[1] > m.tau))
     assert np.all(np.maximum(m.state[0], m.state[1]) == 1.0)

@@ -11,8 +11,10 @@ from possearch.belief import BayesMap, PossibilisticMap
 from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.config.scenario import from_dict
 from possearch.mission import fly
+from possearch.reference import beliefs as oracle
 from possearch.world.grid import Grid
 from possearch.world.sensor import Band, GaussianCurve, TableCurve
+from possearch.world.sensor import SensorKnowledge as Know
 from tests.conftest import small_dict
 
 A = GaussianCurve(1200.0, 320.0)
@@ -25,8 +27,8 @@ pytestmark = pytest.mark.filterwarnings("ignore:the true curve")
 def _profile(cls=ProfileMap, band=None, fa=(0.01, 0.01), n=1, family="mixture", points=5,
              reward="hypothesis", curves=(A, B), model="combined", **kw):  # fmt: skip
     grid = Grid(n, 1, 1.0) if isinstance(n, int) else n
-    return cls(grid, band or Band.from_pair(A, B), fa[0], fa[1], model, 0.8, 0.8, RANGE, 0.0,
-               None, family, points, 3, curves, reward, **kw)  # fmt: skip
+    know = Know(band or Band.from_pair(A, B), fa[0], fa[1], model, RANGE, 0.0)
+    return cls(grid, know, 0.8, 0.8, None, family, points, 3, curves, reward, **kw)
 
 
 def _scan(belief, cells, ranges, reports, reference=False):
@@ -34,7 +36,7 @@ def _scan(belief, cells, ranges, reports, reference=False):
     ranges = np.asarray(ranges, dtype=np.float64)
     reports = np.asarray(reports, dtype=bool)
     if reference:
-        belief.reference_update(cells, ranges, reports)
+        oracle.update(belief, cells, ranges, reports)
     else:
         belief.update(cells, ranges, reports)
 
@@ -62,7 +64,7 @@ def test_one_cell_report_then_miss_by_hand(reference):
         assert b.state[-2, 0] == pytest.approx(min(1.0, lam), rel=1e-9)
         assert b.state[-1, 0] == pytest.approx(min(1.0, 1 / lam), rel=1e-9)
         # never more confident than the paper's per-scan maxima (eqs. 10-13)
-        p = PossibilisticMap(1, Band.from_pair(A, B), f, f, "combined", 0.8, 0.8, RANGE)
+        p = PossibilisticMap(1, Know(Band.from_pair(A, B), f, f, "combined", RANGE), 0.8, 0.8)
         p.update(np.array([0]), np.array([d1]), np.array([True]))
         p.update(np.array([0]), np.array([d2]), np.array([False]))
         assert abs(b.state[-2, 0] - b.state[-1, 0]) <= abs(p.state[0, 0] - p.state[1, 0]) + 1e-12
@@ -76,7 +78,9 @@ def test_zero_width_band_reduces_to_bayes_odds():
         band = Band.from_pair(curve, curve)
         curves = (curve, curve) if isinstance(curve, GaussianCurve) else None
         prof = _profile(band=band, n=n, curves=curves)
-        bayes = BayesMap(Grid(n, 1, 1.0), curve, 0.01, "combined", 0.8, 0.8, "exact", RANGE)
+        bayes = BayesMap(
+            Grid(n, 1, 1.0), Know(None, 0.01, 0.01, "combined", RANGE), curve, 0.8, 0.8, "exact"
+        )
         for _ in range(40):
             cells = np.sort(rng.choice(n, 12, replace=False))
             ranges = rng.uniform(0, RANGE, 12)
@@ -160,25 +164,25 @@ def test_compiled_rewards_and_updates_equal_the_numpy_reference(family, reward, 
     ex = rng.uniform(0, grid.width_m, 18)
     ey = rng.uniform(0, grid.height_m, 18)
     adm = rng.random(18) < 0.9
-    np.testing.assert_allclose(b.rewards_at(ex, ey, adm), b.reference_rewards(ex, ey, adm),
+    np.testing.assert_allclose(b.rewards_at(ex, ey, adm), oracle.rewards(b, ex, ey, adm),
                                rtol=1e-8, atol=1e-12)  # fmt: skip
     a = b.copy()
     assert a.state.flags.f_contiguous
     cells = np.sort(rng.choice(grid.n_cells, 40, replace=False))
     ranges, rep = rng.uniform(0, RANGE, 40), rng.random(40) < 0.3
     a.update(cells, ranges, rep)
-    b.reference_update(cells, ranges, rep)
+    oracle.update(b, cells, ranges, rep)
     finite = np.isfinite(b.state)
     assert np.array_equal(finite, np.isfinite(a.state))
     np.testing.assert_allclose(a.state[finite], b.state[finite], rtol=1e-9, atol=1e-9)
     assert a.n_estimates == b.n_estimates
-    assert a.information == pytest.approx(b.full_information(), rel=1e-9)
+    assert a.information == pytest.approx(oracle.full_information(b), rel=1e-9)
 
 
 def test_checking_reward_of_the_paper_maps_by_hand():
     f = 0.01
     band = Band.from_pair(A, B)
-    p = PossibilisticMap(1, band, f, f, "combined", 0.8, 0.8, RANGE, reward="checking")
+    p = PossibilisticMap(1, Know(band, f, f, "combined", RANGE), 0.8, 0.8, reward="checking")
     pi0 = 0.02
     p.state[:, 0] = (1.0, pi0)  # believed present
     d = 300.0  # short range: even the lower curve detects, so a miss would refute presence

@@ -4,26 +4,27 @@ import numpy as np
 import pytest
 
 from possearch.config.presets import PRESETS, preset_dict
-from possearch.config.scenario import from_dict, load_preset, loads_toml
+from possearch.config.scenario import from_dict, load_preset, loads_toml, replace
 from possearch.errors import ConfigError
+from possearch.world.build import curve, world
 
 
 def test_paper_preset_matches_spec_table():
     sc = load_preset("paper")
-    g = sc.grid
+    g = world(sc).grid
     assert (g.nx, g.ny, g.cell_m, g.n_cells) == (100, 90, 1000.0, 9000)
     assert sc.targets.count == 80 and sc.targets.corner_m == 25_000.0
     assert sc.sensor.false_alarm == 0.005
     assert (sc.sensor.pd_true.mu_m, sc.sensor.pd_true.sigma_m) == (3500.0, 920.0)
-    assert len(sc.drone.actions) == 18
+    assert len(world(sc).actions) == 18
     assert sc.drone.turn_rates_deg_s[3] == -0.1  # the paper's "-1" typo fixed
     assert (sc.search.zeta, sc.search.tau, sc.search.max_steps) == (0.8, 0.8, 220)
     assert (sc.ospa.cutoff_m, sc.ospa.order) == (50_000.0, 1.0)
     # true Pd < 1e-4 at max_range (SPEC §7)
-    assert sc.sensor.pd_true.curve()(np.array([10_000.0]))[0] < 1e-4
+    assert curve(sc.sensor.pd_true)(np.array([10_000.0]))[0] < 1e-4
     low = load_preset("paper-lowfa")
     assert low.sensor.false_alarm == 0.001
-    assert low.replace(sensor=sc.sensor, name="paper", description=sc.description) == sc
+    assert replace(low, sensor=sc.sensor, name="paper", description=sc.description) == sc
 
 
 @pytest.mark.parametrize("name", list(PRESETS))
@@ -125,7 +126,7 @@ def test_table_curves():
         "pd": [0.9, 0.5, 0.0, 0.0],
     }
     sc = from_dict(copy.deepcopy(d))
-    assert sc.sensor.pd_true.curve()(np.array([1500.0]))[0] == pytest.approx(0.79)
+    assert curve(sc.sensor.pd_true)(np.array([1500.0]))[0] == pytest.approx(0.79)
     d["sensor"]["pd_a"]["pd"] = [0.9, 0.95, 0.0, 0.0]
     with pytest.raises(ConfigError, match=r"sensor\.pd_a\.pd: Pd increases with range"):
         from_dict(copy.deepcopy(d))

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from possearch.reference.sensor import simulate_scan
 from possearch.world.grid import Grid
 from possearch.world.sensor import (
     Band,
@@ -14,7 +15,6 @@ from possearch.world.sensor import (
     cell_detection,
     first_outside_band,
     gaussian_pd,
-    simulate_scan,
 )
 
 

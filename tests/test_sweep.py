@@ -20,6 +20,7 @@ from possearch.experiment.sweep import plan_sweep, split_values
 from possearch.mission import fly, place_targets, run_mission
 from possearch.records import STEP_COLUMNS
 from possearch.seeding import streams
+from possearch.world.build import world
 from tests.conftest import small_dict
 from tests.helpers import ROOT, as_foreground, cli, committed, write_small
 
@@ -56,8 +57,8 @@ def test_mixture_member_is_the_fixed_curve_searcher_it_names(t, fixed):
 def test_mixture_member_between_the_edges_is_not_a_fixed_curve():
     sc = from_dict(_with(band_position=0.25))
     d = np.linspace(0, 4000, 81)
-    lo, hi = sc.sensor.band.bounds(d)
-    np.testing.assert_allclose(sc.true_curve(d), 0.75 * lo + 0.25 * hi, rtol=0, atol=1e-15)
+    lo, hi = world(sc).band.bounds(d)
+    np.testing.assert_allclose(world(sc).true_curve(d), 0.75 * lo + 0.25 * hi, rtol=0, atol=1e-15)
 
 
 def test_parameters_member_0_1_is_the_presets_true_curve_byte_for_byte():
@@ -65,7 +66,7 @@ def test_parameters_member_0_1_is_the_presets_true_curve_byte_for_byte():
     # (3500, 920) = 0.9 (3000, 800) + 0.1 (8000, 2000)
     base = from_dict(small_dict())
     member = from_dict(_with(band_position=0.1, band_family="parameters"))
-    assert member.true_curve == base.true_curve
+    assert world(member).true_curve == world(base).true_curve
     for m in ("bayes-true", "possibilistic"):
         a, b = fly(base, m, 3, 2, STEPS), fly(member, m, 3, 2, STEPS)
         for c in STEP_COLUMNS:
@@ -73,7 +74,7 @@ def test_parameters_member_0_1_is_the_presets_true_curve_byte_for_byte():
     paper = load_config(
         "paper", sets=["sensor.band_position=0.1", 'sensor.band_family="parameters"']
     )
-    assert (paper.true_curve.mu_m, paper.true_curve.sigma_m) == (3500.0, 920.0)
+    assert (world(paper).true_curve.mu_m, world(paper).true_curve.sigma_m) == (3500.0, 920.0)
 
 
 def test_parameters_member_swaps_to_the_curve_lower_at_short_range():
@@ -81,7 +82,10 @@ def test_parameters_member_swaps_to_the_curve_lower_at_short_range():
     d = small_dict()
     d["sensor"]["pd_a"], d["sensor"]["pd_b"] = d["sensor"]["pd_b"], d["sensor"]["pd_a"]
     d["sensor"].update(band_position=0.0, band_family="parameters")
-    assert (from_dict(d).true_curve.mu_m, from_dict(d).true_curve.sigma_m) == (1200.0, 320.0)
+    assert (world(from_dict(d)).true_curve.mu_m, world(from_dict(d)).true_curve.sigma_m) == (
+        1200.0,
+        320.0,
+    )
 
 
 def test_band_position_errors_name_the_key_and_value():

@@ -20,6 +20,7 @@ import pytest
 
 from possearch import fly, from_dict
 from possearch.report.viewer import LEVELS, payload
+from possearch.world.build import world
 from tests.conftest import small_dict
 from tests.helpers import ROOT, cli, write_small
 
@@ -59,7 +60,7 @@ def test_the_page_holds_every_steps_maps_to_a_256th(tmp_path):
     data = payload(out)
     sc = from_dict(small_dict())
     res = fly(sc, "possibilistic", 0, 0, 12, stop_epsilon=0.0)
-    n = sc.grid.n_cells
+    n = world(sc).grid.n_cells
     layers = _inflate(data["layers"]).reshape(12, 2, n)
     assert data["names"] == ["necessity", "possibility"]
     final = res.belief.maps()
@@ -149,7 +150,7 @@ def test_a_large_mission_keeps_every_sth_step_and_the_last(tmp_path):
     from possearch.report.viewer import MissionHistory
 
     sc = from_dict(small_dict())
-    n = sc.grid.n_cells
+    n = world(sc).grid.n_cells
     history = MissionHistory(n, 10, budget=2 * n * 3)  # three steps' worth: stride 4
     seen = {}
 

@@ -3,9 +3,10 @@
 Implements the possibilistic search of Chen, Ristic & Kim, "A Possibilistic Formulation
 of Autonomous Search for Targets" (Entropy 26(6):520, 2024) and its Bayesian baselines.
 
-The public names below are loaded on first use (PEP 562), so that ``import possearch``
-and the command line start fast and an early Ctrl-C is handled by the CLI, not by an
-import in progress.
+The public names below (``__version__`` too) are loaded on first use (PEP 562), so that
+``import possearch`` imports nothing and the command line starts fast, with an early Ctrl-C
+handled by the CLI (``python -m possearch`` from its first line), not by an import in
+progress.
 """
 
 from __future__ import annotations
@@ -13,9 +14,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from possearch.version import __version__
-
 _EXPORTS = {
+    "__version__": "possearch.version",
     "ConfigError": "possearch.errors",
     "ExperimentError": "possearch.errors",
     "PossearchError": "possearch.errors",
@@ -41,7 +41,7 @@ _EXPORTS = {
     "start_poses": "possearch.mission",
 }
 
-__all__ = ["__version__", *sorted(_EXPORTS)]
+__all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name: str) -> Any:

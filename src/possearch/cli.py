@@ -9,8 +9,6 @@ import cycles: the package has none, ``tests/test_core.py`` checks).
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import os
 import signal
 import sys
@@ -319,16 +317,6 @@ def _check_out(out: Path, force: bool) -> None:
     check_writable(out)
 
 
-def _write_csv(path: Path, header: Sequence[str], rows) -> None:
-    from possearch.files import atomic_target
-
-    with atomic_target(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        for row in rows:
-            w.writerow([repr(v) if isinstance(v, float) else v for v in row])
-
-
 def cmd_run(a: argparse.Namespace) -> int:
     from possearch.files import own_directory
     from possearch.methods import parse_method
@@ -341,121 +329,22 @@ def cmd_run(a: argparse.Namespace) -> int:
 
 
 def _run_into(a: argparse.Namespace, sc, method: str) -> int:
-    import numpy as np
-
-    from possearch.experiment.runner import git_commit
-    from possearch.files import atomic_write_text
     from possearch.methods import tau_for
     from possearch.mission import fly
-    from possearch.records import STEP_COLUMNS
-    from possearch.report.viewer import MissionHistory
+    from possearch.outputs import MissionRecorder, write_mission
 
-    frames: list[np.ndarray] = []
-    poses: list[np.ndarray] = []
-
-    band: list[np.ndarray] = []  # possibilistic-shared: the possibility of each band position
     steps = a.steps if a.steps is not None else sc.search.max_steps
-    history = MissionHistory(sc.grid.n_cells, steps)  # what `possearch view` draws
-
-    def on_step(k, belief, now):
-        raise_pending()
-        history.add(belief, k)
-        if hasattr(belief, "band_possibility"):
-            band.append(belief.band_possibility())
-        if a.animate:
-            frames.append(belief.presence(belief.state).astype(np.float32))
-            poses.append(now[:, :2].copy())
-
+    recorder = MissionRecorder(sc, steps, a.animate, raise_pending)
     t0 = time.perf_counter()
-    res = fly(
-        sc,
-        method,
-        a.seed,
-        0,
-        a.steps,
-        stop_epsilon=None if a.stop else 0.0,
-        on_step=on_step,
-    )
+    res = fly(sc, method, a.seed, 0, a.steps, stop_epsilon=None if a.stop else 0.0,
+              on_step=recorder)  # fmt: skip
     wall = time.perf_counter() - t0
-    header = list(STEP_COLUMNS)
-    cols = [res.columns[c].tolist() for c in STEP_COLUMNS]
-    geo = sc.geo
-    if geo is not None:  # longitude and latitude beside the metres (SPEC §10.9)
-        lon, lat = geo.to_lonlat(res.columns["x_m"], res.columns["y_m"])
-        at = header.index("y_m") + 1
-        header[at:at] = ["lon", "lat"]
-        cols[at:at] = [lon.tolist(), lat.tolist()]
-    _write_csv(a.out / "steps.csv", header, zip(*cols, strict=True))
-    _write_csv(a.out / "targets.csv", ("x_m", "y_m"), res.targets.tolist())
-    tau = tau_for(sc, method)
-    summary = {
-        "possearch_version": __version__,
-        "git_commit": git_commit(),
-        "method": method,
-        "seed": a.seed,
-        "run": 0,
-        "steps": res.n_steps,
-        "drones": res.n_drones,
-        "starts": [
-            {"x_m": float(x), "y_m": float(y), "heading_rad": float(h)} for x, y, h in res.starts
-        ],
-        "echo": {
-            "tau": tau,
-            "zeta": sc.search.zeta,
-            "detection_model": sc.sensor.detection_model,
-            "tie_rule": f"rewards within {sc.search.tie_tolerance:g} * |best| tie; "
-            "first in (turn rate, duration) order wins",
-        },
-        "final": res.final(),
-        "per_drone": [_drone_summary(res, i) for i in range(res.n_drones)],
-        "fleet": {
-            "drones": res.n_drones,
-            "reports": int(res.columns["n_reports"].sum()),
-            "elapsed_s": float(res.fleet("elapsed_s")[-1]) if res.n_steps else 0.0,
-            "planner_evaluations": int(res.columns["planner_evaluations"].sum()),
-        },
-        "impossible_observations": res.belief.impossible,
-        "config": sc.to_dict(),
-    }
-    atomic_write_text(a.out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    written = ["steps.csv", "targets.csv", "summary.json"]
-    history.save(a.out / "history.npz", res, sc)
-    written.append("history.npz")
-    if geo is not None:
-        written += _geo_exports(a.out, sc, res, method, a.seed)
-    if band:
-        ts = res.belief.ts
-        _write_csv(a.out / "band_possibility.csv", ["k", *(f"t={t:g}" for t in ts)],
-                   ([k + 1, *map(float, row)] for k, row in enumerate(band)))  # fmt: skip
-        written.append("band_possibility.csv")
-    if not a.no_figures:
-        from possearch.report import plotting
-
-        if plotting.available():
-            written += plotting.mission_figures(res, sc, a.out)
-            if band:
-                plotting.band_possibility_figure(
-                    np.asarray(band),
-                    res.belief.ts,
-                    sc,
-                    a.out / "band_possibility.png",
-                    res.belief.family,
-                )
-                written.append("band_possibility.png")
-            if a.animate:
-                plotting.animate(
-                    frames,
-                    [res.starts[:, :2], *poses],
-                    sc,
-                    res.targets,
-                    f"{method} presence",
-                    a.out / "mission.gif",
-                )
-                written.append("mission.gif")
-        else:
-            print("warning: figures skipped: pip install 'possearch[plot]'", file=sys.stderr)
+    written, notes = write_mission(a.out, res, sc, a.seed, recorder, not a.no_figures)
+    for note in notes:
+        print(f"warning: {note}", file=sys.stderr)
     if not a.quiet:
         f = res.final()
+        tau = tau_for(sc, method)
         fleet = f" with {res.n_drones} drones" if res.n_drones > 1 else ""
         print(
             f"{method} on {sc.name}{fleet}, seed {a.seed}: {res.n_steps} steps in {wall:.2f} s; "
@@ -466,34 +355,6 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
         )
         print(f"wrote {', '.join(written)} to {a.out}")
     return 0
-
-
-def _geo_exports(out: Path, sc, res, method: str, seed: int) -> list[str]:
-    """``maps.tif`` and ``mission.geojson`` of a mission on a geographic area."""
-    import numpy as np
-
-    from possearch.geo.export import mission_features, write_maps_tif, write_mission_geojson
-    from possearch.records import presence_layers
-
-    g = sc.grid
-    layers = presence_layers(res.belief.maps())
-    write_maps_tif(out / "maps.tif", sc.geo, layers, g.active)
-    estimates = np.flatnonzero(res.belief.estimate_mask & g.active)
-    props = {"scenario": sc.name, "method": method, "seed": seed, "steps": res.n_steps}
-    collection = mission_features(sc.geo, res.paths, res.targets, estimates, layers,
-                                  g.centres, props)  # fmt: skip
-    write_mission_geojson(out / "mission.geojson", collection)
-    return ["maps.tif", "mission.geojson"]
-
-
-def _drone_summary(res, i: int) -> dict:
-    rows = res.columns["drone"] == i
-    return {
-        "drone": i,
-        "reports": int(res.columns["n_reports"][rows].sum()),
-        "flight_time_s": float(res.columns["time_s"][rows][-1]) if rows.any() else 0.0,
-        "planner_evaluations": int(res.columns["planner_evaluations"][rows].sum()),
-    }
 
 
 def _check_workers(a: argparse.Namespace, n_tasks: int) -> None:

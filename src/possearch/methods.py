@@ -21,9 +21,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 
-import numpy as np
-from numpy.typing import NDArray
-
 from possearch.belief import BayesMap, GridBelief, PossibilisticMap
 from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.config.scenario import Scenario
@@ -33,11 +30,10 @@ from possearch.planning.greedy import GreedyPlanner
 from possearch.planning.lawnmower import LawnmowerPlanner, half_range
 from possearch.planning.lookahead import LookaheadPlanner
 from possearch.planning.mcts import TreeSearchPlanner
-from possearch.world.grid import Grid
-from possearch.world.sensor import Band, Curve, GaussianCurve
+from possearch.world.build import curve, world
+from possearch.world.sensor import Curve, GaussianCurve
 
 BeliefFactory = Callable[[Scenario, str], GridBelief]
-Prior = tuple[NDArray[np.float64], NDArray[np.float64]] | None
 PlannerFactory = Callable[[Scenario, str], Planner]
 
 DEFAULT_PLANNER = "greedy"
@@ -200,20 +196,9 @@ def make_planner(scenario: Scenario, method: str | Method) -> Planner:
 
 
 # -- the built-in beliefs and planners -----------------------------------------------------------
-BandArgs = tuple[Grid, Band, float, float, str, float, float, float, float, Prior]
-
-
-def _band_args(sc: Scenario, name: str) -> BandArgs:
-    """What every belief on the band takes first: grid, band, F interval, detection model,
-    tau, zeta, range, altitude, prior."""
-    s = sc.sensor
-    lo, hi = s.fa_interval
-    return (sc.grid, s.band, lo, hi, s.detection_model, tau_for(sc, name), sc.search.zeta,
-            s.max_range_m, s.altitude_m, sc.prior_interval)  # fmt: skip
-
-
 def _possibilistic(sc: Scenario, name: str) -> GridBelief:
-    return PossibilisticMap(*_band_args(sc, name), reward_for(sc, name))
+    return PossibilisticMap(world(sc).grid, world(sc).knowledge, tau_for(sc, name), sc.search.zeta,
+                            world(sc).prior_interval, reward_for(sc, name))  # fmt: skip
 
 
 def _family(family: str, curves: tuple | None) -> str:
@@ -227,11 +212,15 @@ def _family(family: str, curves: tuple | None) -> str:
 def _profile(shared: bool) -> BeliefFactory:
     def factory(sc: Scenario, name: str) -> GridBelief:
         s = sc.sensor
-        a, b = s.pd_a.curve(), s.pd_b.curve()
+        a, b = curve(s.pd_a), curve(s.pd_b)
         curves = (a, b) if isinstance(a, GaussianCurve) and isinstance(b, GaussianCurve) else None
         cls = SharedMap if shared else ProfileMap
         return cls(
-            *_band_args(sc, name),
+            world(sc).grid,
+            world(sc).knowledge,
+            tau_for(sc, name),
+            sc.search.zeta,
+            world(sc).prior_interval,
             _family(sc.search.profile_family, curves),
             sc.search.profile_points,
             sc.search.profile_fa_points,
@@ -244,25 +233,22 @@ def _profile(shared: bool) -> BeliefFactory:
 
 def _bayes(which: str) -> BeliefFactory:
     def factory(sc: Scenario, name: str) -> GridBelief:
-        band = sc.sensor.band
+        w = world(sc)
+        band = w.band
         curves: dict[str, Curve] = {
-            "true": sc.true_curve,
+            "true": w.true_curve,
             "mid": band.mid,
             "lo": band.lo,
             "hi": band.hi,
         }
-        s = sc.sensor
         return BayesMap(
-            sc.grid,
+            world(sc).grid,
+            world(sc).knowledge,
             curves[which],
-            0.5 * sum(s.fa_interval),  # F itself when precise (the paper)
-            s.detection_model,
             tau_for(sc, name),
             sc.search.zeta,
             sc.search.bayes_reward,
-            s.max_range_m,
-            s.altitude_m,
-            sc.prior_interval,
+            world(sc).prior_interval,
         )
 
     return factory
@@ -291,7 +277,7 @@ def _lawnmower(sc: Scenario, name: str) -> Planner:
     speed = d.speed_mps
     spacing = pl.lane_spacing_m
     if spacing is None:
-        spacing = 2.0 * half_range(sc.sensor.band.lo, sc.sensor.max_range_m)
+        spacing = 2.0 * half_range(world(sc).band.lo, sc.sensor.max_range_m)
         if spacing <= 0.0:
             raise ConfigError(
                 "planner.lane_spacing_m",
@@ -300,8 +286,8 @@ def _lawnmower(sc: Scenario, name: str) -> Planner:
                 "a spacing in metres",
             )
     heading = None if pl.lane_heading_deg is None else math.radians(pl.lane_heading_deg)
-    radius = min(d.actions.orbit_radii(speed))
-    return LawnmowerPlanner(sc.grid, speed, radius, spacing, heading)
+    radius = min(world(sc).actions.orbit_radii(speed))
+    return LawnmowerPlanner(world(sc).grid, speed, radius, spacing, heading)
 
 
 register_planner("lawnmower", _lawnmower, "boustrophedon lanes, as search crews fly (SPEC §10.6)")

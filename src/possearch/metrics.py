@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-from itertools import permutations
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
+
+from possearch._jit import njit
 
 
 def ospa(
@@ -81,21 +81,3 @@ def _costs(x, y, cutoff, order):
                 near_r[i] = True
                 near_c[j] = True
     return cost, near_r, near_c
-
-
-def ospa_bruteforce(
-    x: NDArray[np.float64], y: NDArray[np.float64], cutoff: float, order: float = 1.0
-) -> float:
-    """OSPA by enumerating every assignment (an oracle for sets of up to ~7 points)."""
-    x = np.asarray(x, dtype=np.float64).reshape(-1, 2)
-    y = np.asarray(y, dtype=np.float64).reshape(-1, 2)
-    if x.shape[0] > y.shape[0]:
-        x, y = y, x
-    m, n = x.shape[0], y.shape[0]
-    if n == 0:
-        return 0.0
-    best = np.inf
-    for perm in permutations(range(n), m):
-        s = sum(min(cutoff, float(np.hypot(*(x[i] - y[j])))) ** order for i, j in enumerate(perm))
-        best = min(best, s)
-    return float(((best + cutoff**order * (n - m)) / n) ** (1.0 / order))

@@ -16,6 +16,7 @@ import numpy as np
 
 from possearch.report.tables import load
 from possearch.stats import mean_band
+from possearch.world.build import world
 
 PLANNERS = ("lookahead-3", "mcts", "lawnmower")
 
@@ -29,7 +30,7 @@ def main(out: Path) -> None:
     data = load(out)
     try:
         sc, runs = data.scenario, data.runs
-        width, height = sc.extent
+        width, height = world(sc).extent
         conn = sqlite3.connect(f"file:{out / 'runs.sqlite'}?mode=ro", uri=True)
         print("| method | OSPA k = 50 | k = 100 | k = 220 [95 %] | true pos. | false pos. | "
               "detected | scans per decision | runs leaving S |")  # fmt: skip

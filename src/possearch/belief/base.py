@@ -1,4 +1,4 @@
-"""What every information state shares: incremental information, estimates and rewards.
+"""What every information state shares, and its public face to planners and missions.
 
 A belief holds per-cell state variables as rows of one array ``state`` of shape
 ``(n_vars, n_cells)`` (Bayes: ``P``; possibilistic: ``Pi1, Pi0``). Its information
@@ -7,11 +7,21 @@ measure is the mean over the *active* cells of a per-cell uncertainty ``u`` (ent
 reward of a scan is the decrease of that mean that the scan is expected (or hypothesised)
 to bring.
 
-Production runs on compiled kernels (:mod:`possearch.belief._kernels`): a subclass names
-its parameter record in :meth:`kernel_form`. The subclass's NumPy functions (``params``,
-``posterior``, ``uncertainty``, ``presence``, ``expected_uncertainty``) are the readable
-reference that :meth:`reference_rewards` and :meth:`reference_update` run, for tests.
-Nothing above the belief knows which is which.
+**The public face** (all a planner, a mission or a driver may use; STYLE 16):
+:meth:`GridBelief.rewards_at` (one scan at each candidate pose),
+:meth:`GridBelief.reward_of_scans` (a sequence of scans applied in order),
+:meth:`GridBelief.update_reports` (apply a scan), :meth:`GridBelief.predict` (SPEC §11.1),
+:meth:`GridBelief.copy`, :meth:`GridBelief.uncertainty_map`, the summaries (``information``,
+``estimate_mask``, ``n_estimates``, ``impossible``), the declared
+:meth:`GridBelief.capabilities` and, for compiled planners, :meth:`GridBelief.compiled` with
+the functions of :mod:`possearch.belief.compiled`.
+
+**What a subclass implements**: the NumPy science (``params``, ``posterior``,
+``uncertainty``, ``presence``, ``expected_uncertainty``) -- enough for every planner, through
+the NumPy defaults of the public methods -- and, optionally, :meth:`GridBelief.kernel_form`,
+its compiled parameter record; the built-in beliefs run their kernels
+(:mod:`possearch.belief._kernels`) and keep the NumPy path as the oracle the tests compare
+with (:mod:`possearch.reference`). Which path runs is decided here, nowhere above.
 
 Because an update only touches the cells of the sensing area, the sum of ``u``, the
 estimate mask and its count are kept incrementally: a step costs what the sensor sees,
@@ -23,7 +33,8 @@ from __future__ import annotations
 import copy
 import math
 from abc import ABC, abstractmethod
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +44,49 @@ from possearch.world.grid import Grid
 
 Params = tuple[NDArray[np.float64], ...]
 Scans = list[tuple[NDArray[np.int64], NDArray[np.float64]]]
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What a belief declares about itself, so that planners need not know its type.
+
+    Attributes
+    ----------
+    compiled : :meth:`GridBelief.compiled` returns a record the compiled drivers take
+    reward : ``"exact"`` (an expectation over every outcome: Bayes, eq. 4), ``"hypothesis"``
+        (one hypothesised outcome, eq. 17) or ``"checking"`` (docs/robust.md; not a
+        decrease of the uncertainty, so no uncertainty bound applies)
+    submodular : the reward of a sequence of scans is submodular in the scans (Bayes'
+        exact joint reward: what a scan adds after others is at most what it brings alone)
+    range_bound : in addition, a scan's gain on a cell does not rise with range (its
+        detection probability falls with range: Blackwell's garbling), so the compiled
+        ``exact_bound`` bounds what a scan from anywhere within reach can add
+    """
+
+    compiled: bool
+    reward: str
+    submodular: bool = False
+    range_bound: bool = False
+
+    @property
+    def uncertainty_bound(self) -> bool:
+        """A scan removes at most the uncertainty of the cells it sees, and a hypothesised
+        update may raise a cell to at most 1 (every reward but ``checking``)."""
+        return self.reward != "checking"
+
+
+class CompiledBelief(NamedTuple):
+    """A belief as compiled drivers take it: the parameter record, its arrays ``(ta, tb,
+    tt)``, a private copy of the state (drivers advance and restore it in place) and the
+    sensing geometry."""
+
+    form: Any
+    ta: NDArray
+    tb: NDArray
+    tt: NDArray
+    state: NDArray[np.float64]
+    max_range_m: float
+    altitude_m: float
 
 
 def as_grid(grid: Grid | int) -> Grid:
@@ -83,12 +137,30 @@ class GridBelief(ABC):
         #: observations the model calls impossible (prior kept; SPEC §3, §4.2)
         self.impossible = 0
         self._form: Any = None
+        self._caps: Capabilities | None = None
+        self._formed = False
 
     # -- the science, per subclass -------------------------------------------------------
-    @abstractmethod
-    def kernel_form(self) -> tuple[Any, NDArray, NDArray, NDArray]:
+    def kernel_form(self) -> tuple[Any, NDArray, NDArray, NDArray] | None:
         """``(record, ta, tb, tt)``: the NamedTuple of scalars the compiled kernels take and
-        its arrays (the curve's tables, the reward table); built once, then cached."""
+        its arrays (the curve's tables, the reward table); built once, then cached. None
+        (the default): the belief runs on its NumPy functions alone."""
+        return None
+
+    @property
+    def reward_kind(self) -> str:
+        """``"exact"``, ``"hypothesis"`` (default) or ``"checking"``: see :class:`Capabilities`."""
+        return "hypothesis"
+
+    def capabilities(self) -> Capabilities:
+        """What planners may rely on (see :class:`Capabilities`); cached."""
+        if self._caps is None:
+            self._caps = self.declare()
+        return self._caps
+
+    def declare(self) -> Capabilities:
+        """The belief's :class:`Capabilities` (override to declare more)."""
+        return Capabilities(self.form is not None, self.reward_kind)
 
     @abstractmethod
     def params(self, ranges: NDArray[np.float64]) -> Params:
@@ -121,18 +193,38 @@ class GridBelief(ABC):
     # -- production ------------------------------------------------------------------------
     @property
     def form(self) -> Any:
-        if self._form is None:
+        """:meth:`kernel_form`, built once (None for a NumPy-only belief)."""
+        if not self._formed:
             self._form = self.kernel_form()
+            self._formed = True
         return self._form
+
+    def compiled(self) -> CompiledBelief | None:
+        """The belief for compiled drivers (:mod:`possearch.belief.compiled`), with a copy
+        of its state; None for a NumPy-only belief."""
+        if self.form is None:
+            return None
+        form, ta, tb, tt = self.form
+        return CompiledBelief(form, ta, tb, tt, self.state.copy(), self.max_range_m,
+                              self.altitude_m)  # fmt: skip
+
+    def presence_map(self) -> NDArray[np.float64]:
+        """Per-cell lower probability of presence (``P``, or the necessity ``Pi1 - Pi0``)."""
+        return self.presence(self.state)
+
+    def uncertainty_map(self) -> NDArray[np.float64]:
+        """Per-cell uncertainty ``u`` of the map, 0 on inactive cells (bounds, figures)."""
+        return np.where(self.grid.active, self.uncertainty(self.state), 0.0)
+
+    def predict(self, t0: float, t1: float) -> None:
+        """What the belief would hold at time ``t1`` (s) of what it held at ``t0`` if the
+        targets moved (SPEC §11.1). Static targets: the identity, at no cost."""
+        return None
 
     @property
     def information(self) -> float:
         """``H_k`` (Bayes, eq. 1) or ``G_k`` (possibilistic, eq. 16): mean uncertainty."""
         return self.u_sum / self.n_active
-
-    def full_information(self) -> float:
-        """The same number summed afresh over the active cells (an oracle for the sum)."""
-        return float(np.sum(self.uncertainty(self.state[:, self.grid.active]))) / self.n_active
 
     def copy(self) -> GridBelief:
         """An independent copy (state and summaries), sharing the immutable tables."""
@@ -148,6 +240,8 @@ class GridBelief(ABC):
 
         ``ex, ey``: float64 arrays, ``admissible``: a bool array, all of one length.
         """
+        if self.form is None:
+            return self.numpy_rewards(ex, ey, admissible)
         form, ta, tb, tt = self.form
         g = self.grid.form
         sums = pose_rewards(
@@ -166,6 +260,8 @@ class GridBelief(ABC):
 
         Returns the cells whose estimate flag changed and their new flags.
         """
+        if self.form is None:
+            return self.numpy_update(cells, ranges, np.isin(cells, report_cells))
         out = apply_report_cells(
             *self.form, self.state, self.estimate_mask, cells, ranges, report_cells, self.tau
         )
@@ -175,6 +271,8 @@ class GridBelief(ABC):
         self, cells: NDArray[np.int64], ranges: NDArray[np.float64], report: NDArray[np.bool_]
     ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
         """:meth:`update_reports` with the measurement as a flag per sensing-area cell."""
+        if self.form is None:
+            return self.numpy_update(cells, ranges, np.asarray(report, dtype=bool))
         out = apply_scan(
             *self.form,
             self.state,
@@ -206,14 +304,14 @@ class GridBelief(ABC):
         union = np.unique(np.concatenate([c for c, _ in scans]))
         state = self.state[:, union].copy()
         before = float(np.sum(self.uncertainty(state)))
-        checking = getattr(self, "reward", "hypothesis") == "checking"
+        checking = self.capabilities().reward == "checking"
         total = 0.0
         for cells, ranges in scans:
             pos = np.searchsorted(union, cells)
             sub = state[:, pos]
             params = self.params(ranges)
             if checking:  # each scan's checking gain, the state advanced by the hypothesis
-                total += float(np.sum(self.reference_gain(sub, params)))
+                total += float(np.sum(self.cell_gains(sub, params)))
             new, _ = self.posterior(sub, self.hypothesis(sub), params)
             state[:, pos] = new
         if checking:
@@ -228,33 +326,34 @@ class GridBelief(ABC):
         """Named full maps for figures and export."""
         return {name: self.state[i] for i, name in enumerate(self.variables)}
 
-    # -- the NumPy reference ------------------------------------------------------------------
-    def reference_rewards(
+    # -- the NumPy path: NumPy-only beliefs run on it; for compiled ones it is the oracle ---
+    def numpy_rewards(
         self, ex: NDArray[np.float64], ey: NDArray[np.float64], admissible: NDArray[np.bool_]
     ) -> NDArray[np.float64]:
-        """:meth:`rewards_at` computed with the NumPy functions (an oracle for tests)."""
+        """:meth:`rewards_at` computed with the NumPy functions."""
         cells, ranges, valid = self.grid.disks(ex, ey, self.max_range_m, self.altitude_m)
         valid &= np.asarray(admissible, dtype=bool)[:, None]
         group, slot = np.nonzero(valid)
         cells, ranges = cells[group, slot], ranges[group, slot]
-        gain = self.reference_gain(self.state[:, cells], self.params(ranges))
+        gain = self.cell_gains(self.state[:, cells], self.params(ranges))
         return np.bincount(group, weights=gain, minlength=ex.shape[0]) / self.n_active
 
-    def reference_gain(self, state: NDArray[np.float64], params: Params) -> NDArray[np.float64]:
+    def cell_gains(self, state: NDArray[np.float64], params: Params) -> NDArray[np.float64]:
         """Per-cell reward of one scan (NumPy): the expected or hypothesised decrease of u."""
         return self.uncertainty(state) - self.expected_uncertainty(state, params)
 
-    def reference_update(
+    def numpy_update(
         self, cells: NDArray[np.int64], ranges: NDArray[np.float64], report: NDArray[np.bool_]
-    ) -> None:
-        """:meth:`update` computed with the NumPy functions (an oracle for tests)."""
+    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """:meth:`update` computed with the NumPy functions; the same return."""
         old = self.state[:, cells]
         new, impossible = self.posterior(old, report, self.params(ranges))
         self.impossible += int(np.count_nonzero(impossible))
         self.u_sum += float(np.sum(self.uncertainty(new)) - np.sum(self.uncertainty(old)))
         self.state[:, cells] = new
         est = self.is_estimate(new)
-        self.n_estimates += int(np.count_nonzero(est)) - int(
-            np.count_nonzero(self.estimate_mask[cells])
-        )
+        was = self.estimate_mask[cells]
+        self.n_estimates += int(np.count_nonzero(est)) - int(np.count_nonzero(was))
         self.estimate_mask[cells] = est
+        changed = est != was
+        return np.asarray(cells, dtype=np.int64)[changed], est[changed]

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.belief._kernels import BayesForm
-from possearch.belief.base import GridBelief, Params
+from possearch.belief.base import Capabilities, GridBelief, Params
 from possearch.world._tables import (
     NO_ARRAY,
     CurveTable,
@@ -26,6 +26,7 @@ from possearch.world.sensor import (
     HERMITE_NODES_PER_SIGMA,
     Curve,
     GaussianCurve,
+    SensorKnowledge,
     cell_detection,
     gaussian_nodes,
     spanning_pair,
@@ -180,13 +181,12 @@ class BayesMap(GridBelief):
     Parameters
     ----------
     grid : the area (or a number of cells, for small tests)
+    sensor : what the searcher knows of its sensor (F: the interval's mid-point, the
+        detection model of SPEC §2.4, range, altitude)
     pd : the detection curve this searcher believes (true, mid-point, lo, hi or any)
-    false_alarm : F per cell per scan
-    detection_model : ``"combined"`` or ``"paper"`` (SPEC §2.4)
     tau : estimate threshold, ``P > tau`` (SPEC §6)
     zeta : threshold of the single-hypothesis reward
     reward : ``"exact"`` expectation (default) or ``"single"`` hypothesised realisation
-    max_range_m, altitude_m : sensing geometry
     prior : ``(p_lo, p_hi)`` per cell, or None for ignorance (P = 0.5)
     """
 
@@ -195,23 +195,38 @@ class BayesMap(GridBelief):
     def __init__(
         self,
         grid: Grid | int,
+        sensor: SensorKnowledge,
         pd: Curve,
-        false_alarm: float,
-        detection_model: str = "combined",
         tau: float = 0.8,
         zeta: float = 0.8,
         reward: str = "exact",
-        max_range_m: float | None = None,
-        altitude_m: float = 0.0,
         prior: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
     ) -> None:
+        self.sensor = sensor
         self.pd = pd
-        self.false_alarm = float(false_alarm)
-        self.detection_model = detection_model
+        self.false_alarm = sensor.false_alarm
+        self.detection_model = sensor.detection_model
         self.reward_mode = reward
         self.reward_exact = reward == "exact"
         n = grid.n_cells if isinstance(grid, Grid) else int(grid)
-        super().__init__(grid, prior_state(n, prior), tau, zeta, max_range_m, altitude_m)
+        super().__init__(
+            grid, prior_state(n, prior), tau, zeta, sensor.max_range_m, sensor.altitude_m
+        )
+
+    @property
+    def reward_kind(self) -> str:
+        return "exact" if self.reward_exact else "hypothesis"
+
+    def declare(self) -> Capabilities:
+        """Exact reward: submodular; the range bound holds when the cell-level detection
+        probability does not rise on [altitude, range] (checked on 2 001 ranges)."""
+        exact = self.reward_exact
+        falls = False
+        if exact:
+            r = np.linspace(self.altitude_m, self.max_range_m, 2001)
+            d = np.asarray(self.params(r)[0], dtype=np.float64)
+            falls = bool(np.all(np.diff(d) <= 1e-12))
+        return Capabilities(self.form is not None, self.reward_kind, exact, falls)
 
     def kernel_form(self) -> tuple[BayesForm, NDArray, NDArray, NDArray]:
         combined = self.detection_model == "combined"

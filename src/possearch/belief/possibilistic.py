@@ -25,6 +25,7 @@ from possearch.world.sensor import (
     Band,
     EnvelopeCurve,
     GaussianCurve,
+    SensorKnowledge,
     cell_detection,
     gaussian_nodes,
     tabulate,
@@ -130,13 +131,12 @@ class PossibilisticMap(GridBelief):
     Parameters
     ----------
     grid : the area (or a number of cells, for small tests)
-    band : the band of detection curves ``[lo(d), hi(d)]``
-    fa_lo, fa_hi : the false-alarm interval (equal for a precise F)
-    detection_model : ``"combined"`` (cell-level ``1-(1-D)(1-F)`` on both bounds) or
-        ``"paper"`` (SPEC §2.4)
+    sensor : what the searcher knows: the band of detection curves ``[lo(d), hi(d)]``, the
+        false-alarm interval (equal bounds for a precise F), the detection model
+        (``"combined"``: cell-level ``1-(1-D)(1-F)`` on both bounds, or ``"paper"``, SPEC
+        §2.4), the sensing geometry
     tau : estimate threshold on the necessity of presence ``Pi1 - Pi0`` (SPEC §6)
     zeta : threshold of the hypothesised report (paper eq. 17; paper 0.8)
-    max_range_m, altitude_m : sensing geometry
     prior : ``(p_lo, p_hi)`` per cell, or None for ignorance (``Pi1 = Pi0 = 1``)
     """
 
@@ -145,26 +145,28 @@ class PossibilisticMap(GridBelief):
     def __init__(
         self,
         grid: Grid | int,
-        band: Band,
-        fa_lo: float,
-        fa_hi: float,
-        detection_model: str = "combined",
+        sensor: SensorKnowledge,
         tau: float = 0.8,
         zeta: float = 0.8,
-        max_range_m: float | None = None,
-        altitude_m: float = 0.0,
         prior: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
         reward: str = "hypothesis",
     ) -> None:
-        self.band = band
+        self.sensor = sensor
+        self.band = sensor.require_band()
         self.reward = reward
-        self.fa_lo = float(fa_lo)
-        self.fa_hi = float(fa_hi)
-        self.detection_model = detection_model
+        self.fa_lo = float(sensor.fa_lo)
+        self.fa_hi = float(sensor.fa_hi)  # type: ignore[arg-type]
+        self.detection_model = sensor.detection_model
         f1, f0 = interval_possibilities(self.fa_lo, self.fa_hi)
         self.f1, self.f0 = float(f1), float(f0)
         n = grid.n_cells if isinstance(grid, Grid) else int(grid)
-        super().__init__(grid, prior_state(n, prior), tau, zeta, max_range_m, altitude_m)
+        super().__init__(
+            grid, prior_state(n, prior), tau, zeta, sensor.max_range_m, sensor.altitude_m
+        )
+
+    @property
+    def reward_kind(self) -> str:
+        return self.reward
 
     def kernel_form(self) -> tuple[PossForm, NDArray, NDArray, NDArray]:
         band = band_form(self.band, self.max_range_m)
@@ -208,11 +210,11 @@ class PossibilisticMap(GridBelief):
         new, _ = self.posterior(state, self.hypothesis(state), params)
         return self.uncertainty(new)
 
-    def reference_gain(self, state: NDArray[np.float64], params: Params) -> NDArray[np.float64]:
+    def cell_gains(self, state: NDArray[np.float64], params: Params) -> NDArray[np.float64]:
         """Eq. 17, or the checking reward: ``sum_z m_z |N_z - N| / sum_z m_z`` with ``m_z``
         the normaliser of eqs. 10-13 under outcome z (docs/robust.md)."""
         if self.reward != "checking":
-            return super().reference_gain(state, params)
+            return super().cell_gains(state, params)
         d1, d0 = params
         pi1, pi0 = state[0], state[1]
         n = pi1 - pi0

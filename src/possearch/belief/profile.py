@@ -45,7 +45,13 @@ from possearch.world._tables import (
     hermite_table,
 )
 from possearch.world.grid import Grid
-from possearch.world.sensor import Band, GaussianCurve, band_member, gaussian_nodes
+from possearch.world.sensor import (
+    Band,
+    GaussianCurve,
+    SensorKnowledge,
+    band_member,
+    gaussian_nodes,
+)
 
 FAMILIES = ("mixture", "parameters")
 
@@ -94,9 +100,7 @@ class ProfileMap(GridBelief):
 
     Parameters
     ----------
-    grid, tau, zeta, max_range_m, altitude_m, prior : as :class:`PossibilisticMap`
-    band : the band of detection curves
-    fa_lo, fa_hi : the false-alarm interval (equal: a precise F)
+    grid, sensor, tau, zeta, prior : as :class:`PossibilisticMap`
     family : ``"mixture"`` or ``"parameters"`` (the curves the searcher assumes)
     points : band positions profiled (t = 0, 1/(points-1), ..., 1)
     fa_points : F values profiled when ``fa_lo < fa_hi``
@@ -109,14 +113,9 @@ class ProfileMap(GridBelief):
     def __init__(
         self,
         grid: Grid | int,
-        band: Band,
-        fa_lo: float,
-        fa_hi: float,
-        detection_model: str = "combined",
+        sensor: SensorKnowledge,
         tau: float = 0.8,
         zeta: float = 0.8,
-        max_range_m: float | None = None,
-        altitude_m: float = 0.0,
         prior: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
         family: str = "mixture",
         points: int = 21,
@@ -128,11 +127,12 @@ class ProfileMap(GridBelief):
             raise ValueError(f"unknown profile family {family!r}")
         if family == "parameters" and curves is None:
             raise ValueError("the parameters family needs the band's two eq. 18 curves")
-        self.band = band
+        self.sensor = sensor
+        band = self.band = sensor.require_band()
         self.family = family
         self.curves = curves
-        self.fa_lo, self.fa_hi = float(fa_lo), float(fa_hi)
-        self.detection_model = detection_model
+        self.fa_lo, self.fa_hi = float(sensor.fa_lo), float(sensor.fa_hi)  # type: ignore[arg-type]
+        self.detection_model = sensor.detection_model
         self.reward = reward
         self.ts = np.linspace(0.0, 1.0, int(points))
         n_f = 1 if self.fa_lo == self.fa_hi else int(fa_points)
@@ -155,10 +155,14 @@ class ProfileMap(GridBelief):
             rows.append(np.zeros((self.nk, n)))
         p1, p0 = logs_to_possibilities(l1, l0)
         initial = np.vstack([*rows, p1[None], p0[None]])
-        super().__init__(grid, initial, tau, zeta, max_range_m, altitude_m)
+        super().__init__(grid, initial, tau, zeta, sensor.max_range_m, sensor.altitude_m)
         self.state = np.asfortranarray(self.state)
         a, b = curves if curves is not None else (None, None)
         self.members = member_curves(band, a, b, self.ts, family, self.max_range_m)
+
+    @property
+    def reward_kind(self) -> str:
+        return self.reward
 
     # -- compiled -------------------------------------------------------------------------
     def kernel_form(self) -> tuple[ProfileForm, NDArray, NDArray, NDArray]:
@@ -304,9 +308,9 @@ class ProfileMap(GridBelief):
         new, _ = self.posterior(state, self.hypothesis(state), params)
         return self.uncertainty(new)
 
-    def reference_gain(self, state: NDArray[np.float64], params: Params) -> NDArray[np.float64]:
+    def cell_gains(self, state: NDArray[np.float64], params: Params) -> NDArray[np.float64]:
         if self.reward != "checking":
-            return super().reference_gain(state, params)
+            return super().cell_gains(state, params)
         n = self.presence(state)
         before = self._logs(state, np.ones(state.shape[1], dtype=bool), params)[2]
         top = before.max(0)
@@ -374,15 +378,18 @@ class SharedMap(ProfileMap):
             p = np.exp(self.band_log_possibility).reshape(self.n_t, self.n_f)
         return p.max(1)
 
-    def reference_update(self, cells, ranges, report) -> None:
+    def numpy_update(self, cells, ranges, report):
         """The NumPy update of the scanned cells, then the coupling recomputed in NumPy."""
+        before = self.estimate_mask.copy()
         old = self.state[:, cells]
         new, impossible = self.posterior(old, report, self.params(ranges))
         self.impossible += int(np.count_nonzero(impossible))
         self.state[:, cells] = new
-        self.reference_refresh()
+        self.numpy_refresh()
+        changed = np.nonzero(before != self.estimate_mask)[0].astype(np.int64)
+        return changed, self.estimate_mask[changed]
 
-    def reference_refresh(self) -> None:
+    def numpy_refresh(self) -> None:
         nk, nf = self.nk, self.n_f
         act = self.grid.active
         st = self.state

@@ -12,7 +12,6 @@ deterministically comes back as a :class:`~possearch.records.TaskFailure`.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import logging
 import os
 import signal
@@ -21,6 +20,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
+from possearch._process import die_with_parent
 from possearch.errors import ConfigError, PossearchError
 from possearch.records import RunRecord, Task, TaskFailure
 
@@ -47,9 +47,6 @@ class SerialExecutor(Executor):
             yield fn(shared, t)
 
 
-PR_SET_PDEATHSIG = 1
-
-
 def _worker_init(parent: int) -> None:
     """Set up a pool worker: it dies with its parent, however the parent dies.
 
@@ -59,13 +56,7 @@ def _worker_init(parent: int) -> None:
     parent's to handle (it cancels what is pending and waits for the runs in progress), and
     the parent's SIGTERM / SIGHUP handlers inherited through fork are reset.
     """
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:
-        os._exit(0)
+    die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, signal.SIG_DFL)

@@ -11,7 +11,6 @@ import contextlib
 import hashlib
 import os
 import sqlite3
-import subprocess
 import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -25,8 +24,11 @@ from possearch.experiment.store import DB_NAME, SCHEMA_VERSION, Store, creating_
 from possearch.files import own_directory
 from possearch.methods import check_tau_keys, parse_methods
 from possearch.mission import fly
+from possearch.mission.warm import warm
+from possearch.provenance import git_commit
 from possearch.records import RunRecord, Task, TaskFailure, record_from_result
 from possearch.version import __version__
+from possearch.world.build import world
 
 DEFAULT_METHODS = ("possibilistic", "bayes-true", "bayes-mid")
 
@@ -40,7 +42,7 @@ def run_task(points: Points, task: Task) -> RunRecord:
     sc = points[task.point]
     res = fly(sc, task.method, task.seed, task.run, task.steps, stop_epsilon=0.0)
     # a geographic area keeps each run's final maps: the report exports their means
-    return record_from_result(res, task.run, task.seed, task.point, maps=sc.geo is not None)
+    return record_from_result(res, task.run, task.seed, task.point, maps=world(sc).geo is not None)
 
 
 def safe_task(points: Points, task: Task) -> RunRecord | TaskFailure:
@@ -50,24 +52,6 @@ def safe_task(points: Points, task: Task) -> RunRecord | TaskFailure:
     except Exception as exc:  # noqa: BLE001 - reported with its (method, run, seed)
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return TaskFailure(task.method, task.run, task.seed, " ".join(last.split()), task.point)
-
-
-def git_commit() -> str:
-    """The commit of the source tree possearch runs from, or 'unknown'."""
-    here = Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=False,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    sha = out.stdout.strip()
-    return sha if out.returncode == 0 and len(sha) == 40 else "unknown"
 
 
 def input_digest(*scenarios: Scenario) -> str:
@@ -257,7 +241,12 @@ def _run(store, out, points, methods, runs, steps, seed, workers, scheduler, pro
         return outcome
     scenarios: Points = tuple(p.scenario for p in points)
     # never more workers than tasks (a process per task beyond that only costs)
-    executor = make_executor(min(workers, len(tasks)), scheduler)
+    n_workers = min(workers, len(tasks))
+    if scheduler is None and n_workers > 1:
+        # forked workers inherit what the parent compiled: compile (or load) once, here
+        pairs = dict.fromkeys((t.point, t.method) for t in tasks)
+        warm((scenarios[p], m) for p, m in pairs)
+    executor = make_executor(n_workers, scheduler)
     try:
         for i, res in enumerate(executor.map_unordered(safe_task, tasks, scenarios), 1):
             if isinstance(res, TaskFailure):

@@ -22,14 +22,17 @@ from an integral image (a loose bound: it rarely cuts). A subtree is cut only wh
 that bound is below the best score so far less the tie band, so the optimum and every
 sequence tied with it survive (tests compare with brute force).
 
-Production runs :func:`possearch.belief._kernels.sequence_scores` (compiled, depth first,
+Production runs :func:`possearch.planning._search.sequence_scores` (compiled, depth first,
 the state advanced and restored in place; first actions explored best single scan first, so
-a good incumbent cuts early) for the built-in beliefs; this module's NumPy search
-(:meth:`LookaheadPlanner.scores`) is its reference and serves any other belief. The compiled
-Bayes bound is tighter than the NumPy one: each remaining level adds at most what one scan
-from anywhere within reach could bring on the map before the sequence, every cell at the
-least range it could be seen from (submodularity, and Blackwell's garbling for a detection
-probability that does not rise with range; checked on the belief's curve, else no cut).
+a good incumbent cuts early) for every belief that offers a compiled form
+(:meth:`~possearch.belief.base.GridBelief.compiled`); this module's NumPy search
+(:meth:`LookaheadPlanner.scores`, on the belief's public ``reward_of_scans``) serves a
+belief without one and is the compiled search's reference. Which bound may cut comes from
+the belief's declared :class:`~possearch.belief.base.Capabilities`. The compiled Bayes bound
+is tighter than the NumPy one: each remaining level adds at most what one scan from
+anywhere within reach could bring on the map before the sequence, every cell at the least
+range it could be seen from (submodularity, and Blackwell's garbling for a detection
+probability that does not rise with range: the ``range_bound`` capability).
 """
 
 from __future__ import annotations
@@ -40,9 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.belief._kernels import BayesForm, PossForm, ProfileForm, sequence_scores
-from possearch.belief.bayes import BayesMap
-from possearch.planning.base import Plan, PlanView, end_poses, pick
+from possearch.belief.base import Capabilities
+from possearch.planning._search import sequence_scores
+from possearch.planning.base import Plan, PlanView, end_poses
 from possearch.planning.greedy import GreedyPlanner
 
 
@@ -72,7 +75,7 @@ class LookaheadPlanner:
         ex, ey, eth, admissible = end_poses(view)
         if not admissible.any():
             return self.greedy.plan(view, rng)  # SPEC §5's fallback
-        if self.compiled and isinstance(view.belief.form[0], (BayesForm, PossForm, ProfileForm)):
+        if self.compiled and view.belief.capabilities().compiled:
             action = self.compiled_choice(view, ex, ey, eth, admissible)
             if action < 0:
                 return self.greedy.plan(view, rng)  # no admissible sequence of N actions
@@ -95,20 +98,21 @@ class LookaheadPlanner:
         """Best score (reward units) of the sequences under each first action; -inf where
         none survives or none is admissible."""
         b, g = view.belief, view.grid
-        form, ta, tb, tt = b.form
+        c = b.compiled()
+        assert c is not None
         half, chord = view.actions.turn_constants(view.speed)
         single = b.rewards_at(ex, ey, admissible)
         ok = np.flatnonzero(admissible)
         order = ok[np.argsort(-single[ok], kind="stable")].astype(np.int64)
-        mode = _prune_mode(b, self.discount) if prune else 0
+        mode = prune_mode(b.capabilities(), self.discount) if prune else 0
         u = np.zeros(0)
         integral = np.zeros((1, 1))
         if mode == 2:
-            u = np.where(g.active, b.uncertainty(b.state), 0.0)
+            u = b.uncertainty_map()
             integral = np.zeros((g.ny + 1, g.nx + 1))
             integral[1:, 1:] = u.reshape(g.ny, g.nx).cumsum(0).cumsum(1)
         best, nodes, leaves, cut = sequence_scores(
-            form, ta, tb, tt, b.state.copy(), g.form, b.max_range_m, b.altitude_m,
+            c.form, c.ta, c.tb, c.tt, c.state, g.form, c.max_range_m, c.altitude_m,
             np.asarray(ex, dtype=np.float64), np.asarray(ey, dtype=np.float64),
             np.asarray(eth, dtype=np.float64), order, np.ascontiguousarray(half),
             np.ascontiguousarray(chord), g.width_m, g.height_m, self.depth, self.discount,
@@ -142,14 +146,15 @@ class LookaheadPlanner:
                 disk_of[key] = g.disk(x, y, b.max_range_m, b.altitude_m)
             return disk_of[key]
 
+        caps = b.capabilities()
         # the bound holds for rewards that are decreases of the uncertainty (not "checking")
-        prune = prune and self.discount == 1.0 and getattr(b, "reward", "hypothesis") != "checking"
-        u = np.where(g.active, b.uncertainty(b.state), 0.0).reshape(g.ny, g.nx)
+        prune = prune and self.discount == 1.0 and caps.uncertainty_bound
+        u = b.uncertainty_map().reshape(g.ny, g.nx)
         integral = np.zeros((g.ny + 1, g.nx + 1))
         integral[1:, 1:] = u.cumsum(0).cumsum(1)
         # Bayes' exact expectation never raises a cell's expected entropy; a hypothesised
         # update may raise a cell's uncertainty, up to 1
-        raised = not (isinstance(b, BayesMap) and b.reward_exact)
+        raised = caps.reward != "exact"
         step = float(np.max(chord)) if chord.size else 0.0
         search = Search()
         self.last = search
@@ -173,7 +178,7 @@ class LookaheadPlanner:
                 total += float(np.sum(1.0 - flat))
             return total / n_active
 
-        submodular = isinstance(b, BayesMap) and b.reward_exact
+        submodular = caps.submodular
 
         def level_maxima(x: float, y: float, th: float, remaining: int) -> float:
             """Bayes: the sum over the remaining levels of the best single-scan reward of
@@ -236,34 +241,12 @@ class LookaheadPlanner:
         return out
 
 
-def brute_force(view: PlanView, depth: int, discount: float = 1.0) -> int:
-    """The rule of SPEC §10.7 by scoring every sequence, no pruning (tests)."""
-    planner = LookaheadPlanner(depth, discount)
-    if depth == 1:
-        return planner.plan(view, np.random.default_rng(0)).action
-    ex, ey, eth, admissible = end_poses(view)
-    scores = planner.scores(view, ex, ey, eth, admissible, prune=False) if admissible.any() else []
-    if not scores:
-        return pick(view, np.zeros(len(view.actions)), ex, ey, admissible)
-    return LookaheadPlanner.choose(scores, view.tie_tolerance)
-
-
-def _prune_mode(b, discount: float) -> int:
-    """Which bound the compiled search may cut with: 1 the exact Bayes bound (needs a
-    detection probability that does not rise with range), 2 the box bound (rewards that are
-    decreases of an uncertainty in [0, 1], discount at most 1), 0 none."""
+def prune_mode(caps: Capabilities, discount: float) -> int:
+    """Which bound the compiled search may cut with: 1 the exact Bayes bound (a submodular
+    reward whose gains fall with range), 2 the box bound (rewards that are decreases of an
+    uncertainty in [0, 1], discount at most 1), 0 none."""
     if discount > 1.0:
         return 0
-    if isinstance(b, BayesMap) and b.reward_exact:
-        return 1 if _falls_with_range(b) else 0
-    if getattr(b, "reward", "hypothesis") == "checking":
-        return 0
-    return 2
-
-
-def _falls_with_range(b) -> bool:
-    """The belief's cell-level detection probability is non-increasing on [altitude, range]
-    (on a grid of 2 001 ranges; the bound's condition; about 1 % of a lookahead-2 decision)."""
-    r = np.linspace(b.altitude_m, b.max_range_m, 2001)
-    d = np.asarray(b.params(r)[0], dtype=np.float64)
-    return bool(np.all(np.diff(d) <= 1e-12))
+    if caps.submodular:
+        return 1 if caps.range_bound else 0
+    return 2 if caps.uncertainty_bound else 0

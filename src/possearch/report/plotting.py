@@ -18,6 +18,7 @@ from possearch.config.scenario import Scenario
 from possearch.files import atomic_target
 from possearch.records import presence_layers
 from possearch.stats import mean_band
+from possearch.world.build import world
 from possearch.world.grid import Grid
 from possearch.world.sensor import range_grid
 
@@ -84,7 +85,7 @@ def plot_scenario(
     """Figure 1: the area, the target regions, the true targets, trajectories (km)."""
     from matplotlib.patches import Rectangle
 
-    g = scenario.grid
+    g = world(scenario).grid
     drawn: list[Any] = []
     if background is not None:
         im = ax.imshow(
@@ -134,11 +135,11 @@ def plot_pd(ax: Any, scenario: Scenario) -> list[Any]:
     """Figure 2: the Pd band, the true curve and the mid-point curve versus range."""
     s = scenario.sensor
     d = range_grid(s.max_range_m, 801)
-    band = s.band
+    band = world(scenario).band
     lo, hi = band.bounds(d)
     drawn = [
         ax.fill_between(d / 1e3, lo, hi, color="tab:green", alpha=0.35, label="Pd band"),
-        ax.plot(d / 1e3, scenario.true_curve(d), "r-", lw=2, label="true Pd")[0],
+        ax.plot(d / 1e3, world(scenario).true_curve(d), "r-", lw=2, label="true Pd")[0],
         ax.plot(d / 1e3, band.mid(d), "b--", lw=1.5, label="mid-point Pd")[0],
     ]
     ax.set_xlabel("range (km)")
@@ -290,7 +291,7 @@ def animate(
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     plt = _plt()
-    g = scenario.grid
+    g = world(scenario).grid
     fig, ax = plt.subplots(figsize=(6, 5.4))
     im = plot_map(ax, g, frames[0].astype(np.float64), title)
     ax.scatter(targets[:, 0] / 1e3, targets[:, 1] / 1e3, s=5, c="r", marker="s")

@@ -19,9 +19,11 @@ from numpy.typing import NDArray
 
 from possearch.experiment.store import Store
 from possearch.files import atomic_write_text, own_directory
+from possearch.outputs.registry import write_extra
 from possearch.report import plotting
 from possearch.report.tables import ExperimentData, load, open_store
 from possearch.stats import mean_band, significant
+from possearch.world.build import world
 from possearch.world.sensor import Curve, range_grid
 
 #: the fixed-curve Bayes methods and the band curve each one assumes
@@ -131,11 +133,11 @@ def write_regret_csv(data: SweepData, path: Path) -> None:
 def _matched(d: ExperimentData, method: str) -> bool:
     """Whether a fixed-curve Bayes method assumes the true curve at this point."""
     s = d.scenario.sensor
-    band = s.band
+    band = world(d.scenario).band
     curves: dict[str, Curve] = {"lo": band.lo, "mid": band.mid, "hi": band.hi}
     curve = curves[FIXED_CURVE[method]]
     r = range_grid(s.max_range_m, 401)
-    return bool(np.max(np.abs(curve(r) - d.scenario.true_curve(r))) < 1e-9)
+    return bool(np.max(np.abs(curve(r) - world(d.scenario).true_curve(r))) < 1e-9)
 
 
 def write_sweep_report(data: SweepData, path: Path) -> None:
@@ -273,6 +275,7 @@ def write_sweep_outputs(out: Path, figures: bool = True) -> list[str]:
             write_regret_csv(data, out / "regret.csv")
             write_sweep_report(data, out / "report.md")
             written = ["sweep.csv", "regret.csv", "report.md"]
+            written += write_extra("sweep", out, data)
             if figures and all(len(d.runs) for d in data.points):
                 if plotting.available():
                     written += plotting.sweep_figures(*figure_inputs(data), out)

@@ -25,9 +25,11 @@ from possearch.errors import ExperimentError
 from possearch.experiment.store import DB_NAME, IDENTITY_KEYS, Store
 from possearch.files import atomic_target, atomic_write_text, own_directory
 from possearch.methods import tau_for
+from possearch.outputs.registry import write_extra
 from possearch.records import STEP_COLUMNS, presence_layers, unpack_layers
 from possearch.report import plotting
 from possearch.stats import mean_band, on_time_grid
+from possearch.world.build import world
 
 CHECKPOINTS = (50, 100, 150, 220)
 #: the per-step columns the report reads
@@ -165,7 +167,7 @@ def write_steps(data: ExperimentData, path: Path) -> None:
     # the csv module writes a float as str(), its shortest round-trip repr: the values read
     # back exactly (and it does so in C, 3x faster than joining in Python)
     header = ["method", "run", *STEP_COLUMNS]
-    geo = data.scenario.geo
+    geo = world(data.scenario).geo
     with atomic_target(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         if geo is None:
@@ -433,6 +435,7 @@ def _write_outputs(out: Path, figures: bool, time_axis: bool) -> list[str]:
             raise
         written = ["mean_ospa.csv", "diff_ospa.csv", "steps.csv", "report.md"]
         written += write_mean_maps(data, out)
+        written += write_extra("experiment", out, data)
         if drawing is not None:
             _wait(drawing)
             written += figure_names
@@ -447,12 +450,13 @@ def write_mean_maps(data: ExperimentData, out: Path, point: int = 0) -> list[str
     """Geographic areas: ``maps_<method>.tif``, each layer's mean over the paired runs'
     final maps (SPEC §10.9); nothing for a rectangle."""
     sc = data.scenario
-    if sc.geo is None or not data.runs:
+    geo = world(sc).geo
+    if geo is None or not data.runs:
         return []
     from possearch.geo.export import write_maps_tif
     from possearch.methods import make_belief
 
-    g = sc.grid
+    g = world(sc).grid
     written = []
     for m in data.methods:
         blobs = data.store.final_maps(point, m, data.runs)
@@ -462,7 +466,7 @@ def write_mean_maps(data: ExperimentData, out: Path, point: int = 0) -> list[str
         mean = list(stack.mean(axis=0))
         names = presence_layers(make_belief(sc, m).maps())
         name = f"maps_{m.replace(':', '_')}.tif"
-        write_maps_tif(out / name, sc.geo, dict(zip(names, mean, strict=True)), g.active)
+        write_maps_tif(out / name, geo, dict(zip(names, mean, strict=True)), g.active)
         written.append(name)
     return written
 

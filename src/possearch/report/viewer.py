@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from possearch.errors import ExperimentError
 from possearch.files import atomic_write_text
 from possearch.records import presence_layers
+from possearch.world.build import world
 
 LEVELS = 255  # a layer value v is stored as round(255 v)
 #: the most bytes of layers a history keeps; a longer or larger mission keeps every s-th step
@@ -66,7 +67,7 @@ class MissionHistory:
     def save(self, path: Path, res: Any, sc: Any) -> None:
         if self.last_k and (not self.ks or self.last_k > self.ks[-1]):
             self._take(self.last_k, res.belief)  # the final step: the mission's own belief
-        g = sc.grid
+        g = world(sc).grid
         k = np.asarray(res.columns["k"])
         poses = np.zeros((res.n_steps + 1, res.n_drones, 2))
         poses[0] = res.starts[:, :2]
@@ -76,9 +77,10 @@ class MissionHistory:
         first = drone == 0
         rings: list[list[list[float]]] = []
         epsg = 0
-        if sc.geo is not None:
-            epsg = sc.geo.epsg
-            for part in getattr(sc.geo.polygon, "geoms", [sc.geo.polygon]):
+        geo = world(sc).geo
+        if geo is not None:
+            epsg = geo.epsg
+            for part in getattr(geo.polygon, "geoms", [geo.polygon]):
                 for ring in (part.exterior, *part.interiors):
                     rings.append(np.round(np.asarray(ring.coords), 1).tolist())
         with open(path, "wb") as fh:

@@ -6,8 +6,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from possearch._jit import njit
 from possearch.world._geometry import active_cell
 from possearch.world._tables import Hermite, Linear, Mix, curve_value
 

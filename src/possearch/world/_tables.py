@@ -27,9 +27,9 @@ from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
-from numba.extending import overload
 from numpy.typing import NDArray
+
+from possearch._jit import njit, overload
 
 #: eq. 18 is tabulated with nodes every sigma / HERMITE_NODES_PER_SIGMA
 HERMITE_NODES_PER_SIGMA = 500

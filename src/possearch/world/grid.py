@@ -174,12 +174,3 @@ class Grid:
         r = ranges[0][valid[0]]
         order = np.argsort(c, kind="stable")
         return c[order], r[order]
-
-    def naive_disk(
-        self, x: float, y: float, radius_m: float, altitude_m: float = 0.0
-    ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-        """Same as :meth:`disk`, computed over every cell (an oracle for tests)."""
-        c = self.centres
-        r = np.sqrt((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2 + altitude_m**2)
-        cells = np.nonzero((r <= radius_m) & self.active)[0].astype(np.int64)
-        return cells, r[cells]

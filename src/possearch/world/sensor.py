@@ -2,7 +2,7 @@
 
 The curves are NumPy callables (the reference); :func:`tabulate` gives each its compiled
 form (:mod:`possearch.world._tables`). :class:`Simulator` is the truth's own compiled
-scan; :func:`scan_in_area` is its NumPy reference.
+scan; :func:`possearch.reference.sensor.scan_in_area` is its NumPy reference.
 
 A *detection curve* is any callable that maps an array of ranges (metres) to an array of
 probabilities of detection. Every curve used by possearch is cut to 0 beyond the
@@ -292,6 +292,41 @@ def spanning_pair(curve: Curve) -> tuple[Curve, Curve, float] | None:
 
 
 @dataclass(frozen=True)
+class SensorKnowledge:
+    """What the searcher knows about its sensor, as one record (SPEC §2): the Pd band, the
+    false-alarm interval ``[fa_lo, fa_hi]`` (``fa_hi`` defaults to ``fa_lo``: a precise F),
+    the cell-level detection model (SPEC §2.4) and the sensing geometry (instrumented range,
+    default: the grid's diagonal; altitude). Every belief takes one; a Bayes belief takes
+    its curve beside it (which curve it trusts is the method's choice, SPEC §3)."""
+
+    band: Band | None = None
+    fa_lo: float = 0.0
+    fa_hi: float | None = None
+    detection_model: str = "combined"
+    max_range_m: float | None = None
+    altitude_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "fa_lo", float(self.fa_lo))
+        hi = self.fa_lo if self.fa_hi is None else float(self.fa_hi)
+        object.__setattr__(self, "fa_hi", hi)
+
+    @property
+    def false_alarm(self) -> float:
+        """The precise F a Bayes belief uses: the interval's mid-point (F itself if precise)."""
+        return 0.5 * (self.fa_lo + float(self.fa_hi))  # type: ignore[arg-type]
+
+    @property
+    def combined(self) -> bool:
+        return self.detection_model == "combined"
+
+    def require_band(self) -> Band:
+        if self.band is None:
+            raise ValueError("this belief needs the sensor's Pd band (SensorKnowledge.band)")
+        return self.band
+
+
+@dataclass(frozen=True)
 class SensorTruth:
     """What the simulator knows: the true curve and false-alarm rate, and the noise."""
 
@@ -330,7 +365,8 @@ class Simulator:
     def scan(
         self, rng: np.random.Generator, x: float, y: float, targets: NDArray[np.float64]
     ) -> Scan:
-        """One 360-degree scan from ``(x, y)``; the same draws as :func:`scan_in_area`."""
+        """One 360-degree scan from ``(x, y)``; the same draws as the NumPy reference
+        :func:`possearch.reference.sensor.scan_in_area`."""
         fov_cells, fov_ranges = self.sensing_area(x, y)
         n_t = targets.shape[0]
         u = rng.random(n_t)
@@ -357,55 +393,3 @@ class Scan(NamedTuple):
     fov_ranges: NDArray[np.float64]
     report_cells: NDArray[np.int64]
     detected: NDArray[np.bool_]
-
-
-def simulate_scan(
-    rng: np.random.Generator,
-    grid: Grid,
-    x: float,
-    y: float,
-    targets: NDArray[np.float64],
-    truth: SensorTruth,
-) -> Scan:
-    """The NumPy reference of one scan from ``(x, y)`` (SPEC §2.2, §2.3)."""
-    fov_cells, fov_ranges = grid.disk(x, y, truth.max_range_m, truth.altitude_m)
-    return scan_in_area(rng, grid, x, y, targets, truth, fov_cells, fov_ranges)
-
-
-def scan_in_area(
-    rng: np.random.Generator,
-    grid: Grid,
-    x: float,
-    y: float,
-    targets: NDArray[np.float64],
-    truth: SensorTruth,
-    fov_cells: NDArray[np.int64],
-    fov_ranges: NDArray[np.float64],
-) -> Scan:
-    """One scan from ``(x, y)`` whose sensing area (sorted active cells) is already known.
-
-    Each target within ``max_range`` is detected with probability ``truth.pd(range)``
-    and reported at range ``r + N(0, sigma_r^2)``, bearing ``b + N(0, sigma_b^2)``
-    (range noise on the horizontal range); a report outside S or in an inactive cell is
-    dropped. Each cell of the sensing area gets a false alarm with probability F; its
-    position is uniform in the cell, so its cell is that cell. The draws per call have a
-    fixed shape for a given pose (``n_targets`` uniforms, ``2 x n_targets`` normals,
-    ``len(fov_cells)`` uniforms, in that order), so a stream replays exactly.
-    """
-    n_t = targets.shape[0]
-    dx = targets[:, 0] - x
-    dy = targets[:, 1] - y
-    horiz = np.hypot(dx, dy)
-    slant = np.sqrt(horiz * horiz + truth.altitude_m**2)
-    p = np.where(slant <= truth.max_range_m, truth.pd(slant), 0.0)
-    u = rng.random(n_t)
-    noise = rng.standard_normal((2, n_t))
-    detected = u < p
-    r_rep = horiz + truth.sigma_range_m * noise[0]
-    b_rep = np.arctan2(dy, dx) + truth.sigma_bearing_rad * noise[1]
-    xr = x + r_rep * np.cos(b_rep)
-    yr = y + r_rep * np.sin(b_rep)
-    target_cells = grid.active_cell_of(xr[detected], yr[detected])
-    fa = rng.random(fov_cells.shape[0]) < truth.false_alarm
-    cells = np.concatenate([target_cells[target_cells >= 0], fov_cells[fa]])
-    return Scan(fov_cells, fov_ranges, np.unique(cells), detected)

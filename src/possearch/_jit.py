@@ -1,0 +1,80 @@
+"""numba for possearch's kernels, with a cache that is correct when kernels span files.
+
+numba's on-disk cache keys each compiled function by the source of the file that defines it
+alone. A driver in one file (``planning/_search.py``) that inlines a belief's overloads from
+another (``belief/_kernels.py``) would then load a stale machine-code version after the
+second file changed. Every kernel module of possearch imports :func:`njit` and
+:func:`overload` from here; importing this module puts, in front of numba's own cache
+locators, locators that stamp a possearch function with a hash of **every** possearch module
+that defines compiled functions (an ``@njit`` or ``@overload``; about 10 small files, read
+once per process). Any change to any kernel file then recompiles every kernel, the safe
+direction; functions of other packages keep numba's behaviour. The cache directories are
+numba's own (``__pycache__`` beside the source, else the user-wide cache, or
+``NUMBA_CACHE_DIR`` when it is set).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from functools import lru_cache
+from pathlib import Path
+
+import numba
+from numba import njit, typeof, types
+from numba.core import caching
+from numba.extending import overload
+
+__all__ = ["PACKAGE", "njit", "overload", "package_stamp", "typeof", "types"]
+
+#: the directory of the possearch package
+PACKAGE = Path(__file__).resolve().parent
+
+
+@lru_cache(maxsize=1)
+def package_stamp() -> str:
+    """sha256 over the path and contents of every possearch module that defines compiled
+    functions (an ``@njit`` or ``@overload``), and of this one."""
+    h = hashlib.sha256(numba.__version__.encode())
+    for path in sorted(PACKAGE.rglob("*.py")):
+        data = path.read_bytes()
+        if b"@njit" in data or b"@overload" in data or path.name == "_jit.py":
+            h.update(path.relative_to(PACKAGE).as_posix().encode() + b"\0" + data + b"\0")
+    return h.hexdigest()
+
+
+def _inside(py_file: str) -> bool:
+    try:
+        return Path(py_file).resolve().is_relative_to(PACKAGE)
+    except OSError:  # pragma: no cover - a placeholder file name
+        return False
+
+
+def _locator(base: type) -> type:
+    class PackageLocator(base):  # type: ignore[misc, valid-type]
+        """numba's ``{base}`` for possearch's files, stamped by the whole package."""
+
+        def get_source_stamp(self):
+            return ("possearch", package_stamp())
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if not _inside(py_file):
+                return None
+            return super().from_function(py_func, py_file)
+
+    PackageLocator.__name__ = PackageLocator.__qualname__ = f"Possearch{base.__name__}"
+    return PackageLocator
+
+
+def _install() -> None:
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+    if any(getattr(c, "__name__", "").startswith("Possearch") for c in impl._locator_classes):
+        return
+    bases = []
+    for name in ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator"):
+        cls = getattr(caching, name, None) or getattr(caching, "_" + name)
+        bases.append(_locator(cls))
+    impl._locator_classes = [*bases, *impl._locator_classes]
+
+
+_install()

@@ -1,0 +1,288 @@
+"""One search mission as an object you step: the one owner of a mission's state (SPEC §1, §10.5).
+
+:class:`Mission` holds the belief, every drone's pose and clock, the estimate tracker, the
+paths and the step records, and offers the cycle of SPEC §1 one event at a time::
+
+    m = Mission(scenario, "possibilistic", targets)
+    while not m.done:
+        m.begin_step()
+        for i in range(m.n_drones):
+            plan = m.plan(i)                       # predict, then the planner on the belief
+            scans = [simulator.scan(rng, x, y, targets) for x, y, _ in m.scan_poses(i, plan)]
+            m.apply(i, plan, scans)                # predict, update, record, per scan
+        m.end_step()                               # estimates, OSPA, the fleet's row
+
+The batch loop (:func:`possearch.mission.batch.run_mission`), a live mission fed from
+outside (SPEC §11.4) and a learning environment drive this same object; none of them holds
+mission state of its own.
+
+**Time.** A drone's clock is its flight time since the start (s). The belief's time is the
+latest event applied; before every decision and every scan the stepper calls the belief's
+``predict(t0, t1)`` (SPEC §11.1) from the belief's time to the event's, never backwards: in a
+fleet, drone i plans at its own clock, which may be earlier than a scan a lower-indexed drone
+already made this step (sequential planning, SPEC §10.5), and the belief then stays at the
+later time. For static targets ``predict`` is the identity.
+
+The cost of a step depends on the sensing area and the number of estimates, never on the
+number of cells: the information measure, the estimate set and the true-positive count are
+all kept incrementally.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from possearch.belief.base import GridBelief
+from possearch.config.schema import Scenario
+from possearch.methods import Method, check_tau_keys, make_belief, make_planner, parse_method
+from possearch.mission.tracker import EstimateTracker
+from possearch.planning.base import Plan, Planner, PlanView
+from possearch.records import INT_COLUMNS, STEP_COLUMNS, MissionResult
+from possearch.world.build import world
+from possearch.world.motion import coordinated_turn
+
+#: called after each step with ``(k, belief, poses)`` (figures, animation, history)
+OnStep = Callable[[int, GridBelief, NDArray[np.float64]], None]
+
+
+class Observation(Protocol):
+    """One scan as the stepper applies it (a simulated :class:`~possearch.world.sensor.Scan`
+    or one built from a live report): the sensing area (sorted active cells, their slant
+    ranges), the sorted cells that hold a report, and, when the truth is known, which true
+    targets this scan detected (``None`` otherwise)."""
+
+    @property
+    def fov_cells(self) -> NDArray[np.int64]: ...
+    @property
+    def fov_ranges(self) -> NDArray[np.float64]: ...
+    @property
+    def report_cells(self) -> NDArray[np.int64]: ...
+    @property
+    def detected(self) -> NDArray[np.bool_] | None: ...
+
+
+class Mission:
+    """The state of one mission and the events that change it (see the module's docstring).
+
+    Parameters
+    ----------
+    scenario : the validated scenario
+    method : ``BELIEF[:PLANNER]``
+    targets : ``(count, 2)`` true positions for scoring (true positives, OSPA, detections);
+        an empty array when the truth is unknown (a live mission)
+    starts : ``(n_drones, 3)`` start poses (default: the configured ones, no jitter)
+    steps : the most decision steps (default ``search.max_steps``)
+    planner : overrides the method's planner; ``planner_rng`` is its stream
+    stop_epsilon : stop when a step's information gain is below it (SPEC §4.4); default
+        ``search.stop_epsilon``; 0 turns the rule off
+    on_step : called after each step with ``(k, belief, poses)``
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        method: str | Method,
+        targets: NDArray[np.float64] | None = None,
+        starts: NDArray[np.float64] | None = None,
+        steps: int | None = None,
+        planner: Planner | None = None,
+        planner_rng: np.random.Generator | None = None,
+        stop_epsilon: float | None = None,
+        on_step: OnStep | None = None,
+    ) -> None:
+        m = method if isinstance(method, Method) else parse_method(method)
+        check_tau_keys(scenario)
+        w = world(scenario)
+        self.scenario = scenario
+        self.method = m
+        self.grid = w.grid
+        self.actions = w.actions
+        self.speed = scenario.drone.speed_mps
+        self.belief = make_belief(scenario, m)
+        self.planner = planner or make_planner(scenario, m)
+        self.planner_rng = planner_rng if planner_rng is not None else np.random.default_rng(0)
+        poses = w.start_poses() if starts is None else starts
+        self.poses = np.array(poses, dtype=np.float64).reshape(-1, 3)
+        self.starts = self.poses.copy()
+        n = self.n_drones
+        self.targets = (
+            np.zeros((0, 2)) if targets is None else np.asarray(targets, dtype=np.float64)
+        )
+        fleet = scenario.fleet
+        # independent coordination: each drone plans on a map of its own scans (SPEC §10.5)
+        self.own = (
+            [make_belief(scenario, m) for _ in range(n)]
+            if fleet.coordination == "independent" and n > 1
+            else None
+        )
+        self.max_steps = steps if steps is not None else scenario.search.max_steps
+        self.stop_epsilon = scenario.search.stop_epsilon if stop_epsilon is None else stop_epsilon
+        self.on_step = on_step
+        self.tracker = EstimateTracker(
+            self.grid, self.targets, scenario.ospa.cutoff_m, scenario.ospa.order
+        )
+        self.tracker.reset_from(self.belief.estimate_mask)
+        self.detected = np.zeros(self.targets.shape[0], dtype=bool)
+        self.records: list[tuple] = []  # one tuple per drone per step, in STEP_COLUMNS order
+        self.paths: list[list[tuple[float, float]]] = [
+            [(float(x), float(y))] for x, y, _ in self.poses
+        ]
+        self.clock = [0.0] * n  # each drone's flight time, s
+        self.time = 0.0  # the belief's time: the latest event applied, s
+        self.k = 0  # the step in progress (or the last one finished)
+        self.stopped = False
+        self._rows: list[tuple] = []
+        self._info_before = self.belief.information
+        pl = scenario.planner
+        self._reach = pl.reach_steps if pl.admissibility == "reachable" else 0
+
+    # -- the state ------------------------------------------------------------------------------
+    @property
+    def n_drones(self) -> int:
+        return int(self.poses.shape[0])
+
+    @property
+    def done(self) -> bool:
+        """The stopping rule fired or the last step is finished."""
+        return self.stopped or (self.k >= self.max_steps and not self._rows)
+
+    def predict(self, t: float) -> None:
+        """Bring the belief (and the drones' own maps) to time ``t`` (SPEC §11.1); a time
+        before the belief's leaves it where it is."""
+        if t > self.time:
+            self.belief.predict(self.time, t)
+            if self.own is not None:
+                for b in self.own:
+                    b.predict(self.time, t)
+            self.time = t
+
+    def view(self, drone: int) -> PlanView:
+        """What drone ``drone``'s planner sees now (read-only poses, the shared belief)."""
+        view_poses = self.poses.copy()
+        view_poses.setflags(write=False)
+        s = self.scenario
+        return PlanView(
+            self.grid,
+            view_poses,
+            drone,
+            self.speed,
+            self.actions,
+            self.belief if self.own is None else self.own[drone],
+            s.search.tie_tolerance,
+            s.fleet.min_separation_m,
+            self._reach,
+        )
+
+    # -- the events -----------------------------------------------------------------------------
+    def begin_step(self) -> int:
+        """Start decision step ``k + 1``; returns it."""
+        self.k += 1
+        self._rows = []
+        self._info_before = self.belief.information
+        return self.k
+
+    def plan(self, drone: int) -> Plan:
+        """Drone ``drone``'s planner on the belief as it is now (the planner's stream
+        advances), after predicting to the drone's clock."""
+        self.predict(self.clock[drone])
+        return self.planner.plan(self.view(drone), self.planner_rng)
+
+    def scan_poses(self, drone: int, plan: Plan | int) -> list[tuple[float, float, float]]:
+        """The poses ``(x, y, heading)`` at which the action's scans are made (SPEC §5)."""
+        a = plan.action if isinstance(plan, Plan) else int(plan)
+        x, y, th = self.poses[drone].tolist()
+        actions = self.actions
+        if actions.scan_interval_s <= 0.0:
+            ex, ey, eth = actions.end_poses(x, y, th, self.speed)
+            sx, sy, sth = ex[a : a + 1], ey[a : a + 1], eth[a : a + 1]
+        else:
+            duration = float(actions.duration[a])
+            omega = float(actions.omega[a])
+            sx, sy, sth = coordinated_turn(
+                x, y, th, self.speed, omega, actions.scan_times(duration)
+            )
+        return [(float(px), float(py), float(pt)) for px, py, pt in zip(sx, sy, sth, strict=True)]
+
+    def scan_times(self, drone: int, plan: Plan | int) -> list[float]:
+        """The clock times (s) of the action's scans."""
+        a = plan.action if isinstance(plan, Plan) else int(plan)
+        duration = float(self.actions.duration[a])
+        t0 = self.clock[drone]
+        if self.actions.scan_interval_s <= 0.0:
+            return [t0 + duration]
+        return [t0 + float(t) for t in self.actions.scan_times(duration)]
+
+    def apply(self, drone: int, plan: Plan | int, scans: Sequence[Observation]) -> None:
+        """Fly the action of ``plan`` with drone ``drone``: each of its scans (one per pose of
+        :meth:`scan_poses`, in order) updates the belief after a predict to its time; the
+        drone ends at the last scan pose and its row of this step is recorded."""
+        a = plan.action if isinstance(plan, Plan) else int(plan)
+        evaluations = plan.evaluations if isinstance(plan, Plan) else 0
+        poses = self.scan_poses(drone, a)
+        if len(scans) != len(poses):
+            raise ValueError(f"{len(scans)} scans for an action with {len(poses)} scan poses")
+        times = self.scan_times(drone, a)
+        n_reports = 0
+        for (px, py, _), t, scan in zip(poses, times, scans, strict=True):
+            self.predict(t)
+            if scan.detected is not None and self.detected.size:
+                self.detected |= scan.detected
+            n_reports += scan.report_cells.size
+            flipped, now = self.belief.update_reports(
+                scan.fov_cells, scan.fov_ranges, scan.report_cells
+            )
+            self.tracker.apply(flipped, now)
+            if self.own is not None:
+                self.own[drone].update_reports(scan.fov_cells, scan.fov_ranges, scan.report_cells)
+            self.paths[drone].append((px, py))
+        end_x, end_y, end_th = poses[-1]
+        self.poses[drone] = (end_x, end_y, end_th)
+        duration = float(self.actions.duration[a])
+        self.clock[drone] += duration
+        heading = (end_th + math.pi) % (2.0 * math.pi) - math.pi
+        omega = float(self.actions.omega[a])
+        row = (self.k, drone, self.clock[drone], end_x, end_y, heading, omega, duration,
+               n_reports, evaluations)  # fmt: skip
+        self._rows.append(row)
+
+    def end_step(self) -> bool:
+        """Finish the step: the fleet's estimates, counts, information and OSPA, once after
+        every drone (SPEC §10.5); ``on_step``; the stopping rule. Returns whether the
+        mission is over."""
+        t = self.tracker
+        n_est = len(t.cells)
+        fleet_row = (
+            n_est,
+            t.tp,
+            n_est - t.tp,
+            int(np.count_nonzero(self.detected)),
+            self.belief.information,
+            t.ospa,
+            self.belief.impossible,
+            max(self.clock),
+        )
+        self.records.extend(row + fleet_row for row in self._rows)
+        self._rows = []
+        if self.on_step is not None:
+            self.on_step(self.k, self.belief, self.poses.copy())
+        eps = self.stop_epsilon
+        if eps > 0 and self._info_before - self.belief.information < eps:
+            self.stopped = True
+        return self.done
+
+    # -- what it produced -----------------------------------------------------------------------
+    def result(self) -> MissionResult:
+        """The mission so far as a :class:`~possearch.records.MissionResult`."""
+        records = self.records
+        by_column = list(zip(*records, strict=True)) if records else [()] * len(STEP_COLUMNS)
+        columns = {
+            c: np.asarray(v, dtype=np.int64 if c in INT_COLUMNS else np.float64)
+            for c, v in zip(STEP_COLUMNS, by_column, strict=True)
+        }
+        return MissionResult(self.method.name, columns, self.targets, self.starts, self.belief,
+                             self.grid, [np.asarray(p) for p in self.paths])  # fmt: skip

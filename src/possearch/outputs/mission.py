@@ -1,0 +1,283 @@
+"""A mission's files, written by library functions (what ``possearch run`` writes).
+
+::
+
+    from possearch.outputs import fly_and_write
+    result, written = fly_and_write(scenario, "possibilistic", seed=0, out=Path("run"))
+
+or, around a mission flown by other means, :class:`MissionRecorder` as its ``on_step`` and
+:func:`write_mission` afterwards. Every file comes from one writer registered in
+:mod:`possearch.outputs.registry` (kind ``"mission"``); a new format is one more writer.
+
+The files (SPEC §8, §10.9): ``steps.csv`` (one row per drone per step; lon/lat columns on a
+geographic area), ``targets.csv``, ``summary.json`` (provenance, the echo of the
+thresholds, the final values, per-drone and fleet totals, the config), ``history.npz`` (what
+``possearch view`` draws), ``maps.tif`` and ``mission.geojson`` (geographic areas),
+``band_possibility.csv`` (``possibilistic-shared``), and with matplotlib the figures
+(``scenario.png``, ``pd.png``, ``maps.png``, ``band_possibility.png``, ``mission.gif``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from possearch.belief.base import GridBelief
+from possearch.config.schema import Scenario
+from possearch.files import atomic_target, atomic_write_text
+from possearch.methods import parse_method, tau_for
+from possearch.mission.batch import fly
+from possearch.outputs.registry import register_writer, writers
+from possearch.provenance import git_commit
+from possearch.records import STEP_COLUMNS, MissionResult, presence_layers
+from possearch.report.viewer import MissionHistory
+from possearch.version import __version__
+from possearch.world.build import world
+
+
+class MissionRecorder:
+    """What a mission's outputs need from its steps, collected as its ``on_step``: the
+    viewer's history, the band possibility of ``possibilistic-shared`` and, with
+    ``animate``, the presence frames and poses of the animation. ``hook`` (if given) is
+    called first at every step (the command line checks for signals there)."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        steps: int,
+        animate: bool = False,
+        hook: Callable[[], None] | None = None,
+    ) -> None:
+        self.history = MissionHistory(world(scenario).grid.n_cells, steps)
+        self.band: list[NDArray[np.float64]] = []
+        self.frames: list[NDArray[np.float32]] = []
+        self.poses: list[NDArray[np.float64]] = []
+        self.animate = animate
+        self.hook = hook
+
+    def __call__(self, k: int, belief: GridBelief, poses: NDArray[np.float64]) -> None:
+        if self.hook is not None:
+            self.hook()
+        self.history.add(belief, k)
+        band = getattr(belief, "band_possibility", None)  # possibilistic-shared only
+        if band is not None:
+            self.band.append(band())
+        if self.animate:
+            self.frames.append(belief.presence_map().astype(np.float32))
+            self.poses.append(poses[:, :2].copy())
+
+
+@dataclass
+class MissionOutput:
+    """What the mission writers read: the result, its scenario and seed, the recorder."""
+
+    out: Path
+    result: MissionResult
+    scenario: Scenario
+    seed: int
+    recorder: MissionRecorder
+    figures: bool = True
+    run: int = 0
+    #: lines for the user (figures skipped, ...), filled by the writers
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def method(self) -> str:
+        return self.result.method
+
+
+def write_csv(path: Path, header: Sequence[str], rows: Any) -> None:
+    """A CSV file written atomically, floats as ``repr`` (they read back bit for bit)."""
+    with atomic_target(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        for row in rows:
+            w.writerow([repr(v) if isinstance(v, float) else v for v in row])
+
+
+def write_mission(
+    out: Path,
+    result: MissionResult,
+    scenario: Scenario,
+    seed: int,
+    recorder: MissionRecorder,
+    figures: bool = True,
+    only: Sequence[str] | None = None,
+    run: int = 0,
+) -> tuple[list[str], list[str]]:
+    """Every registered mission writer (or those named in ``only``) into ``out``; returns
+    the files written and the notes for the user."""
+    ctx = MissionOutput(out, result, scenario, seed, recorder, figures, run)
+    written: list[str] = []
+    for w in writers("mission"):
+        if only is None or w.name in only:
+            written += w.write(ctx)
+    return written, ctx.notes
+
+
+def fly_and_write(
+    scenario: Scenario,
+    method: str,
+    seed: int,
+    out: Path,
+    steps: int | None = None,
+    stop: bool = False,
+    figures: bool = True,
+    animate: bool = False,
+    hook: Callable[[], None] | None = None,
+) -> tuple[MissionResult, list[str], list[str]]:
+    """Fly run 0 of ``method`` with ``seed`` and write its files into ``out`` (the library
+    form of ``possearch run``). ``stop``: keep the stopping rule of SPEC §4.4 on."""
+    name = parse_method(method).name
+    n = steps if steps is not None else scenario.search.max_steps
+    recorder = MissionRecorder(scenario, n, animate, hook)
+    res = fly(scenario, name, seed, 0, steps, stop_epsilon=None if stop else 0.0,
+              on_step=recorder)  # fmt: skip
+    written, notes = write_mission(out, res, scenario, seed, recorder, figures)
+    return res, written, notes
+
+
+# -- the built-in writers -----------------------------------------------------------------------
+def _steps(ctx: MissionOutput) -> list[str]:
+    res = ctx.result
+    header = list(STEP_COLUMNS)
+    cols = [res.columns[c].tolist() for c in STEP_COLUMNS]
+    geo = world(ctx.scenario).geo
+    if geo is not None:  # longitude and latitude beside the metres (SPEC §10.9)
+        lon, lat = geo.to_lonlat(res.columns["x_m"], res.columns["y_m"])
+        at = header.index("y_m") + 1
+        header[at:at] = ["lon", "lat"]
+        cols[at:at] = [lon.tolist(), lat.tolist()]
+    write_csv(ctx.out / "steps.csv", header, zip(*cols, strict=True))
+    return ["steps.csv"]
+
+
+def _targets(ctx: MissionOutput) -> list[str]:
+    write_csv(ctx.out / "targets.csv", ("x_m", "y_m"), ctx.result.targets.tolist())
+    return ["targets.csv"]
+
+
+def summary(ctx: MissionOutput) -> dict[str, Any]:
+    """The content of ``summary.json``."""
+    res, sc = ctx.result, ctx.scenario
+    return {
+        "possearch_version": __version__,
+        "git_commit": git_commit(),
+        "method": res.method,
+        "seed": ctx.seed,
+        "run": ctx.run,
+        "steps": res.n_steps,
+        "drones": res.n_drones,
+        "starts": [
+            {"x_m": float(x), "y_m": float(y), "heading_rad": float(h)} for x, y, h in res.starts
+        ],
+        "echo": {
+            "tau": tau_for(sc, res.method),
+            "zeta": sc.search.zeta,
+            "detection_model": sc.sensor.detection_model,
+            "tie_rule": f"rewards within {sc.search.tie_tolerance:g} * |best| tie; "
+            "first in (turn rate, duration) order wins",
+        },
+        "final": res.final(),
+        "per_drone": [_drone_summary(res, i) for i in range(res.n_drones)],
+        "fleet": {
+            "drones": res.n_drones,
+            "reports": int(res.columns["n_reports"].sum()),
+            "elapsed_s": float(res.fleet("elapsed_s")[-1]) if res.n_steps else 0.0,
+            "planner_evaluations": int(res.columns["planner_evaluations"].sum()),
+        },
+        "impossible_observations": res.belief.impossible,
+        "config": sc.to_dict(),
+    }
+
+
+def _drone_summary(res: MissionResult, i: int) -> dict[str, Any]:
+    rows = res.columns["drone"] == i
+    return {
+        "drone": i,
+        "reports": int(res.columns["n_reports"][rows].sum()),
+        "flight_time_s": float(res.columns["time_s"][rows][-1]) if rows.any() else 0.0,
+        "planner_evaluations": int(res.columns["planner_evaluations"][rows].sum()),
+    }
+
+
+def _summary(ctx: MissionOutput) -> list[str]:
+    atomic_write_text(ctx.out / "summary.json", json.dumps(summary(ctx), indent=2) + "\n")
+    return ["summary.json"]
+
+
+def _history(ctx: MissionOutput) -> list[str]:
+    ctx.recorder.history.save(ctx.out / "history.npz", ctx.result, ctx.scenario)
+    return ["history.npz"]
+
+
+def _geo(ctx: MissionOutput) -> list[str]:
+    """``maps.tif`` and ``mission.geojson`` of a mission on a geographic area."""
+    sc, res = ctx.scenario, ctx.result
+    w = world(sc)
+    geo = w.geo
+    if geo is None:
+        return []
+    from possearch.geo.export import (  # the optional [geo] extra
+        mission_features,
+        write_maps_tif,
+        write_mission_geojson,
+    )
+
+    g = w.grid
+    layers = presence_layers(res.belief.maps())
+    write_maps_tif(ctx.out / "maps.tif", geo, layers, g.active)
+    estimates = np.flatnonzero(res.belief.estimate_mask & g.active)
+    props = {"scenario": sc.name, "method": res.method, "seed": ctx.seed, "steps": res.n_steps}
+    collection = mission_features(geo, res.paths, res.targets, estimates, layers,
+                                  g.centres, props)  # fmt: skip
+    write_mission_geojson(ctx.out / "mission.geojson", collection)
+    return ["maps.tif", "mission.geojson"]
+
+
+def _band(ctx: MissionOutput) -> list[str]:
+    band = ctx.recorder.band
+    if not band:
+        return []
+    ts = ctx.result.belief.ts
+    write_csv(ctx.out / "band_possibility.csv", ["k", *(f"t={t:g}" for t in ts)],
+              ([k + 1, *map(float, row)] for k, row in enumerate(band)))  # fmt: skip
+    return ["band_possibility.csv"]
+
+
+def _figures(ctx: MissionOutput) -> list[str]:
+    if not ctx.figures:
+        return []
+    from possearch.report import plotting  # the optional [plot] extra
+
+    if not plotting.available():
+        ctx.notes.append("figures skipped: pip install 'possearch[plot]'")
+        return []
+    res, sc, rec = ctx.result, ctx.scenario, ctx.recorder
+    written = plotting.mission_figures(res, sc, ctx.out)
+    if rec.band:
+        path = ctx.out / "band_possibility.png"
+        b = res.belief
+        plotting.band_possibility_figure(np.asarray(rec.band), b.ts, sc, path, b.family)
+        written.append("band_possibility.png")
+    if rec.animate:
+        plotting.animate(rec.frames, [res.starts[:, :2], *rec.poses], sc, res.targets,
+                         f"{res.method} presence", ctx.out / "mission.gif")  # fmt: skip
+        written.append("mission.gif")
+    return written
+
+
+register_writer("mission", "steps", _steps, "steps.csv: one row per drone per step")
+register_writer("mission", "targets", _targets, "targets.csv: the true targets")
+register_writer("mission", "summary", _summary, "summary.json: provenance and totals")
+register_writer("mission", "history", _history, "history.npz: what possearch view draws")
+register_writer("mission", "geo", _geo, "maps.tif and mission.geojson (geographic areas)")
+register_writer("mission", "band", _band, "band_possibility.csv (possibilistic-shared)")
+register_writer("mission", "figures", _figures, "scenario, Pd, maps (and the animation)")
