@@ -331,8 +331,10 @@ def cmd_run(a: argparse.Namespace) -> int:
 def _run_into(a: argparse.Namespace, sc, method: str) -> int:
     from possearch.methods import tau_for
     from possearch.mission import fly
+    from possearch.mission.warm import warm_first_run
     from possearch.outputs import MissionRecorder, write_mission
 
+    warm_first_run(sc, method)  # an empty numba cache: compile on both cores
     steps = a.steps if a.steps is not None else sc.search.max_steps
     recorder = MissionRecorder(sc, steps, a.animate, raise_pending)
     t0 = time.perf_counter()

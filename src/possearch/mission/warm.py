@@ -109,6 +109,25 @@ def warm(pairs: Iterable[tuple[Scenario, str]], parallel: bool = True) -> int:
     return len(todo)
 
 
+def cache_is_cold() -> bool:
+    """Whether numba's cache holds no kernels of this build for the shared kernels (the
+    truth's scan stands for them): a first run, or the first after a kernel changed."""
+    from possearch.world._scan import scan_reports
+
+    try:
+        index = scan_reports._cache._cache_file._load_index()  # numba's cache index
+    except Exception:  # another numba: assume cold, the split only costs a fork
+        return True
+    return not index
+
+
+def warm_first_run(scenario: Scenario, method: str) -> None:
+    """Before a single mission: on an empty cache, the two-process compile of :func:`warm`;
+    with a warm cache nothing (the mission loads its kernels as it goes)."""
+    if cache_is_cold():
+        warm([(scenario, method)])
+
+
 def _fork_shared(scenario: Scenario, method: str) -> int | None:
     """A child process that compiles the shared kernels into the cache; None where forking
     is not available."""
