@@ -330,15 +330,22 @@ def test_a_new_format_is_one_writer_and_its_registration(small, tmp_path):
 # -- numba's cache across kernel files ----------------------------------------------------------
 PROBE = textwrap.dedent(
     """
-    import json, sys
+    import json
     import numpy as np
-    from possearch.config.scenario import from_dict
-    from possearch.mission import fly
+    from possearch.belief import BayesMap
     from possearch.planning import _search
-    from tests.conftest import small_dict
-    d = small_dict()
-    d["search"]["max_steps"] = 2
-    fly(from_dict(d), "bayes-true:lookahead-2", seed=0, steps=2)
+    from possearch.planning.base import PlanView, end_poses
+    from possearch.planning.lookahead import LookaheadPlanner
+    from possearch.world.grid import Grid
+    from possearch.world.motion import ActionSet
+    from possearch.world.sensor import GaussianCurve, SensorKnowledge
+    # one lookahead-2 decision on a tiny Bayes map: the compiled search driver of
+    # planning/_search.py with the Bayes overloads of belief/_kernels.py inlined
+    g = Grid(8, 8, 100.0)
+    b = BayesMap(g, SensorKnowledge(None, 0.01, max_range_m=300.0), GaussianCurve(150.0, 60.0))
+    acts = ActionSet((-0.05, 0.0, 0.05), (10.0,), 0.0)
+    view = PlanView(g, np.array([[400.0, 100.0, np.pi / 2]]), 0, 10.0, acts, b, 1e-9)
+    LookaheadPlanner(2).compiled_best(view, *end_poses(view))
     st = _search.sequence_scores.stats
     hits, misses = sum(st.cache_hits.values()), sum(st.cache_misses.values())
     print(json.dumps({"hits": hits, "misses": misses}))
@@ -347,7 +354,7 @@ PROBE = textwrap.dedent(
 
 
 def _probe(tree: Path) -> dict:
-    env = {**os.environ, "PYTHONPATH": f"{tree / 'src'}{os.pathsep}{tree}"}
+    env = {**os.environ, "PYTHONPATH": str(tree / "src")}
     env.pop("NUMBA_CACHE_DIR", None)
     out = subprocess.run([sys.executable, "-c", PROBE], cwd=tree, env=env, capture_output=True,
                          text=True, timeout=600, check=True)  # fmt: skip
@@ -363,7 +370,6 @@ def test_a_changed_belief_kernel_recompiles_the_planning_drivers(tmp_path):
     tree = tmp_path / "tree"
     shutil.copytree(SRC, tree / "src" / "possearch",
                     ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
-    shutil.copytree(ROOT / "tests", tree / "tests", ignore=shutil.ignore_patterns("__pycache__"))
     first = _probe(tree)
     assert first["misses"] >= 1 and first["hits"] == 0  # compiled, then cached
     again = _probe(tree)

@@ -11,8 +11,7 @@ progress.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from possearch._lazy import lazy_getattr
 
 _EXPORTS = {
     "__version__": "possearch.version",
@@ -44,13 +43,7 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'possearch' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr("possearch", _EXPORTS, globals())
 
 
 def __dir__() -> list[str]:

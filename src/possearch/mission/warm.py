@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import os
 import signal
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -64,7 +64,10 @@ def _distinct(pairs: Iterable[tuple[Scenario, str]]) -> list[tuple[Scenario, str
         if examined.get(method, 0) >= MAX_EXAMINED:
             continue
         examined[method] = examined.get(method, 0) + 1
-        key = signature(scenario, method)
+        try:
+            key = signature(scenario, method)
+        except Exception:  # noqa: BLE001 - a method that fails is reported by its own runs
+            continue
         if key not in seen:
             seen.add(key)
             out.append((scenario, method))
@@ -89,24 +92,40 @@ def warm_shared(scenario: Scenario, method: str) -> None:
 
 def warm(pairs: Iterable[tuple[Scenario, str]], parallel: bool = True) -> int:
     """Fly one step of each distinct ``(scenario, method)`` kind (see the module's
-    docstring); returns how many flew."""
+    docstring); returns how many flew. Best effort: a method that fails here is skipped
+    (its own runs report the failure)."""
     todo = _distinct(pairs)
     if not todo:
         return 0
-    child = _fork_shared(*todo[0]) if parallel else None
-    for scenario, method in todo:  # the beliefs' and planners' kernels, here
-        b = make_belief(scenario, method)
-        g = world(scenario).grid
-        cells = np.flatnonzero(g.active)[:2].astype(np.int64)
-        xy = g.centres[cells]
-        b.rewards_at(xy[:, 0].copy(), xy[:, 1].copy(), np.ones(xy.shape[0], dtype=bool))
-        b.update_reports(cells, np.zeros(cells.size), cells[:1].copy())
-    if child is not None:
-        _wait(child)
-    warm_shared(*todo[0])
+    child = _fork_shared(*todo[0]) if parallel and cache_is_cold() else None
+    try:
+        for scenario, method in todo:  # the beliefs' and planners' kernels, here
+            _quietly(_warm_belief, scenario, method)
+    finally:
+        if child is not None:
+            _wait(child)
+    _quietly(warm_shared, *todo[0])
+    flown = 0
     for scenario, method in todo:
-        fly(scenario, method, seed=0, run=0, steps=1)
-    return len(todo)
+        flown += _quietly(fly, scenario, method, seed=0, run=0, steps=1)
+    return flown
+
+
+def _warm_belief(scenario: Scenario, method: str) -> None:
+    b = make_belief(scenario, method)
+    g = world(scenario).grid
+    cells = np.flatnonzero(g.active)[:2].astype(np.int64)
+    xy = g.centres[cells]
+    b.rewards_at(xy[:, 0].copy(), xy[:, 1].copy(), np.ones(xy.shape[0], dtype=bool))
+    b.update_reports(cells, np.zeros(cells.size), cells[:1].copy())
+
+
+def _quietly(fn: Callable[..., object], *args: object, **kw: object) -> bool:
+    try:
+        fn(*args, **kw)
+    except Exception:  # noqa: BLE001 - a method that fails is reported by its own runs
+        return False
+    return True
 
 
 def cache_is_cold() -> bool:

@@ -10,34 +10,25 @@
 
 from __future__ import annotations
 
-from possearch.outputs.mission import (
-    MissionOutput,
-    MissionRecorder,
-    fly_and_write,
-    summary,
-    write_csv,
-    write_mission,
-)
-from possearch.outputs.registry import (
-    StudyOutput,
-    Writer,
-    register_writer,
-    unregister_writer,
-    write_extra,
-    writers,
-)
+from possearch._lazy import lazy_getattr
 
-__all__ = [
-    "MissionOutput",
-    "MissionRecorder",
-    "StudyOutput",
-    "Writer",
-    "fly_and_write",
-    "register_writer",
-    "summary",
-    "unregister_writer",
-    "write_csv",
-    "write_extra",
-    "write_mission",
-    "writers",
-]
+# loaded on first use (PEP 562): the registry alone does not import the mission machinery
+_EXPORTS = {
+    "MissionOutput": "possearch.outputs.mission",
+    "MissionRecorder": "possearch.outputs.mission",
+    "fly_and_write": "possearch.outputs.mission",
+    "summary": "possearch.outputs.mission",
+    "write_csv": "possearch.outputs.mission",
+    "write_mission": "possearch.outputs.mission",
+    "StudyOutput": "possearch.outputs.registry",
+    "Writer": "possearch.outputs.registry",
+    "register_writer": "possearch.outputs.registry",
+    "unregister_writer": "possearch.outputs.registry",
+    "write_extra": "possearch.outputs.registry",
+    "writers": "possearch.outputs.registry",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+__getattr__ = lazy_getattr("possearch.outputs", _EXPORTS, globals())

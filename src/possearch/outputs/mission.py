@@ -113,7 +113,8 @@ def write_mission(
     run: int = 0,
 ) -> tuple[list[str], list[str]]:
     """Every registered mission writer (or those named in ``only``) into ``out``; returns
-    the files written and the notes for the user."""
+    the files written and the notes for the user. ``out`` is created if missing."""
+    out.mkdir(parents=True, exist_ok=True)
     ctx = MissionOutput(out, result, scenario, seed, recorder, figures, run)
     written: list[str] = []
     for w in writers("mission"):
