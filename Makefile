@@ -44,6 +44,7 @@ bench: venv
 	$(BIN)/python benchmarks/sweep.py
 	$(BIN)/python benchmarks/profile.py
 	$(BIN)/python benchmarks/planners.py
+	$(BIN)/python benchmarks/cold_start.py
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .mypy_cache .ruff_cache
