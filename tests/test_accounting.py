@@ -1,6 +1,9 @@
-"""Search theory's accounting (SPEC §11.2; issue 21, the library part): POD and POS by hand,
-the water-filling bound against a general solver, the uniform closed form, the sweep width
-of a definite-range sensor in closed form, and the POS interval on flown paths."""
+"""Search theory's accounting (SPEC §11.2, issue 21): POD and POS by hand, the water-filling
+bound against a general solver, the uniform closed form, the sweep width of a definite-range
+sensor in closed form and of a straight track against numerical integration, the POS
+interval on flown paths, the compiled incremental step columns against the NumPy oracle
+(:func:`pos_along`), the simulator's detections against POS over 200 runs, the first
+detections against the count, and the columns through the store and the report."""
 
 from __future__ import annotations
 
@@ -143,16 +146,165 @@ def test_pos_is_the_simulator_detection_rate():
     sc = from_dict(d)
     w = world(sc)
     q = normalised_prior(None, w.grid.active)
-    runs, steps = 40, 15
+    runs, steps = 200, 8
     fractions, pos = [], []
     for run in range(runs):
         res = fly(sc, "bayes-true", 7, run=run, steps=steps)
         fractions.append(res.final()["targets_detected"] / 30)
-        p, _, _ = pos_along(w.grid, q, w.true_curve, res.path[1:], sc.sensor.max_range_m)
-        pos.append(p[-1])
+        pos.append(res.final()["pos"])  # the production column
+        if run < 3:  # ... which is the oracle's
+            p, _, _ = pos_along(w.grid, q, w.true_curve, res.path[1:], sc.sensor.max_range_m)
+            assert p[-1] == pytest.approx(pos[-1], rel=1e-12, abs=1e-15)
     mean_pos = float(np.mean(pos))
     n = runs * 30
     band = 1.96 * math.sqrt(mean_pos * (1 - mean_pos) / n)
     # targets of one run are not independent of its path, but each run's targets are drawn
     # independently of it: the band is the binomial one of SPEC §11.2
     assert abs(float(np.mean(fractions)) - mean_pos) <= band + 1e-12, (np.mean(fractions), mean_pos)
+
+
+def _fleet_scans(res) -> np.ndarray:
+    """Every drone's scan positions in the order the stepper applies them (step, then
+    drone; one scan per action when ``scan_interval_s`` is 0)."""
+    n = res.n_steps
+    return np.array([res.paths[i][k + 1] for k in range(n) for i in range(res.n_drones)])
+
+
+@pytest.mark.parametrize("method,drones", [("bayes-mid", 1), ("possibilistic", 2)])
+def test_step_columns_equal_the_numpy_oracle(method, drones):
+    from possearch.config.scenario import from_dict
+    from tests.conftest import small_dict
+
+    d = small_dict()
+    d["drone"].update(count=drones)
+    sc = from_dict(d)
+    w = world(sc)
+    g = w.grid
+    q = normalised_prior(None, g.active)
+    res = fly(sc, method, 3, steps=25)
+    scans = _fleet_scans(res)
+    r = sc.sensor.max_range_m
+    rows = res.columns["drone"] == 0
+    col = {c: res.columns[c][rows] for c in ("pos", "pos_lo", "pos_hi", "pos_assumed",
+                                               "effort", "effort_available", "pos_bound",
+                                               "efficiency")}  # fmt: skip
+    last = np.arange(1, res.n_steps + 1) * drones - 1  # the fleet's last scan of each step
+    true, area, disk = pos_along(g, q, w.true_curve, scans, r)
+    lo, _, _ = pos_along(g, q, w.band.lo, scans, r)
+    hi, _, _ = pos_along(g, q, w.band.hi, scans, r)
+    np.testing.assert_allclose(col["pos"], true[last], rtol=1e-11, atol=1e-15)
+    np.testing.assert_allclose(col["pos_lo"], lo[last], rtol=1e-11, atol=1e-15)
+    np.testing.assert_allclose(col["pos_hi"], hi[last], rtol=1e-11, atol=1e-15)
+    np.testing.assert_allclose(col["effort"], area[last], rtol=1e-11)
+    np.testing.assert_allclose(col["effort_available"], disk[last], rtol=1e-11)
+    bound = np.array([uniform_bound(z, g.n_active) for z in disk[last]])
+    np.testing.assert_allclose(col["pos_bound"], bound, rtol=1e-12)
+    np.testing.assert_allclose(col["efficiency"], true[last] / bound, rtol=1e-11)
+    if method == "bayes-mid":  # the curve this belief assumes: the band's mid-point
+        mid, _, _ = pos_along(g, q, w.band.mid, scans, r)
+        np.testing.assert_allclose(col["pos_assumed"], mid[last], rtol=1e-11, atol=1e-15)
+    else:
+        assert np.all(np.isnan(col["pos_assumed"]))
+
+
+def test_accountant_on_a_non_uniform_prior_uses_the_water_filling():
+    from possearch.accounting import Accountant
+
+    g = Grid(12, 10, 500.0)
+    rng = np.random.default_rng(11)
+    q = normalised_prior(rng.random(g.n_cells) ** 3, g.active)
+    from possearch.world.sensor import Band, GaussianCurve
+
+    true = GaussianCurve(800.0, 200.0)
+    band = Band.from_pair(GaussianCurve(600.0, 150.0), GaussianCurve(1200.0, 300.0))
+    acc = Accountant(g, q, true, band, None, 2000.0, 100.0)
+    scans = rng.uniform(0.0, 5000.0, size=(15, 2))
+    p, area, disk = pos_along(g, q, true, scans, 2000.0, 100.0)
+    alloc = Allocation.of(q)
+    for s, (x, y) in enumerate(scans):
+        cells, ranges = g.disk(float(x), float(y), 2000.0, 100.0)
+        acc.scan(cells, ranges, float(x), float(y))
+        row = dict(zip(("pos", "pos_lo", "pos_hi", "pos_assumed", "effort", "effort_available",
+                        "pos_bound", "efficiency"), acc.row(), strict=True))  # fmt: skip
+        assert row["pos"] == pytest.approx(p[s], rel=1e-11, abs=1e-15)
+        assert row["effort_available"] == pytest.approx(disk[s], rel=1e-11)
+        assert row["pos_bound"] == pytest.approx(alloc.bound(disk[s]), rel=1e-12)
+        assert row["pos_lo"] <= row["pos"] + 1e-12 <= row["pos_hi"] + 2e-12
+        assert row["pos"] <= row["pos_bound"] + 1e-12
+        assert math.isnan(row["pos_assumed"])
+
+
+def test_first_detections_agree_with_the_count(small):
+    res = fly(small, "bayes-true", 5, steps=40)
+    k = res.detected_k
+    assert k.size == small.targets.count and k.min() >= 0 and k.max() <= 40
+    counts = res.fleet("targets_detected")
+    for step in range(1, 41):
+        assert int(np.count_nonzero((k > 0) & (k <= step))) == counts[step - 1]
+    elapsed = res.fleet("elapsed_s")
+    found = k > 0
+    assert found.any()  # a case that says something
+    np.testing.assert_array_equal(res.detected_s[found], elapsed[k[found] - 1])
+    assert np.all(np.isnan(res.detected_s[~found]))
+
+
+def test_sweep_width_of_a_gaussian_curve_against_numerical_integration():
+    # W of a straight track with a scan every 300 m, against scipy's quad of the lateral-range
+    # curve built by hand (the along-track phase averaged by quad too)
+    from scipy.integrate import quad
+
+    from possearch.world.sensor import GaussianCurve
+
+    curve = GaussianCurve(900.0, 250.0)
+    spacing, rng_m, alt = 300.0, 2000.0, 150.0
+
+    def lateral(x: float) -> float:
+        def miss(phase: float) -> float:
+            along = (np.arange(-10, 11) + phase) * spacing
+            slant = np.sqrt(x * x + along**2 + alt * alt)
+            d = np.where(slant <= rng_m, curve(slant), 0.0)
+            return float(np.prod(1.0 - d))
+
+        return 1.0 - quad(miss, 0.0, 1.0, limit=200)[0]
+
+    edge = math.sqrt(rng_m**2 - alt**2)
+    expected = 2.0 * quad(lateral, 0.0, edge, limit=200, points=[edge * 0.5])[0]
+    got = sweep_width(curve, spacing, rng_m, alt, phases=256)
+    assert got == pytest.approx(expected, rel=2e-3)
+
+
+def test_columns_travel_through_the_store_and_the_report(tmp_path, small):
+    import csv
+
+    from possearch.experiment.runner import run_experiment
+    from possearch.report import accounting as report_accounting
+    from possearch.report.tables import load, write_outputs
+
+    sc = small
+    out = tmp_path / "e"
+    run_experiment(sc, out, ["possibilistic", "bayes-mid"], runs=3, steps=12, seed=4)
+    write_outputs(out, figures=False)
+    data = load(out)
+    for m in ("possibilistic", "bayes-mid"):
+        for r in data.runs:
+            res = fly(sc, m, 4, run=r, steps=12)
+            for c in ("pos", "pos_lo", "pos_hi", "pos_bound", "efficiency", "effort"):
+                np.testing.assert_array_equal(data.metric[m][c][data.runs.index(r)], res.fleet(c))
+            row = next(x for x in data.run_rows if x["method"] == m and x["run"] == r)
+            np.testing.assert_array_equal(row["detected"], res.detected_k)
+    assert np.all(np.isnan(data.metric["possibilistic"]["pos_assumed"]))  # NULL read as NaN
+    assert not np.any(np.isnan(data.metric["bayes-mid"]["pos_assumed"]))
+    table = list(csv.DictReader((out / "mean_pos.csv").read_text().splitlines()))
+    assert len(table) == 12
+    for m in ("possibilistic", "bayes-mid"):
+        mean = data.metric[m]["pos"].mean(axis=0)
+        got = np.array([float(t[f"{m}.pos"]) for t in table])
+        np.testing.assert_allclose(got, mean, atol=5e-7)  # written with 6 decimals
+        frac = report_accounting.detected_fraction(data, m).mean(axis=0)
+        np.testing.assert_allclose([float(t[f"{m}.detected"]) for t in table], frac, atol=5e-7)
+    steps = list(csv.DictReader((out / "steps.csv").read_text().splitlines()))
+    assert {s["pos_assumed"] for s in steps if s["method"] == "possibilistic"} == {"nan"}
+    report = (out / "report.md").read_text()
+    assert "## Search-theory accounting" in report and "Sweep width W" in report
+    assert "uses its effort best" in report
+    data.store.close()

@@ -334,7 +334,7 @@ def test_a_0_1_database_is_refused_on_resume_in_one_line(tmp_path):
     conn.commit()
     conn.close()
     sc = from_dict(small_dict())
-    with pytest.raises(ExperimentError, match=r"made by possearch 0\.1.*schema 3"):
+    with pytest.raises(ExperimentError, match=r"made by possearch 0\.1.*schema 4"):
         run_experiment(sc, out, ["bayes-true"], runs=1, steps=2, resume=True)
 
 

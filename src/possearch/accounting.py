@@ -11,9 +11,10 @@ probability above ``POS*(Z) = sum_n q_n (1 - exp(-z*_n))``, ``z*_n = max(0, ln(q
 with lambda such that ``sum z*_n = Z`` (water-filling); for a uniform prior over N cells
 ``POS*(Z) = 1 - exp(-Z / N)``.
 
-This module is the library of those quantities and their oracles' subject in
-``tests/test_accounting.py``; wiring them into the mission's step columns, the store and the
-reports is the rest of issue 21.
+The NumPy functions here are the library and the oracles of ``tests/test_accounting.py``;
+:class:`Accountant` is the production path a mission keeps: compiled, incremental (a scan
+costs its sensing area, not the grid), one instance per mission, its row the step columns
+:data:`ACCOUNT_COLUMNS`.
 """
 
 from __future__ import annotations
@@ -24,8 +25,22 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch._jit import njit
+from possearch.world._tables import NO_ARRAY, CurveTable, Mix, curve_value
 from possearch.world.grid import Grid
-from possearch.world.sensor import Curve
+from possearch.world.sensor import Band, Curve, tabulate
+
+#: the step columns of SPEC §11.2, in output order (fleet columns: over every drone's scans)
+ACCOUNT_COLUMNS: tuple[str, ...] = (
+    "pos",
+    "pos_lo",
+    "pos_hi",
+    "pos_assumed",
+    "effort",
+    "effort_available",
+    "pos_bound",
+    "efficiency",
+)
 
 #: D is capped below 1 so that the effort of a sure detection is finite (SPEC §11.2)
 D_CAP = 1.0 - 1e-12
@@ -182,3 +197,196 @@ def disk_effort(
 def coverage(width_m: float, path_length_m: float, active_area_m2: float) -> float:
     """The coverage factor ``C = W L / A`` of a path of length L over an active area A."""
     return width_m * path_length_m / active_area_m2
+
+
+# -- the production path: compiled and incremental -------------------------------------------
+
+
+@njit(cache=True)
+def scan_account(z, cells, ranges, q, form, ta, tb):
+    """One scan on one curve: adds the scan's effort to ``z`` on ``cells`` (slant ranges
+    ``ranges``) and returns ``(the increase of POS, the effort put on the cells)``."""
+    gain = 0.0
+    spent = 0.0
+    for j in range(cells.shape[0]):
+        d = min(curve_value(form, ta, tb, ranges[j]), 1.0 - 1e-12)
+        if d <= 0.0:
+            continue
+        dz = -math.log1p(-d)
+        c = cells[j]
+        gain += q[c] * math.exp(-z[c]) * -math.expm1(-dz)
+        z[c] += dz
+        spent += dz
+    return gain, spent
+
+
+@njit(cache=True)
+def scan_disk_effort(fx, fy, cell_m, max_range, altitude, form, ta, tb):
+    """The compiled twin of :func:`disk_effort`: one scan's effort on the whole disk."""
+    n = int(math.ceil(max_range / cell_m)) + 1
+    a2 = altitude * altitude
+    total = 0.0
+    for i in range(-n, n + 1):
+        cy = (i + 0.5) * cell_m - fy
+        for j in range(-n, n + 1):
+            cx = (j + 0.5) * cell_m - fx
+            r = math.sqrt(cx * cx + cy * cy + a2)
+            if r <= max_range:
+                d = min(curve_value(form, ta, tb, r), 1.0 - 1e-12)
+                if d > 0.0:
+                    total -= math.log1p(-d)
+    return total
+
+
+def _as_mix(table: CurveTable) -> CurveTable:
+    """Every curve as a :class:`Mix` so that the paper's curves share one specialisation."""
+    if isinstance(table.form, Mix):
+        return table
+    return CurveTable(Mix(table.form, table.form, 0.0), table.ta, table.ta)  # type: ignore[arg-type]
+
+
+def _band_tables(band: Band, max_range_m: float) -> tuple[CurveTable, CurveTable]:
+    lo, hi = (_as_mix(tabulate(c, max_range_m)) for c in (band.lo, band.hi))
+    return lo, hi
+
+
+class Accountant:
+    """POS, effort and the bound of one mission's path, kept scan by scan (SPEC §11.2).
+
+    Parameters
+    ----------
+    grid : the area
+    q : the normalised prior (:func:`normalised_prior`)
+    true_curve : the simulator's curve (``None`` when unknown: those columns are NaN)
+    band : the searcher's Pd band (``None``: ``pos_lo`` / ``pos_hi`` NaN)
+    assumed : the curve a Bayes belief assumes (``None``: ``pos_assumed`` NaN)
+    max_range_m, altitude_m : the sensing geometry (Z_avail's disk)
+    """
+
+    def __init__(
+        self,
+        grid: Grid,
+        q: NDArray[np.float64],
+        true_curve: Curve | None,
+        band: Band | None,
+        assumed: Curve | None,
+        max_range_m: float,
+        altitude_m: float = 0.0,
+    ) -> None:
+        self.grid = grid
+        self.q = np.ascontiguousarray(q, dtype=np.float64)
+        self.max_range_m = float(max_range_m)
+        self.altitude_m = float(altitude_m)
+        r = self.max_range_m
+        tables: list[CurveTable | None] = [None, None, None, None]
+        if true_curve is not None:
+            tables[0] = _as_mix(tabulate(true_curve, r))
+        if band is not None:
+            tables[1], tables[2] = _band_tables(band, r)
+        if assumed is not None:
+            tables[3] = _as_mix(tabulate(assumed, r))
+        self.tables = tables
+        self.z = [np.zeros(grid.n_cells) if t is not None else NO_ARRAY for t in tables]
+        self.pos = [0.0 if t is not None else math.nan for t in tables]
+        self.effort = 0.0 if tables[0] is not None else math.nan
+        self.effort_available = self.effort
+        self.n_active = grid.n_active
+        q_active = self.q[self.q > 0.0]
+        self.uniform = bool(q_active.size and np.ptp(q_active) <= 1e-15 * q_active.max())
+        self._allocation: Allocation | None = None
+
+    @classmethod
+    def for_world(cls, w: object, assumed: Curve | None) -> Accountant:
+        """The accountant of a mission in world ``w`` (:func:`possearch.world.build.world`)."""
+        grid = w.grid  # type: ignore[attr-defined]
+        interval = w.prior_interval  # type: ignore[attr-defined]
+        mid = None if interval is None else 0.5 * (interval[0] + interval[1])
+        truth = w.truth  # type: ignore[attr-defined]
+        return cls(grid, normalised_prior(mid, grid.active), w.true_curve, w.band, assumed,  # type: ignore[attr-defined]
+                   truth.max_range_m, truth.altitude_m)  # fmt: skip
+
+    def scan(
+        self, cells: NDArray[np.int64], ranges: NDArray[np.float64], x: float, y: float
+    ) -> None:
+        """Account one scan from ``(x, y)`` whose sensing area is ``cells`` at ``ranges``."""
+        for i, t in enumerate(self.tables):
+            if t is None:
+                continue
+            gain, spent = scan_account(self.z[i], cells, ranges, self.q, t.form, t.ta, t.tb)
+            self.pos[i] += gain
+            if i == 0:
+                self.effort += spent
+                s = self.grid.cell_m
+                self.effort_available += scan_disk_effort(
+                    x % s, y % s, s, self.max_range_m, self.altitude_m, t.form, t.ta, t.tb
+                )
+
+    def bound(self, total: float) -> float:
+        """``POS*(total)``: the closed form under a uniform prior, else water-filling."""
+        if self.uniform:
+            return uniform_bound(total, self.n_active)
+        if self._allocation is None:
+            self._allocation = Allocation.of(self.q)
+        return self._allocation.bound(total)
+
+    def row(self) -> tuple[float, ...]:
+        """The values of :data:`ACCOUNT_COLUMNS` now."""
+        z_avail = self.effort_available
+        if math.isnan(z_avail):
+            best = efficiency = math.nan
+        else:
+            best = self.bound(z_avail)
+            efficiency = self.pos[0] / best if best > 0.0 else math.nan
+        return (*self.pos, self.effort, z_avail, best, efficiency)
+
+
+# -- per scenario and per mission -----------------------------------------------------------
+
+
+def scan_spacings(w: object) -> list[float]:
+    """The distances between successive scans of a straight leg, one per action duration
+    (``v`` times the duration), or ``v * scan_interval_s`` when scans are timed (metres)."""
+    actions = w.actions  # type: ignore[attr-defined]
+    v = float(w.scenario.drone.speed_mps)  # type: ignore[attr-defined]
+    if actions.scan_interval_s > 0.0:
+        return [v * float(actions.scan_interval_s)]
+    return [v * float(d) for d in np.unique(actions.duration)]
+
+
+def sweep_widths(w: object) -> dict[float, tuple[float, float, float]]:
+    """``W`` (metres) of the true curve and the band's lower and upper curves for each scan
+    spacing of :func:`scan_spacings`: ``{spacing: (true, lo, hi)}`` (SPEC §11.2); kept on
+    the world, computed once."""
+    cached = getattr(w, "_sweep_widths", None)
+    if cached is not None:
+        return cached
+    truth = w.truth  # type: ignore[attr-defined]
+    r, alt = truth.max_range_m, truth.altitude_m
+    curves = (w.true_curve, w.band.lo, w.band.hi)  # type: ignore[attr-defined]
+    out = {s: tuple(sweep_width(c, s, r, alt) for c in curves) for s in scan_spacings(w)}
+    object.__setattr__(w, "_sweep_widths", out)
+    return out  # type: ignore[return-value]
+
+
+def mission_coverage(
+    w: object, durations: NDArray[np.float64]
+) -> tuple[float, float, float, float]:
+    """``(L, C_true, C_lo, C_hi)`` of a mission whose legs (every drone's actions) lasted
+    ``durations`` seconds: the arc length L flown and ``C = sum_legs W(leg's spacing) *
+    leg length / A`` over the active area A (SPEC §11.2); with one spacing, ``W L / A``."""
+    widths = sweep_widths(w)
+    v = float(w.scenario.drone.speed_mps)  # type: ignore[attr-defined]
+    grid = w.grid  # type: ignore[attr-defined]
+    area = grid.n_active * grid.cell_m * grid.cell_m
+    actions = w.actions  # type: ignore[attr-defined]
+    d = np.asarray(durations, dtype=np.float64)
+    length = float(v * d.sum())
+    c = np.zeros(3)
+    for spacing, ws in widths.items():
+        if actions.scan_interval_s > 0.0:
+            legs = d
+        else:
+            legs = d[np.isclose(v * d, spacing)]
+        c += np.asarray(ws) * float(v * legs.sum())
+    c /= area
+    return length, float(c[0]), float(c[1]), float(c[2])

@@ -39,6 +39,15 @@ FLEET_COLUMNS: tuple[str, ...] = (
     "ospa_m",
     "impossible",
     "elapsed_s",
+    # search theory's accounting (SPEC §11.2; possearch.accounting.ACCOUNT_COLUMNS)
+    "pos",
+    "pos_lo",
+    "pos_hi",
+    "pos_assumed",
+    "effort",
+    "effort_available",
+    "pos_bound",
+    "efficiency",
 )
 #: per-step columns, in output order
 STEP_COLUMNS: tuple[str, ...] = ("k", "drone", *DRONE_COLUMNS, *FLEET_COLUMNS)
@@ -91,6 +100,9 @@ class MissionResult:
     belief: Any
     grid: Any
     paths: list[NDArray[np.float64]] = field(default_factory=list)
+    #: per true target: the step of its first detection (0: never) and its clock time (NaN)
+    detected_k: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    detected_s: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_drones(self) -> int:
@@ -138,6 +150,8 @@ class RunRecord:
     targets: list[list[float]]
     columns: dict[str, list]
     point: int = 0  # the sweep point (0 in an experiment)
+    #: per target: the step of its first detection (0: never)
+    detected: list[int] = field(default_factory=list)
     #: geographic areas: the final map layers, float32 ``(layers, n_cells)``, zlib-compressed
     maps: bytes | None = None
 
@@ -194,5 +208,6 @@ def record_from_result(
         targets=res.targets.tolist(),
         columns={c: res.columns[c].tolist() for c in STEP_COLUMNS},
         point=point,
+        detected=res.detected_k.tolist(),
         maps=pack_layers(presence_layers(res.belief.maps())) if maps else None,
     )

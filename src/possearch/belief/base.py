@@ -148,6 +148,13 @@ class GridBelief(ABC):
         return None
 
     @property
+    def assumed_curve(self) -> Any:
+        """The precise target detection curve this belief assumes (a Bayes map's Pd), or
+        None (the default: a belief that assumes no single curve). Search-theory accounting
+        reports the POS of that curve beside the true one (SPEC §11.2)."""
+        return None
+
+    @property
     def reward_kind(self) -> str:
         """``"exact"``, ``"hypothesis"`` (default) or ``"checking"``: see :class:`Capabilities`."""
         return "hypothesis"

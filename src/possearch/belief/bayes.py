@@ -217,6 +217,10 @@ class BayesMap(GridBelief):
     def reward_kind(self) -> str:
         return "exact" if self.reward_exact else "hypothesis"
 
+    @property
+    def assumed_curve(self) -> Curve:
+        return self.pd
+
     def declare(self) -> Capabilities:
         """Exact reward: submodular; the range bound holds when the cell-level detection
         probability does not rise on [altitude, range] (checked on 2 001 ranges)."""

@@ -8,13 +8,16 @@ Schema (``runs.sqlite``):
 - ``points(point, label, config_toml)``: the scenarios of the store, each resolved in
   full; an experiment has one, point 0; a sweep one per point of its grid;
 - ``runs(point, method, run, ...)``: one row per finished (point, method, run), with its
-  start poses (JSON, one ``[x, y, heading]`` per drone) and true targets (JSON);
+  start poses (JSON, one ``[x, y, heading]`` per drone), true targets (JSON) and each
+  target's first detection step (JSON, 0 for never);
 - ``steps(point, method, run, k, drone, <per-step columns>)``: one row per drone per step
   (:data:`possearch.records.STEP_COLUMNS`; the fleet columns repeat in each drone's row).
+  The accounting columns (SPEC §11.2) may be NULL, SQLite's form of NaN (a curve not known,
+  no Bayes curve, no effort yet); they read back as NaN.
 
-``meta.schema`` is the layout version: 3 since possearch 0.2 (fleets, sweeps); a database
-of another layout (possearch 0.1's schema 1, say) is refused with a one-line message, never
-half-read.
+``meta.schema`` is the layout version: 4 since possearch 0.3 (the accounting columns and
+detection steps; 3 was 0.2's fleets and sweeps); a database of another layout (possearch
+0.1's schema 1, say) is refused with a one-line message, never half-read.
 
 A run's ``runs`` row and all its ``steps`` rows are written in one transaction, so a run
 is either wholly in the database or absent, whatever kills the process (WAL journal).
@@ -34,11 +37,14 @@ from typing import Any
 
 import numpy as np
 
+from possearch.accounting import ACCOUNT_COLUMNS
 from possearch.errors import ExperimentError
 from possearch.records import INT_COLUMNS, STEP_COLUMNS, RunRecord
 
 DB_NAME = "runs.sqlite"
-SCHEMA_VERSION = "3"
+SCHEMA_VERSION = "4"
+#: step columns that may hold NULL (NaN)
+NULLABLE = frozenset(ACCOUNT_COLUMNS)
 #: geographic areas add this table to a schema 3 database (final map layers of each run)
 MAPS_TABLE = (
     "CREATE TABLE IF NOT EXISTS maps (point INTEGER NOT NULL, method TEXT NOT NULL, "
@@ -48,6 +54,7 @@ MAPS_TABLE = (
 LAYOUTS = {
     "1": ("possearch 0.1", "one drone, no drone column"),
     "2": ("a possearch 0.2 development version", "no point column"),
+    "3": ("possearch 0.2", "no search-theory accounting columns"),
 }
 #: meta keys that must match for ``--resume`` (and for a report to read the database)
 IDENTITY_KEYS = (
@@ -68,7 +75,8 @@ IDENTITY_KEYS = (
 
 def _column_sql() -> str:
     return ", ".join(
-        f"{c} {'INTEGER' if c in INT_COLUMNS else 'REAL'} NOT NULL" for c in STEP_COLUMNS[2:]
+        f"{c} {'INTEGER' if c in INT_COLUMNS else 'REAL'}{'' if c in NULLABLE else ' NOT NULL'}"
+        for c in STEP_COLUMNS[2:]
     )
 
 
@@ -115,7 +123,8 @@ class Store:
                     problems.append(f"meta.{key} is not a whole number ({meta.get(key)!r})")
             points = {p for (p,) in self.conn.execute("SELECT point FROM points")}
             rows = self.conn.execute(
-                "SELECT point, method, run, seed, starts, targets, n_steps, n_drones FROM runs"
+                "SELECT point, method, run, seed, starts, targets, detected, n_steps, n_drones "
+                "FROM runs"
             ).fetchall()
             counts = dict(
                 ((p, m, r), n)
@@ -123,7 +132,10 @@ class Store:
                     "SELECT point, method, run, count(*) FROM steps GROUP BY point, method, run"
                 )
             )
-            typed = " OR ".join(f"typeof({c}) NOT IN ('integer', 'real')" for c in STEP_COLUMNS[1:])
+            null = {c: ", 'null'" if c in NULLABLE else "" for c in STEP_COLUMNS}
+            typed = " OR ".join(
+                f"typeof({c}) NOT IN ('integer', 'real'{null[c]})" for c in STEP_COLUMNS[1:]
+            )
             bad_typed = {
                 (p, m, r)
                 for p, m, r in self.conn.execute(
@@ -133,11 +145,11 @@ class Store:
         except sqlite3.Error as exc:
             return [], [*problems, f"unreadable ({exc})"]
         damaged: list[tuple[int, str, int]] = []
-        for p, m, r, seed, starts, targets, n_steps, n_drones in rows:
+        for p, m, r, seed, starts, targets, detected, n_steps, n_drones in rows:
             ok = isinstance(seed, int) and isinstance(n_steps, int) and isinstance(n_drones, int)
             try:
                 ok = ok and len(json.loads(starts)) == n_drones and p in points
-                json.loads(targets)
+                ok = ok and len(json.loads(detected)) == len(json.loads(targets))
             except (TypeError, ValueError):
                 ok = False
             run_key = (p, m, r)
@@ -204,7 +216,8 @@ class Store:
                 conn.execute(
                     "CREATE TABLE runs (point INTEGER NOT NULL, method TEXT NOT NULL, "
                     "run INTEGER NOT NULL, seed INTEGER NOT NULL, starts TEXT NOT NULL, "
-                    "targets TEXT NOT NULL, n_steps INTEGER NOT NULL, n_drones INTEGER NOT NULL, "
+                    "targets TEXT NOT NULL, detected TEXT NOT NULL, n_steps INTEGER NOT NULL, "
+                    "n_drones INTEGER NOT NULL, "
                     "PRIMARY KEY (point, method, run))"
                 )
                 conn.execute(
@@ -271,7 +284,7 @@ class Store:
         rows = list(zip(*(rec.columns[c] for c in STEP_COLUMNS), strict=True))
         with self.conn:
             self.conn.execute(
-                "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     rec.point,
                     rec.method,
@@ -279,6 +292,7 @@ class Store:
                     rec.seed,
                     json.dumps(rec.starts),
                     json.dumps(rec.targets),
+                    json.dumps(rec.detected),
                     rec.n_steps,
                     len(rec.starts),
                 ),
@@ -329,7 +343,7 @@ class Store:
 
     def runs(self, point: int = 0) -> list[dict[str, Any]]:
         cur = self.conn.execute(
-            "SELECT method, run, seed, starts, targets, n_steps, n_drones "
+            "SELECT method, run, seed, starts, targets, detected, n_steps, n_drones "
             "FROM runs WHERE point = ? ORDER BY method, run",
             (point,),
         )
@@ -338,16 +352,19 @@ class Store:
         for r in out:
             r["targets"] = np.asarray(json.loads(r["targets"]), dtype=np.float64).reshape(-1, 2)
             r["starts"] = np.asarray(json.loads(r["starts"]), dtype=np.float64).reshape(-1, 3)
+            r["detected"] = np.asarray(json.loads(r["detected"]), dtype=np.int64)
         return out
 
     def steps(self, method: str | None = None, point: int = 0) -> Iterable[tuple]:
-        """The step rows ``(method, run, *STEP_COLUMNS)`` of one point."""
-        sql = f"SELECT method, run, {', '.join(STEP_COLUMNS)} FROM steps WHERE point = ?"
+        """The step rows ``(method, run, *STEP_COLUMNS)`` of one point (NULL read as NaN)."""
+        cols = ", ".join(f"IFNULL({c}, 'nan')" if c in NULLABLE else c for c in STEP_COLUMNS)
+        sql = f"SELECT method, run, {cols} FROM steps WHERE point = ?"
         if method is not None:
-            return self.conn.execute(
-                sql + " AND method = ? ORDER BY run, k, drone", (point, method)
-            )
-        return self.conn.execute(sql + " ORDER BY method, run, k, drone", (point,))
+            cur = self.conn.execute(sql + " AND method = ? ORDER BY run, k, drone", (point, method))
+        else:
+            cur = self.conn.execute(sql + " ORDER BY method, run, k, drone", (point,))
+        nan = float("nan")
+        return (tuple(nan if v == "nan" else v for v in row) for row in cur)
 
     def positions(self, method: str, run: int, point: int = 0) -> dict[int, np.ndarray]:
         """Each drone's end-of-step positions ``(steps, 2)`` in one run."""
@@ -360,6 +377,18 @@ class Store:
         for d, x, y in rows:
             out.setdefault(int(d), []).append((x, y))
         return {d: np.asarray(v, dtype=np.float64) for d, v in out.items()}
+
+    def leg_durations(self, method: str, point: int = 0) -> dict[int, np.ndarray]:
+        """Each run's action durations (s), every drone's, in step order."""
+        rows = self.conn.execute(
+            "SELECT run, duration_s FROM steps WHERE point = ? AND method = ? "
+            "ORDER BY run, k, drone",
+            (point, method),
+        ).fetchall()
+        out: dict[int, list[float]] = {}
+        for r, d in rows:
+            out.setdefault(int(r), []).append(float(d))
+        return {r: np.asarray(v, dtype=np.float64) for r, v in out.items()}
 
     def metrics(
         self,
@@ -488,8 +517,8 @@ def repair(path: Path) -> tuple[int, int]:
         ) from None
     rebuilt = Store.create(path.with_name(path.name + ".repaired"), meta, points)
     try:
-        for p, m, r, seed, starts, targets in src.execute(
-            "SELECT point, method, run, seed, starts, targets FROM runs"
+        for p, m, r, seed, starts, targets, detected in src.execute(
+            "SELECT point, method, run, seed, starts, targets, detected FROM runs"
         ):
             if (p, m, r) in bad:
                 continue
@@ -505,7 +534,7 @@ def repair(path: Path) -> tuple[int, int]:
             columns = {c: [row[i] for row in steps] for i, c in enumerate(STEP_COLUMNS)}
             maps = store.final_maps(p, m, [r])
             rec = RunRecord(m, r, seed, json.loads(starts), json.loads(targets), columns, p,
-                            maps[0] if maps else None)  # fmt: skip
+                            json.loads(detected), maps[0] if maps else None)  # fmt: skip
             rebuilt.commit_run(rec)
             kept += 1
     except sqlite3.Error as exc:

@@ -37,6 +37,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.accounting import Accountant
 from possearch.belief.base import GridBelief
 from possearch.config.schema import Scenario
 from possearch.methods import Method, check_tau_keys, make_belief, make_planner, parse_method
@@ -128,6 +129,11 @@ class Mission:
         )
         self.tracker.reset_from(self.belief.estimate_mask)
         self.detected = np.zeros(self.targets.shape[0], dtype=bool)
+        # per target: the step (0: not yet) and clock time (NaN) of its first detection
+        self.detected_k = np.zeros(self.targets.shape[0], dtype=np.int64)
+        self.detected_s = np.full(self.targets.shape[0], np.nan)
+        # search theory's accounting of the path, over every drone's scans (SPEC §11.2)
+        self.accountant = Accountant.for_world(w, self.belief.assumed_curve)
         self.records: list[tuple] = []  # one tuple per drone per step, in STEP_COLUMNS order
         self.paths: list[list[tuple[float, float]]] = [
             [(float(x), float(y))] for x, y, _ in self.poses
@@ -231,7 +237,12 @@ class Mission:
         for (px, py, _), t, scan in zip(poses, times, scans, strict=True):
             self.predict(t)
             if scan.detected is not None and self.detected.size:
+                new = scan.detected & ~self.detected
+                if new.any():
+                    self.detected_k[new] = self.k
+                    self.detected_s[new] = t
                 self.detected |= scan.detected
+            self.accountant.scan(scan.fov_cells, scan.fov_ranges, px, py)
             n_reports += scan.report_cells.size
             flipped, now = self.belief.update_reports(
                 scan.fov_cells, scan.fov_ranges, scan.report_cells
@@ -251,7 +262,8 @@ class Mission:
         self._rows.append(row)
 
     def end_step(self) -> bool:
-        """Finish the step: the fleet's estimates, counts, information and OSPA, once after
+        """Finish the step: the fleet's estimates, counts, information, OSPA and the
+        accounting of SPEC §11.2, once after
         every drone (SPEC §10.5); ``on_step``; the stopping rule. Returns whether the
         mission is over."""
         t = self.tracker
@@ -265,6 +277,7 @@ class Mission:
             t.ospa,
             self.belief.impossible,
             max(self.clock),
+            *self.accountant.row(),
         )
         self.records.extend(row + fleet_row for row in self._rows)
         self._rows = []
@@ -285,4 +298,5 @@ class Mission:
             for c, v in zip(STEP_COLUMNS, by_column, strict=True)
         }
         return MissionResult(self.method.name, columns, self.targets, self.starts, self.belief,
-                             self.grid, [np.asarray(p) for p in self.paths])  # fmt: skip
+                             self.grid, [np.asarray(p) for p in self.paths],
+                             self.detected_k.copy(), self.detected_s.copy())  # fmt: skip

@@ -9,10 +9,10 @@ The results are discarded; nothing of a real run's streams is drawn.
 
 On a first run (an empty cache) the compile is split over two processes: a forked child
 compiles what every mission shares (the truth's scan, the sensing area, the tie rule and
-admissibility, the OSPA assignment) into numba's cache while the parent compiles the
-beliefs' and planners' kernels; the parent then loads the child's from the cache. With a
-warm cache, or where the cache cannot be written, the child's work is only lost time on the
-other core.
+admissibility, the OSPA assignment, the accounting of SPEC §11.2) into numba's cache while
+the parent compiles the beliefs' and planners' kernels; the parent then loads the child's
+from the cache. With a warm cache, or where the cache cannot be written, the child's work
+is only lost time on the other core.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ import numpy as np
 
 from possearch._jit import typeof
 from possearch._process import die_with_parent
+from possearch.accounting import Accountant
 from possearch.assignment import IncrementalOSPA
 from possearch.config.schema import Scenario
 from possearch.methods import make_belief, parse_method
@@ -76,11 +77,13 @@ def _distinct(pairs: Iterable[tuple[Scenario, str]]) -> list[tuple[Scenario, str
 
 def warm_shared(scenario: Scenario, method: str) -> None:
     """Compile what every mission on ``scenario`` runs whatever its method: the truth's
-    scan and sensing area, admissibility and the tie rule, the OSPA assignment."""
+    scan and sensing area, admissibility and the tie rule, the OSPA assignment, the
+    accounting of the path."""
     w = world(scenario)
     g = w.grid
     x, y = (float(v) for v in g.centres[int(np.flatnonzero(g.active)[0])])
-    Simulator(g, w.truth).scan(np.random.default_rng(0), x, y, np.array([[x, y]]))
+    scan = Simulator(g, w.truth).scan(np.random.default_rng(0), x, y, np.array([[x, y]]))
+    Accountant.for_world(w, None).scan(scan.fov_cells, scan.fov_ranges, x, y)
     view = Mission(scenario, method).view(0)
     ex, ey, _, _ = end_poses(view)
     pick(view, np.zeros(len(w.actions)), ex, ey, np.ones(len(w.actions), dtype=bool))

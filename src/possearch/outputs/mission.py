@@ -10,8 +10,11 @@ or, around a mission flown by other means, :class:`MissionRecorder` as its ``on_
 :mod:`possearch.outputs.registry` (kind ``"mission"``); a new format is one more writer.
 
 The files (SPEC §8, §10.9): ``steps.csv`` (one row per drone per step; lon/lat columns on a
-geographic area), ``targets.csv``, ``summary.json`` (provenance, the echo of the
-thresholds, the final values, per-drone and fleet totals, the config), ``history.npz`` (what
+geographic area; the accounting columns of SPEC §11.2), ``targets.csv`` (with each target's
+first detection: step ``detected_k``, 0 for never, and clock time ``detected_s``),
+``summary.json`` (provenance, the echo of the thresholds, the final values, per-drone and
+fleet totals, the sweep widths, the path's length and coverage, the detection steps'
+quartiles, the config; NaN values as null), ``history.npz`` (what
 ``possearch view`` draws), ``maps.tif`` and ``mission.geojson`` (geographic areas),
 ``band_possibility.csv`` (``possibilistic-shared``), and with matplotlib the figures
 (``scenario.png``, ``pd.png``, ``maps.png``, ``band_possibility.png``, ``mission.gif``).
@@ -29,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.accounting import mission_coverage, sweep_widths
 from possearch.belief.base import GridBelief
 from possearch.config.schema import Scenario
 from possearch.files import atomic_target, atomic_write_text
@@ -161,8 +165,36 @@ def _steps(ctx: MissionOutput) -> list[str]:
 
 
 def _targets(ctx: MissionOutput) -> list[str]:
-    write_csv(ctx.out / "targets.csv", ("x_m", "y_m"), ctx.result.targets.tolist())
+    res = ctx.result
+    rows = zip(res.targets[:, 0].tolist(), res.targets[:, 1].tolist(), res.detected_k.tolist(),
+               res.detected_s.tolist(), strict=True)  # fmt: skip
+    write_csv(ctx.out / "targets.csv", ("x_m", "y_m", "detected_k", "detected_s"), rows)
     return ["targets.csv"]
+
+
+def search_theory(res: MissionResult, scenario: Scenario) -> dict[str, Any]:
+    """The accounting of SPEC §11.2 a mission's summary holds beside its final step's
+    columns: the sweep widths of the scenario, the path's length and coverage, and the
+    first detection of each true target."""
+    w = world(scenario)
+    length, c_true, c_lo, c_hi = mission_coverage(w, res.columns["duration_s"])
+    k = res.detected_k
+    found = k[k > 0]
+    return {
+        "sweep_width_m": [
+            {"scan_spacing_m": s, "true": t, "band_lo": lo, "band_hi": hi}
+            for s, (t, lo, hi) in sweep_widths(w).items()
+        ],
+        "path_length_m": length,
+        "coverage": {"true": c_true, "band_lo": c_lo, "band_hi": c_hi},
+        "targets": int(k.size),
+        "detected": int(found.size),
+        "first_detection_step": {
+            "median": float(np.median(found)) if found.size else None,
+            "q1": float(np.percentile(found, 25)) if found.size else None,
+            "q3": float(np.percentile(found, 75)) if found.size else None,
+        },
+    }
 
 
 def summary(ctx: MissionOutput) -> dict[str, Any]:
@@ -186,7 +218,7 @@ def summary(ctx: MissionOutput) -> dict[str, Any]:
             "tie_rule": f"rewards within {sc.search.tie_tolerance:g} * |best| tie; "
             "first in (turn rate, duration) order wins",
         },
-        "final": res.final(),
+        "final": {c: (None if v != v else v) for c, v in res.final().items()},  # NaN: null
         "per_drone": [_drone_summary(res, i) for i in range(res.n_drones)],
         "fleet": {
             "drones": res.n_drones,
@@ -195,6 +227,7 @@ def summary(ctx: MissionOutput) -> dict[str, Any]:
             "planner_evaluations": int(res.columns["planner_evaluations"].sum()),
         },
         "impossible_observations": res.belief.impossible,
+        "search_theory": search_theory(res, sc),
         "config": sc.to_dict(),
     }
 
@@ -276,7 +309,9 @@ def _figures(ctx: MissionOutput) -> list[str]:
 
 
 register_writer("mission", "steps", _steps, "steps.csv: one row per drone per step")
-register_writer("mission", "targets", _targets, "targets.csv: the true targets")
+register_writer(
+    "mission", "targets", _targets, "targets.csv: the true targets and their first detection"
+)
 register_writer("mission", "summary", _summary, "summary.json: provenance and totals")
 register_writer("mission", "history", _history, "history.npz: what possearch view draws")
 register_writer("mission", "geo", _geo, "maps.tif and mission.geojson (geographic areas)")

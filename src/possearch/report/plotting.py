@@ -332,7 +332,8 @@ def experiment_figures(
     out: Path,
     over_time: tuple[NDArray, dict] | None = None,
 ) -> None:
-    """``fig1_scenario.png``, ``fig2_pd.png`` and ``fig3_ospa.png`` of an experiment.
+    """``fig1_scenario.png``, ``fig2_pd.png``, ``fig3_ospa.png`` and the accounting's
+    ``fig4_pos.png`` and ``fig5_efficiency.png`` of an experiment.
 
     ``data``: a :class:`possearch.report.tables.ExperimentData` (not imported here: the
     report imports the figures, never the other way round); ``paths`` from
@@ -361,6 +362,58 @@ def experiment_figures(
         plot_ospa(ax, seconds / 3600.0, bands, sc.ospa.cutoff_m, "elapsed time (h)")
     ax.set_title(label(f"{sc.name}: mean OSPA over {len(data.runs)} runs, 95 % bands"))
     save(fig, out / "fig3_ospa.png", dpi=110)
+    plt.close(fig)
+    accounting_figures(data, out)
+
+
+def accounting_figures(data: Any, out: Path) -> None:
+    """``fig4_pos.png``: mean POS against k per method (95 % band), the band's mean
+    ``[POS_lo, POS_hi]`` hatched, the bound ``POS*`` thin and the fraction of true targets
+    detected dotted beside it; ``fig5_efficiency.png``: the mean efficiency ``POS / POS*``
+    with its 95 % band (SPEC §11.2)."""
+    plt = _plt()
+    sc = data.scenario
+    k = data.k
+    look = styles(list(data.methods))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    for m in data.methods:
+        v = data.metric[m]
+        c, ls = look[m]
+        mean, lo, hi = mean_band(v["pos"])
+        axes[0].plot(k, mean, lw=1.6, color=c, ls=ls, label=m)
+        axes[0].fill_between(k, lo, hi, alpha=0.25, color=c)
+        axes[0].fill_between(k, v["pos_lo"].mean(axis=0), v["pos_hi"].mean(axis=0),
+                             alpha=0.08, color=c, hatch="///", lw=0)  # fmt: skip
+        axes[0].plot(k, v["pos_bound"].mean(axis=0), lw=0.8, color=c, ls=(0, (1, 2)))
+        counts = {r["run"]: r["targets"].shape[0] for r in data.run_rows if r["method"] == m}
+        n = np.array([max(1, counts[r]) for r in data.runs], dtype=np.float64)
+        axes[1].plot(k, mean, lw=1.2, color=c, ls=ls, label=f"{m}: mean POS")
+        axes[1].plot(k, (v["targets_detected"] / n[:, None]).mean(axis=0), lw=1.6, color=c,
+                     ls=":", label=f"{m}: fraction detected")  # fmt: skip
+    axes[0].set_title(label(f"{sc.name}: POS (band: [POS_lo, POS_hi]; dotted: bound POS*)"),
+                      fontsize=9)  # fmt: skip
+    axes[1].set_title("mean POS and the fraction of true targets detected", fontsize=9)
+    for ax in axes:
+        ax.set_xlabel("step k")
+        ax.set_xlim(k[0], k[-1])
+        ax.set_ylim(0, 1)
+        ax.legend(fontsize=6)
+    axes[0].set_ylabel("probability")
+    save(fig, out / "fig4_pos.png", dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for m in data.methods:
+        c, ls = look[m]
+        mean, lo, hi = mean_band(data.metric[m]["efficiency"])
+        ax.plot(k, mean, lw=1.6, color=c, ls=ls, label=m)
+        ax.fill_between(k, lo, hi, alpha=0.2, color=c)
+    ax.set_xlabel("step k")
+    ax.set_ylabel("efficiency POS / POS*")
+    ax.set_xlim(k[0], k[-1])
+    ax.set_ylim(0, 1)
+    ax.legend(fontsize=7)
+    ax.set_title(label(f"{sc.name}: how well each path uses its effort, 95 % bands"), fontsize=9)
+    save(fig, out / "fig5_efficiency.png", dpi=110)
     plt.close(fig)
 
 

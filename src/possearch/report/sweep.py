@@ -98,6 +98,8 @@ def write_sweep_csv(data: SweepData, path: Path) -> None:
     header = ["point", *_axis_header(data), "method", "runs"]
     header += [f"{c}{s}" for c in ("final_ospa_m", "avg_ospa_m") for s in ("", "_lo", "_hi")]
     header += ["true_positives", "false_positives", "targets_detected"]
+    header += [f"final_{c}{s}" for c in ("pos", "efficiency") for s in ("", "_lo", "_hi")]
+    header += ["final_pos_band_lo", "final_pos_band_hi", "final_pos_bound"]
     lines = [",".join(header)]
     for p, d in enumerate(data.points):
         for m in data.methods:
@@ -106,6 +108,10 @@ def write_sweep_csv(data: SweepData, path: Path) -> None:
                 row += [_f(v) for v in _band(values)]
             row += [_f(float(d.metric[m][c][:, -1].mean())) if d.runs else "nan"
                     for c in ("true_positives", "false_positives", "targets_detected")]  # fmt: skip
+            for c in ("pos", "efficiency"):
+                row += [_f(v) for v in _band(d.metric[m][c][:, -1])]
+            row += [_f(float(d.metric[m][c][:, -1].mean())) if d.runs else "nan"
+                    for c in ("pos_lo", "pos_hi", "pos_bound")]  # fmt: skip
             lines.append(",".join(row))
     atomic_write_text(path, "\n".join(lines) + "\n")
 
@@ -117,15 +123,27 @@ def regret(data: SweepData, p: int, m: str, which: str = "final") -> tuple[float
     return _band(values[m] - values[best])
 
 
+def pos_shortfall(data: SweepData, p: int, m: str) -> tuple[str, float, float, float]:
+    """The method of highest final mean POS at point ``p``, and the mean and 95 % band of
+    its final POS minus ``m``'s (paired)."""
+    d = data.points[p]
+    pos = {n: d.metric[n]["pos"][:, -1] for n in data.methods}
+    best = max(data.methods, key=lambda n: float(pos[n].mean()) if pos[n].size else -np.inf)
+    return (best, *_band(pos[best] - pos[m]))
+
+
 def write_regret_csv(data: SweepData, path: Path) -> None:
     header = ["point", *_axis_header(data), "method", "best_final", "best_avg"]
     header += [f"{c}{s}" for c in ("regret_final_m", "regret_avg_m") for s in ("", "_lo", "_hi")]
+    header += ["best_pos", "pos_shortfall", "pos_shortfall_lo", "pos_shortfall_hi"]
     lines = [",".join(header)]
     for p in range(len(data.points)):
         for m in data.methods:
             row = [str(p), *_axis_values(data, p), m, data.best(p), data.best(p, "avg")]
             for which in ("final", "avg"):
                 row += [_f(v) for v in regret(data, p, m, which)]
+            best, *short = pos_shortfall(data, p, m)
+            row += [best, *(_f(v) for v in short)]
             lines.append(",".join(row))
     atomic_write_text(path, "\n".join(lines) + "\n")
 
@@ -207,6 +225,21 @@ def write_sweep_report(data: SweepData, path: Path) -> None:
         for m in data.methods:
             mean, lo, hi = _band(data.final[p][m])
             text = f"{mean / 1e3:.2f} [{lo / 1e3:.2f}, {hi / 1e3:.2f}]"
+            cells.append(f"**{text}**" if m == best else text)
+        add(f"| {data.labels[p] or 'the only point'} | " + " | ".join(cells) + " |")
+    add("")
+    add("## Every point (final mean POS and efficiency POS / POS*, SPEC §11.2; highest POS in "
+        "bold)\n")  # fmt: skip
+    add("| point | " + " | ".join(data.methods) + " |")
+    add("|---|" + "---|" * len(data.methods))
+    for p in range(n_points):
+        d = data.points[p]
+        best = pos_shortfall(data, p, data.methods[0])[0]
+        cells = []
+        for m in data.methods:
+            pos, lo, hi = _band(d.metric[m]["pos"][:, -1])
+            eff = float(d.metric[m]["efficiency"][:, -1].mean())
+            text = f"{pos:.3f} [{lo:.3f}, {hi:.3f}], eff. {eff:.3f}"
             cells.append(f"**{text}**" if m == best else text)
         add(f"| {data.labels[p] or 'the only point'} | " + " | ".join(cells) + " |")
     add("")

@@ -27,7 +27,7 @@ from possearch.files import atomic_target, atomic_write_text, own_directory
 from possearch.methods import tau_for
 from possearch.outputs.registry import write_extra
 from possearch.records import STEP_COLUMNS, presence_layers, unpack_layers
-from possearch.report import plotting
+from possearch.report import accounting, plotting
 from possearch.stats import mean_band, on_time_grid
 from possearch.world.build import world
 
@@ -40,6 +40,7 @@ REPORTED = (
     "targets_detected",
     "elapsed_s",
     "planner_evaluations",
+    *accounting.COLUMNS,
 )
 #: points of the elapsed-time axis
 TIME_POINTS = 241
@@ -262,6 +263,7 @@ def write_report(data: ExperimentData, path: Path) -> None:
                 f"[{lo[0] / 1e3:+.2f}, {hi[0] / 1e3:+.2f}] | {sig} |"
             )
     add("")
+    lines.extend(accounting.section(data, ks))
     lines.extend(decision_cost(data))
     lines.extend(paper_claims(data))
     lines.extend(scenario_table(sc))
@@ -402,6 +404,7 @@ def scenario_table(sc: Scenario) -> list[str]:
 
     walk(sc.to_dict(), "")
     out.append("")
+    out.extend(accounting.width_table(sc))
     return out
 
 
@@ -419,13 +422,16 @@ def _write_outputs(out: Path, figures: bool, time_axis: bool) -> list[str]:
     data = load(out)
     try:
         drawing = None
-        figure_names = ["fig1_scenario.png", "fig2_pd.png", "fig3_ospa.png"]
+        figure_names = ["fig1_scenario.png", "fig2_pd.png", "fig3_ospa.png", "fig4_pos.png",
+                        "fig5_efficiency.png"]  # fmt: skip
         skipped = figures and data.runs and not plotting.available()
         if figures and data.runs and not skipped:
             drawing = _draw_beside(data, out, time_axis)
         try:
             write_mean_ospa(data, out / "mean_ospa.csv")
             write_diff_ospa(data, out / "diff_ospa.csv")
+            accounting.write_mean_pos(data, out / "mean_pos.csv")
+            accounting.write_diff_pos(data, out / "diff_pos.csv")
             write_steps(data, out / "steps.csv")
             write_report(data, out / "report.md")
         except BaseException:
@@ -433,7 +439,8 @@ def _write_outputs(out: Path, figures: bool, time_axis: bool) -> list[str]:
                 drawing.terminate()
                 drawing.join()
             raise
-        written = ["mean_ospa.csv", "diff_ospa.csv", "steps.csv", "report.md"]
+        written = ["mean_ospa.csv", "diff_ospa.csv", "mean_pos.csv", "diff_pos.csv", "steps.csv",
+                   "report.md"]  # fmt: skip
         written += write_mean_maps(data, out)
         written += write_extra("experiment", out, data)
         if drawing is not None:
