@@ -40,7 +40,7 @@ def test_run_writes_every_file_with_its_columns(tmp_path):
     assert [int(r["k"]) for r in rows] == list(range(1, 13))
     assert all(float(r["ospa_m"]) <= 50_000.0 for r in rows)
     targets = list(csv.DictReader((out / "targets.csv").read_text().splitlines()))
-    assert len(targets) == 8 and list(targets[0]) == ["x_m", "y_m"]
+    assert len(targets) == 8 and list(targets[0]) == ["x_m", "y_m", "detected_k", "detected_s"]
     s = json.loads((out / "summary.json").read_text())
     assert s["seed"] == 3 and s["method"] == "bayes-mid" and s["possearch_version"]
     assert s["echo"]["tau"] == 0.8 and s["echo"]["zeta"] == 0.8

@@ -56,7 +56,20 @@ def extreme(draw):
 def test_missions_stay_finite_at_the_limits(sc, method):
     res = fly(sc, method, seed=3, steps=12)
     for c in STEP_COLUMNS:
+        if c == "pos_assumed" and method == "possibilistic":  # no single curve: NaN by design
+            assert np.all(np.isnan(res.columns[c]))
+            continue
+        if c == "efficiency":  # NaN exactly while no effort was available (Pd = 0 throughout)
+            none = res.columns["effort_available"] == 0.0
+            assert np.all(np.isnan(res.columns[c]) == none)
+            continue
         assert np.all(np.isfinite(res.columns[c])), c
+    col = res.columns  # the accounting of SPEC §11.2 stays a probability, inside its interval
+    assert np.all((col["pos"] >= 0) & (col["pos"] <= 1 + 1e-12))
+    assert np.all(col["pos_lo"] <= col["pos"] + 1e-12) and np.all(
+        col["pos"] <= col["pos_hi"] + 1e-12
+    )
+    assert np.all(col["pos"] <= col["pos_bound"] + 1e-12)
     assert np.all(np.isfinite(res.belief.state))
     assert np.all((res.belief.state >= 0) & (res.belief.state <= 1))
     if method == "possibilistic":

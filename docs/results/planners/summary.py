@@ -3,7 +3,9 @@
     python docs/results/planners/summary.py DIR     # DIR holds runs.sqlite
 
 Final and intermediate mean OSPA per method, each planner's paired difference to greedy on
-the same belief, the decisions' cost, and how many runs ever end a step outside S.
+the same belief, the decisions' cost, how many runs ever end a step outside S, and the
+search-theory accounting (SPEC §11.2): mean POS and efficiency at k = 50, 100, 220 and each
+planner's paired POS difference to greedy.
 """
 
 from __future__ import annotations
@@ -67,6 +69,25 @@ def main(out: Path) -> None:
                 det = band(data.metric[m]["targets_detected"][:, -1] - g["targets_detected"][:, -1])
                 print(f"| {b} | {p} | " + " | ".join(cells)
                       + " | {:+.1f} [{:+.1f}, {:+.1f}] |".format(*det))  # fmt: skip
+        print()
+        print("| method | POS k = 50 | k = 100 | k = 220 [95 %] | [POS_lo, POS_hi] at 220 | "
+              "efficiency k = 50 | k = 100 | k = 220 | "
+              "POS minus greedy at 50 / 100 / 220 |")  # fmt: skip
+        print("|---|---|---|---|---|---|---|---|---|")
+        for m in data.methods:
+            d = data.metric[m]
+            pos, eff = d["pos"], d["efficiency"]
+            f = band(pos[:, -1])
+            b = m.split(":")[0]
+            vs = "-"
+            if m != b:
+                g = data.metric[b]["pos"]
+                vs = " / ".join("{:+.3f} [{:+.3f}, {:+.3f}]".format(
+                    *band(pos[:, k - 1] - g[:, k - 1])) for k in (50, 100, 220))  # fmt: skip
+            print(f"| {m} | {pos[:, 49].mean():.3f} | {pos[:, 99].mean():.3f} | {f[0]:.3f} "
+                  f"[{f[1]:.3f}, {f[2]:.3f}] | [{d['pos_lo'][:, -1].mean():.3f}, "
+                  f"{d['pos_hi'][:, -1].mean():.3f}] | {eff[:, 49].mean():.3f} | "
+                  f"{eff[:, 99].mean():.3f} | {eff[:, -1].mean():.3f} | {vs} |")  # fmt: skip
         conn.close()
     finally:
         data.store.close()

@@ -43,7 +43,7 @@ def write_mean_pos(data: Any, path: Path) -> None:
              "pos_bound", "efficiency", "efficiency.lo", "efficiency.hi", "detected")  # fmt: skip
     header = ["k"] + [f"{m}.{s}" for m in data.methods for s in names]
     columns: list[NDArray[np.float64]] = []
-    for m in data.methods:
+    for m in data.methods if data.runs else []:
         v = data.metric[m]
         columns.extend(mean_band(v["pos"]))
         columns.extend(np.mean(v[c], axis=0) for c in ("pos_lo", "pos_hi", "pos_assumed",
@@ -61,7 +61,7 @@ def write_diff_pos(data: Any, path: Path) -> None:
     header = ["k"] + [f"{a}-{b}.{c}{s}" for a, b in pairs for c in ("pos", "efficiency")
                       for s in ("", ".lo", ".hi")]  # fmt: skip
     columns: list[NDArray[np.float64]] = []
-    for a, b in pairs:
+    for a, b in pairs if data.runs else []:
         for c in ("pos", "efficiency"):
             columns.extend(mean_band(data.metric[a][c] - data.metric[b][c]))
     lines = [",".join(header)]
