@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -126,14 +127,16 @@ def lateral_range_curve(
     scan every ``spacing_m`` detects a target at lateral offset x, averaged over the
     along-track phase of the scans (midpoint rule, ``phases`` points). Returns ``(x, l)``."""
     if offsets_m is None:
-        offsets_m = np.linspace(0.0, max_range_m, 2001)
+        offsets_m = np.linspace(0.0, max_range_m, 801)
     x = np.asarray(offsets_m, dtype=np.float64)
     n = int(math.ceil(max_range_m / spacing_m)) + 1
     along = np.arange(-n, n + 1)[None, :] + (np.arange(phases)[:, None] + 0.5) / phases
     along = along * spacing_m  # (phases, scans)
     horiz = np.hypot(x[:, None, None], along[None, :, :])
     slant = np.sqrt(horiz * horiz + altitude_m * altitude_m)
-    d = np.where(slant <= max_range_m, curve(slant.reshape(-1)).reshape(slant.shape), 0.0)
+    inside = slant <= max_range_m
+    d = np.zeros(slant.shape)
+    d[inside] = curve(slant[inside])  # the curve only where the sensor reaches
     miss = np.prod(1.0 - d, axis=2)  # (offsets, phases)
     return x, 1.0 - miss.mean(axis=1)
 
@@ -363,9 +366,23 @@ def sweep_widths(w: object) -> dict[float, tuple[float, float, float]]:
     truth = w.truth  # type: ignore[attr-defined]
     r, alt = truth.max_range_m, truth.altitude_m
     curves = (w.true_curve, w.band.lo, w.band.hi)  # type: ignore[attr-defined]
-    out = {s: tuple(sweep_width(c, s, r, alt) for c in curves) for s in scan_spacings(w)}
+    out = {s: tuple(_cached_width(c, s, r, alt) for c in curves) for s in scan_spacings(w)}
     object.__setattr__(w, "_sweep_widths", out)
     return out  # type: ignore[return-value]
+
+
+@lru_cache(maxsize=256)
+def _cached_sweep_width(curve: Curve, spacing_m: float, max_range_m: float, alt: float) -> float:
+    return sweep_width(curve, spacing_m, max_range_m, alt)
+
+
+def _cached_width(curve: Curve, spacing_m: float, max_range_m: float, alt: float) -> float:
+    """:func:`sweep_width`, once per (curve, spacing, geometry): the points of a sweep share
+    their band, and every mission's summary its scenario's widths."""
+    try:
+        return _cached_sweep_width(curve, float(spacing_m), float(max_range_m), float(alt))
+    except TypeError:  # an unhashable user callable
+        return sweep_width(curve, spacing_m, max_range_m, alt)
 
 
 def mission_coverage(

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.accounting import sweep_widths
 from possearch.experiment.store import Store
 from possearch.files import atomic_write_text, own_directory
 from possearch.outputs.registry import write_extra
@@ -242,6 +243,14 @@ def write_sweep_report(data: SweepData, path: Path) -> None:
             text = f"{pos:.3f} [{lo:.3f}, {hi:.3f}], eff. {eff:.3f}"
             cells.append(f"**{text}**" if m == best else text)
         add(f"| {data.labels[p] or 'the only point'} | " + " | ".join(cells) + " |")
+    add("")
+    add("## Sweep widths at each point (SPEC §11.2, metres)\n")
+    add("| point | scan spacing (m) | W true | W band lo | W band hi |")
+    add("|---|---|---|---|---|")
+    for p in range(n_points):
+        for spacing, (t, lo, hi) in sweep_widths(world(data.points[p].scenario)).items():
+            add(f"| {data.labels[p] or 'the only point'} | {spacing:g} | {t:.0f} | {lo:.0f} | "
+                f"{hi:.0f} |")  # fmt: skip
     add("")
     lines.extend(claims(data))
     atomic_write_text(path, "\n".join(lines) + "\n")
