@@ -27,9 +27,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch._jit import njit
-from possearch.world._tables import NO_ARRAY, CurveTable, Mix, curve_value
+from possearch.world._tables import CurveTable, Mix, band_bounds, curve_value
 from possearch.world.grid import Grid
-from possearch.world.sensor import Band, Curve, tabulate
+from possearch.world.sensor import Band, Curve, spanning_pair, tabulate
 
 #: the step columns of SPEC §11.2, in output order (fleet columns: over every drone's scans)
 ACCOUNT_COLUMNS: tuple[str, ...] = (
@@ -203,54 +203,98 @@ def coverage(width_m: float, path_length_m: float, active_area_m2: float) -> flo
 
 
 # -- the production path: compiled and incremental -------------------------------------------
+#
+# The state is each curve's miss probability per cell, ``M_n = prod_s (1 - D(d_{n,s}))``: a
+# scan raises POS by ``sum_n q_n M_n D_n`` and multiplies ``M_n`` by ``1 - D_n`` (no logarithm
+# or exponential per cell). Only the true curve's effort is summed (one ``log1p`` per cell).
 
 
 @njit(cache=True)
-def scan_account(z, cells, ranges, q, form, ta, tb):
-    """One scan on one curve: adds the scan's effort to ``z`` on ``cells`` (slant ranges
-    ``ranges``) and returns ``(the increase of POS, the effort put on the cells)``."""
+def scan_truth_band(m_true, m_lo, m_hi, cells, ranges, q, tform, tta, ttb, bform, bta, btb,
+                    x, y, g, radius, alt):  # fmt: skip
+    """One scan on the true curve and the band at once (one call: a call's argument typing
+    costs about what 100 cells do): updates the three miss maps on ``cells`` (slant ranges
+    ``ranges``) and returns ``(gain of POS true, of POS_lo, of POS_hi, the effort put on the
+    cells, the effort put outside the area)`` (:func:`outside_effort`)."""
+    g_true = 0.0
+    g_lo = 0.0
+    g_hi = 0.0
+    spent = 0.0
+    for j in range(cells.shape[0]):
+        c = cells[j]
+        r = ranges[j]
+        w = q[c]
+        d = curve_value(tform, tta, ttb, r)
+        if d > 0.0:
+            g_true += w * m_true[c] * d
+            m_true[c] *= 1.0 - d
+            spent -= math.log1p(-min(d, 1.0 - 1e-12))
+        lo, hi = band_bounds(bform, bta, btb, r)
+        if lo > 0.0:
+            g_lo += w * m_lo[c] * lo
+            m_lo[c] *= 1.0 - lo
+        if hi > 0.0:
+            g_hi += w * m_hi[c] * hi
+            m_hi[c] *= 1.0 - hi
+    outside = outside_effort(x, y, g, radius, alt, tform, tta, ttb)
+    return g_true, g_lo, g_hi, spent, outside
+
+
+@njit(cache=True)
+def scan_curve(miss, cells, ranges, q, form, ta, tb):
+    """One scan on one curve (a Bayes belief's, or any curve without the fast pair):
+    updates its miss map and returns ``(gain of POS, the effort put on the cells)``."""
     gain = 0.0
     spent = 0.0
     for j in range(cells.shape[0]):
-        d = min(curve_value(form, ta, tb, ranges[j]), 1.0 - 1e-12)
-        if d <= 0.0:
-            continue
-        dz = -math.log1p(-d)
         c = cells[j]
-        gain += q[c] * math.exp(-z[c]) * -math.expm1(-dz)
-        z[c] += dz
-        spent += dz
+        d = curve_value(form, ta, tb, ranges[j])
+        if d > 0.0:
+            gain += q[c] * miss[c] * d
+            miss[c] *= 1.0 - d
+            spent -= math.log1p(-min(d, 1.0 - 1e-12))
     return gain, spent
 
 
 @njit(cache=True)
-def scan_disk_effort(fx, fy, cell_m, max_range, altitude, form, ta, tb):
-    """The compiled twin of :func:`disk_effort`: one scan's effort on the whole disk."""
-    n = int(math.ceil(max_range / cell_m)) + 1
-    a2 = altitude * altitude
+def outside_effort(x, y, g, radius, alt, form, ta, tb):
+    """The effort a scan from ``(x, y)`` puts on the cells of its disk that are not active
+    cells of the grid (outside it, or masked): ``Z_avail - Z`` of the scan (SPEC §11.2). The
+    lattice and the range test are the sensing area's own (``gather``), so the disk is split
+    exactly in two; the curve is evaluated only where the area ends."""
+    s = g.cell_m
+    n = int(math.ceil(radius / s)) + 1
+    cx = int(math.floor(x / s))
+    cy = int(math.floor(y / s))
+    a2 = alt * alt
     total = 0.0
-    for i in range(-n, n + 1):
-        cy = (i + 0.5) * cell_m - fy
-        for j in range(-n, n + 1):
-            cx = (j + 0.5) * cell_m - fx
-            r = math.sqrt(cx * cx + cy * cy + a2)
-            if r <= max_range:
-                d = min(curve_value(form, ta, tb, r), 1.0 - 1e-12)
+    for iy in range(cy - n, cy + n + 1):
+        dy = (iy + 0.5) * s - y
+        inside_y = 0 <= iy < g.ny
+        for ix in range(cx - n, cx + n + 1):
+            if inside_y and 0 <= ix < g.nx and g.active[iy * g.nx + ix]:
+                continue
+            dx = (ix + 0.5) * s - x
+            r = math.sqrt(dx * dx + dy * dy + a2)
+            if r <= radius:
+                d = curve_value(form, ta, tb, r)
                 if d > 0.0:
-                    total -= math.log1p(-d)
+                    total -= math.log1p(-min(d, 1.0 - 1e-12))
     return total
 
 
-def _as_mix(table: CurveTable) -> CurveTable:
-    """Every curve as a :class:`Mix` so that the paper's curves share one specialisation."""
-    if isinstance(table.form, Mix):
-        return table
-    return CurveTable(Mix(table.form, table.form, 0.0), table.ta, table.ta)  # type: ignore[arg-type]
-
-
-def _band_tables(band: Band, max_range_m: float) -> tuple[CurveTable, CurveTable]:
-    lo, hi = (_as_mix(tabulate(c, max_range_m)) for c in (band.lo, band.hi))
-    return lo, hi
+def _band_pair(band: Band, max_range_m: float) -> CurveTable | None:
+    """The band as one :class:`Mix` whose bounds are ``(lo, hi)``, when it is spanned by two
+    curves (the configured band always is), else None."""
+    table = tabulate(band.lo, max_range_m)
+    pair = spanning_pair(band.lo)
+    if pair is None or not isinstance(table.form, Mix) or spanning_pair(band.hi) is None:
+        return None
+    a, b, _ = pair
+    a2, b2, w_hi = spanning_pair(band.hi)  # type: ignore[misc]
+    if a2 is not a or b2 is not b or w_hi != 1.0:
+        return None
+    return table
 
 
 class Accountant:
@@ -262,7 +306,8 @@ class Accountant:
     q : the normalised prior (:func:`normalised_prior`)
     true_curve : the simulator's curve (``None`` when unknown: those columns are NaN)
     band : the searcher's Pd band (``None``: ``pos_lo`` / ``pos_hi`` NaN)
-    assumed : the curve a Bayes belief assumes (``None``: ``pos_assumed`` NaN)
+    assumed : the curve a Bayes belief assumes (``None``: ``pos_assumed`` NaN; the true curve
+        itself: its POS is the true one, not computed twice)
     max_range_m, altitude_m : the sensing geometry (Z_avail's disk)
     """
 
@@ -277,22 +322,27 @@ class Accountant:
         altitude_m: float = 0.0,
     ) -> None:
         self.grid = grid
+        self.form = grid.form
         self.q = np.ascontiguousarray(q, dtype=np.float64)
-        self.max_range_m = float(max_range_m)
+        self.max_range_m = r = float(max_range_m)
         self.altitude_m = float(altitude_m)
-        r = self.max_range_m
-        tables: list[CurveTable | None] = [None, None, None, None]
-        if true_curve is not None:
-            tables[0] = _as_mix(tabulate(true_curve, r))
-        if band is not None:
-            tables[1], tables[2] = _band_tables(band, r)
-        if assumed is not None:
-            tables[3] = _as_mix(tabulate(assumed, r))
-        self.tables = tables
-        self.z = [np.zeros(grid.n_cells) if t is not None else NO_ARRAY for t in tables]
-        self.pos = [0.0 if t is not None else math.nan for t in tables]
-        self.effort = 0.0 if tables[0] is not None else math.nan
-        self.effort_available = self.effort
+        n = grid.n_cells
+        self.truth = tabulate(true_curve, r) if true_curve is not None else None
+        self.pair = _band_pair(band, r) if band is not None and true_curve is not None else None
+        # the curves scanned one by one: (index in pos, table); pos = [true, lo, hi, assumed]
+        self.singles: list[tuple[int, CurveTable]] = []
+        if band is not None and self.pair is None:
+            self.singles += [(1, tabulate(band.lo, r)), (2, tabulate(band.hi, r))]
+        if true_curve is not None and self.pair is None:
+            self.singles.insert(0, (0, self.truth))  # type: ignore[arg-type]
+        self.same_assumed = assumed is not None and assumed is true_curve
+        if assumed is not None and not self.same_assumed:
+            self.singles.append((3, tabulate(assumed, r)))
+        self.miss = [np.ones(n) for _ in range(4)]
+        known = (true_curve is not None, band is not None, band is not None, assumed is not None)
+        self.pos = [0.0 if k else math.nan for k in known]
+        self.effort = 0.0 if true_curve is not None else math.nan
+        self.outside = self.effort
         self.n_active = grid.n_active
         q_active = self.q[self.q > 0.0]
         self.uniform = bool(q_active.size and np.ptp(q_active) <= 1e-15 * q_active.max())
@@ -305,24 +355,37 @@ class Accountant:
         interval = w.prior_interval  # type: ignore[attr-defined]
         mid = None if interval is None else 0.5 * (interval[0] + interval[1])
         truth = w.truth  # type: ignore[attr-defined]
-        return cls(grid, normalised_prior(mid, grid.active), w.true_curve, w.band, assumed,  # type: ignore[attr-defined]
+        return cls(grid, normalised_prior(mid, grid.active), truth.pd, w.band, assumed,  # type: ignore[attr-defined]
                    truth.max_range_m, truth.altitude_m)  # fmt: skip
 
     def scan(
         self, cells: NDArray[np.int64], ranges: NDArray[np.float64], x: float, y: float
     ) -> None:
         """Account one scan from ``(x, y)`` whose sensing area is ``cells`` at ``ranges``."""
-        for i, t in enumerate(self.tables):
-            if t is None:
-                continue
-            gain, spent = scan_account(self.z[i], cells, ranges, self.q, t.form, t.ta, t.tb)
-            self.pos[i] += gain
+        m, q, pos = self.miss, self.q, self.pos
+        x, y = float(x), float(y)
+        if self.pair is not None:
+            t, b = self.truth, self.pair
+            g_true, g_lo, g_hi, spent, outside = scan_truth_band(
+                m[0], m[1], m[2], cells, ranges, q, t.form, t.ta, t.tb,  # type: ignore[union-attr]
+                b.form, b.ta, b.tb, x, y, self.form, self.max_range_m, self.altitude_m)  # fmt: skip
+            pos[0] += g_true
+            pos[1] += g_lo
+            pos[2] += g_hi
+            self.effort += spent
+            self.outside += outside
+        for i, t in self.singles:
+            gain, spent = scan_curve(m[i], cells, ranges, q, t.form, t.ta, t.tb)
+            pos[i] += gain
             if i == 0:
                 self.effort += spent
-                s = self.grid.cell_m
-                self.effort_available += scan_disk_effort(
-                    x % s, y % s, s, self.max_range_m, self.altitude_m, t.form, t.ta, t.tb
-                )
+                self.outside += outside_effort(x, y, self.form, self.max_range_m,
+                                               self.altitude_m, t.form, t.ta, t.tb)  # fmt: skip
+
+    @property
+    def effort_available(self) -> float:
+        """``Z_avail``: the effort over the area plus what the disks put outside it."""
+        return self.effort + self.outside
 
     def bound(self, total: float) -> float:
         """``POS*(total)``: the closed form under a uniform prior, else water-filling."""
@@ -340,7 +403,9 @@ class Accountant:
         else:
             best = self.bound(z_avail)
             efficiency = self.pos[0] / best if best > 0.0 else math.nan
-        return (*self.pos, self.effort, z_avail, best, efficiency)
+        assumed = self.pos[0] if self.same_assumed else self.pos[3]
+        return (self.pos[0], self.pos[1], self.pos[2], assumed, self.effort, z_avail, best,
+                efficiency)  # fmt: skip
 
 
 # -- per scenario and per mission -----------------------------------------------------------
