@@ -333,7 +333,7 @@ def _member_loglik(form, tt, basis, j, fa, report):
     return mixture
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # arrays cross this call: inline it
 def profile_logs(form, ta, tb, tt, state, c, r, report, write):
     """Log-possibilities of presence and absence of cell ``c`` before and after an outcome.
 
@@ -369,7 +369,7 @@ def profile_logs(form, ta, tb, tt, state, c, r, report, write):
     return a1, a0, n1, n0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # arrays cross this call: inline it
 def profile_gain(form, ta, tb, tt, state, c, r):
     """Eq. 17 (hypothesised report) or the checking reward of one profile cell."""
     rows = state.shape[0]
@@ -396,7 +396,7 @@ def profile_gain(form, ta, tb, tt, state, c, r):
 
 
 # -- the cell-level sensor of each belief ----------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")  # arrays cross this call: inline it
 def bayes_detection(form, ta, tb, r):
     """The searcher's cell-level ``D~(r)`` (SPEC §2.4)."""
     d = curve_value(form.pd, ta, tb, r)
@@ -405,7 +405,7 @@ def bayes_detection(form, ta, tb, r):
     return d
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # arrays cross this call: inline it
 def band_detection(form, ta, tb, r):
     """The band's cell-level ``(D~_lo(r), D~_hi(r))`` (SPEC §2.4)."""
     lo, hi = band_bounds(form.band, ta, tb, r)
