@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,33 +22,76 @@ from possearch.world.build import world
 from possearch.world.grid import Grid
 from possearch.world.sensor import range_grid
 
+#: colours of the methods: Okabe & Ito's colour-blind-safe eight (yellow last, it is faint on
+#: white), then Tol's wine, indigo, olive and a brown, and grey: any two at least 26 apart in
+#: CIELAB (CIE76 delta E; the closest pair is the two blues)
+PALETTE: tuple[str, ...] = (
+    "#000000", "#0072B2", "#D55E00", "#009E73", "#E69F00", "#CC79A7", "#332288", "#56B4E9",
+    "#882255", "#999933", "#661100", "#999999", "#F0E442",
+)  # fmt: skip
+#: the paper's methods and the robust maps keep their colour in every report
 COLOURS = {
-    "possibilistic": "black",
-    "bayes-true": "tab:blue",
-    "bayes-mid": "tab:red",
-    "bayes-lo": "tab:orange",
-    "bayes-hi": "tab:green",
+    "possibilistic": "#000000",
+    "bayes-true": "#0072B2",
+    "bayes-mid": "#D55E00",
+    "bayes-lo": "#E69F00",
+    "bayes-hi": "#009E73",
+    "possibilistic-profile": "#CC79A7",
+    "possibilistic-shared": "#332288",
 }
-#: line styles of the planners, in order of appearance in a figure (greedy always solid)
+#: a marker per method, in the order of the report's methods
+MARKERS: tuple[str, ...] = ("o", "s", "^", "D", "v", "P", "X", "*", "h", "<", ">", "p", "d")
+#: line styles of the planners, in order of appearance in a report (greedy always solid)
 DASHES: tuple[Any, ...] = ("--", ":", "-.", (0, (5, 1)), (0, (1, 1)), (0, (3, 1, 1, 1, 1, 1)))
 
 
-def styles(names: list[str]) -> dict[str, tuple[str, Any]]:
-    """A colour per belief and a line style per planner, so that ``BELIEF:PLANNER`` curves
-    read as a grid: the belief's fixed colour (or the next free one), greedy solid."""
-    spare = [f"C{i}" for i in range(10) if f"C{i}" not in ("C0", "C1", "C2", "C3")]
-    colour: dict[str, str] = {}
+class Style(NamedTuple):
+    """How one method is drawn: its colour, its planner's line style and its marker."""
+
+    colour: str
+    dash: Any
+    marker: str
+
+
+def styles(names: list[str]) -> dict[str, Style]:
+    """A distinct colour and marker per method and a line style per planner, fixed by the
+    order of ``names`` (pass a report's whole list of methods, so that every figure of the
+    report draws a method alike): the paper's methods keep their colours of
+    :data:`COLOURS`, the others take the free colours of :data:`PALETTE` in order; greedy is
+    solid. Beyond 13 methods colours repeat, each with another marker."""
+    fixed = [COLOURS[n] for n in dict.fromkeys(names) if n in COLOURS]
+    free = iter([c for c in PALETTE if c not in fixed] + list(PALETTE) * len(names))
     dash: dict[str, Any] = {"greedy": "-"}
-    out = {}
-    for name in names:
-        belief, _, planner = name.partition(":")
-        planner = planner or "greedy"
-        if belief not in colour:
-            colour[belief] = COLOURS.get(belief) or spare[len(colour) % len(spare)]
+    out: dict[str, Style] = {}
+    for name in dict.fromkeys(names):
+        planner = name.partition(":")[2] or "greedy"
         if planner not in dash:
             dash[planner] = DASHES[(len(dash) - 1) % len(DASHES)]
-        out[name] = (colour[belief], dash[planner])
+        colour = COLOURS.get(name) or next(free)
+        n, m = len(out), len(MARKERS)
+        out[name] = Style(colour, dash[planner], MARKERS[(n + n // m) % m])
     return out
+
+
+def outside_legend(ax: Any, fontsize: float = 7, **kw: Any) -> Any:
+    """The legend right of the axes, outside the data."""
+    return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+                     fontsize=fontsize, **kw)  # fmt: skip
+
+
+def marks(n: int, i: int) -> tuple[int, int]:
+    """``markevery`` for curve ``i`` of ``n`` points: about ten markers, staggered per curve
+    so that curves on top of each other still show each one's marker."""
+    step = max(1, n // 10)
+    return ((i * step) // 7 % step, step)
+
+
+def ink(colour: str) -> str:
+    """Black or white, whichever reads on ``colour`` (its relative luminance)."""
+    from matplotlib.colors import to_rgb
+
+    r, g, b = (c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4 for c in to_rgb(colour))
+    return "k" if 0.2126 * r + 0.7152 * g + 0.0722 * b > 0.18 else "w"
 
 
 def save(fig: Any, path: Path, dpi: int) -> None:
@@ -81,8 +124,11 @@ def plot_scenario(
     paths: dict[str, NDArray[np.float64]] | None = None,
     background: NDArray[np.float64] | None = None,
     background_label: str = "",
+    methods: list[str] | None = None,
 ) -> list[Any]:
-    """Figure 1: the area, the target regions, the true targets, trajectories (km)."""
+    """Figure 1: the area, the target regions, the true targets, trajectories (km), each
+    drawn in its method's :func:`styles` (``methods``: the report's list; a path named
+    ``METHOD drone D`` takes its method's style, its start labelled D)."""
     from matplotlib.patches import Rectangle
 
     g = world(scenario).grid
@@ -116,18 +162,22 @@ def plot_scenario(
             zorder=3,
         )
     )
-    look = styles(list(paths or {}))
+    look = styles(list(methods if methods is not None else paths or {}))
     for name, p in (paths or {}).items():
-        colour, dash = look[name]
-        (line,) = ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, lw=1.2, label=name, color=colour, ls=dash)
-        ax.plot(p[0, 0] / 1e3, p[0, 1] / 1e3, "o", color=line.get_color(), ms=4)
+        method, _, drone = name.partition(" drone ")
+        st = look.get(method) or look[name]
+        (line,) = ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, lw=1.2, label=name, color=st.colour,
+                          ls=st.dash, marker=st.marker, ms=4, markevery=[0])  # fmt: skip
+        if drone:
+            ax.annotate(drone, (p[0, 0] / 1e3, p[0, 1] / 1e3), fontsize=6, color=st.colour,
+                        xytext=(3, 3), textcoords="offset points")  # fmt: skip
         drawn.append(line)
     ax.set_xlim(0, g.width_m / 1e3)
     ax.set_ylim(0, g.height_m / 1e3)
     ax.set_aspect("equal")
     ax.set_xlabel("x (km, east)")
     ax.set_ylabel("y (km, north)")
-    ax.legend(loc="upper right", fontsize=7)
+    outside_legend(ax)
     return drawn
 
 
@@ -156,13 +206,16 @@ def plot_ospa(
     bands: dict[str, tuple[NDArray, NDArray, NDArray]],
     cutoff_m: float,
     xlabel: str = "step k",
+    methods: list[str] | None = None,
 ) -> list[Any]:
-    """Figure 3: mean OSPA versus k (or any x) with a 95 % band per curve (km)."""
+    """Figure 3: mean OSPA versus k (or any x) with a 95 % band per curve (km), each curve in
+    its :func:`styles` (``methods``: the report's list, default the curves')."""
     drawn = []
-    look = styles(list(bands))
-    for name, (mean, lo, hi) in bands.items():
-        c, ls = look[name]
-        (line,) = ax.plot(k, mean / 1e3, lw=1.6, label=name, color=c, ls=ls)
+    look = styles(list(methods if methods is not None else bands))
+    for i, (name, (mean, lo, hi)) in enumerate(bands.items()):
+        st = look[name]
+        (line,) = ax.plot(k, mean / 1e3, lw=1.6, label=name, color=st.colour, ls=st.dash,
+                          marker=st.marker, ms=4, markevery=marks(len(k), i))  # fmt: skip
         drawn.append(line)
         drawn.append(ax.fill_between(k, lo / 1e3, hi / 1e3, alpha=0.2, color=line.get_color()))
     ax.axhline(cutoff_m / 1e3, color="grey", lw=0.8, ls=":")
@@ -170,7 +223,7 @@ def plot_ospa(
     ax.set_ylabel("mean OSPA (km)")
     ax.set_xlim(k[0], k[-1])
     ax.set_ylim(0, cutoff_m / 1e3 * 1.05)
-    ax.legend()
+    outside_legend(ax)
     return drawn
 
 
@@ -186,7 +239,6 @@ def compare_figure(
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
     plot_ospa(ax, seconds / 3600.0, bands, cutoff_m, "elapsed time (h)")
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7)
     save(fig, path, dpi=110)
     plt.close(fig)
 
@@ -345,7 +397,7 @@ def experiment_figures(
     run0 = data.runs[0]
     rows = {r["method"]: r for r in data.run_rows if r["run"] == run0}
     fig, ax = plt.subplots(figsize=(7, 6.3))
-    plot_scenario(ax, sc, rows[data.methods[0]]["targets"], paths)
+    plot_scenario(ax, sc, rows[data.methods[0]]["targets"], paths, methods=list(data.methods))
     ax.set_title(label(f"{sc.name}: run {run0}, end poses of each step"))
     save(fig, out / "fig1_scenario.png", dpi=110)
     plt.close(fig)
@@ -356,10 +408,11 @@ def experiment_figures(
     fig, ax = plt.subplots(figsize=(7, 4.5))
     if over_time is None:
         bands = {m: mean_band(data.metric[m]["ospa_m"]) for m in data.methods}
-        plot_ospa(ax, data.k, bands, sc.ospa.cutoff_m)
+        plot_ospa(ax, data.k, bands, sc.ospa.cutoff_m, methods=list(data.methods))
     else:
         seconds, bands = over_time
-        plot_ospa(ax, seconds / 3600.0, bands, sc.ospa.cutoff_m, "elapsed time (h)")
+        plot_ospa(ax, seconds / 3600.0, bands, sc.ospa.cutoff_m, "elapsed time (h)",
+                  methods=list(data.methods))  # fmt: skip
     ax.set_title(label(f"{sc.name}: mean OSPA over {len(data.runs)} runs, 95 % bands"))
     save(fig, out / "fig3_ospa.png", dpi=110)
     plt.close(fig)
@@ -376,42 +429,50 @@ def accounting_figures(data: Any, out: Path) -> None:
     k = data.k
     look = styles(list(data.methods))
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
-    for m in data.methods:
+    handles = []
+    for i, m in enumerate(data.methods):
         v = data.metric[m]
-        c, ls = look[m]
+        st = look[m]
+        every = marks(len(k), i)
         mean, lo, hi = mean_band(v["pos"])
-        axes[0].plot(k, mean, lw=1.6, color=c, ls=ls, label=m)
-        axes[0].fill_between(k, lo, hi, alpha=0.25, color=c)
+        (line,) = axes[0].plot(k, mean, lw=1.6, color=st.colour, ls=st.dash, label=m,
+                               marker=st.marker, ms=4, markevery=every)  # fmt: skip
+        handles.append(line)
+        axes[0].fill_between(k, lo, hi, alpha=0.25, color=st.colour)
         axes[0].fill_between(k, v["pos_lo"].mean(axis=0), v["pos_hi"].mean(axis=0),
-                             alpha=0.08, color=c, hatch="///", lw=0)  # fmt: skip
-        axes[0].plot(k, v["pos_bound"].mean(axis=0), lw=0.8, color=c, ls=(0, (1, 2)))
+                             alpha=0.08, color=st.colour, hatch="///", lw=0)  # fmt: skip
+        axes[0].plot(k, v["pos_bound"].mean(axis=0), lw=0.8, color=st.colour, ls=(0, (1, 2)))
         counts = {r["run"]: r["targets"].shape[0] for r in data.run_rows if r["method"] == m}
         n = np.array([max(1, counts[r]) for r in data.runs], dtype=np.float64)
-        axes[1].plot(k, mean, lw=1.2, color=c, ls=ls, label=f"{m}: mean POS")
-        axes[1].plot(k, (v["targets_detected"] / n[:, None]).mean(axis=0), lw=1.6, color=c,
-                     ls=":", label=f"{m}: fraction detected")  # fmt: skip
+        axes[1].plot(k, mean, lw=1.2, color=st.colour, ls=st.dash, marker=st.marker, ms=4,
+                     markevery=every, label=m)  # fmt: skip
+        axes[1].plot(k, (v["targets_detected"] / n[:, None]).mean(axis=0), lw=1.6,
+                     color=st.colour, ls=":")  # fmt: skip
     axes[0].set_title(label(f"{sc.name}: POS (band: [POS_lo, POS_hi]; dotted: bound POS*)"),
                       fontsize=9)  # fmt: skip
-    axes[1].set_title("mean POS and the fraction of true targets detected", fontsize=9)
+    axes[1].set_title("mean POS (marked) and the fraction of true targets detected (dotted)",
+                      fontsize=9)  # fmt: skip
     for ax in axes:
         ax.set_xlabel("step k")
         ax.set_xlim(k[0], k[-1])
         ax.set_ylim(0, 1)
-        ax.legend(fontsize=6)
+    axes[1].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                   borderaxespad=0.0, fontsize=7)  # fmt: skip
     axes[0].set_ylabel("probability")
     save(fig, out / "fig4_pos.png", dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for m in data.methods:
-        c, ls = look[m]
+    for i, m in enumerate(data.methods):
+        st = look[m]
         mean, lo, hi = mean_band(data.metric[m]["efficiency"])
-        ax.plot(k, mean, lw=1.6, color=c, ls=ls, label=m)
-        ax.fill_between(k, lo, hi, alpha=0.2, color=c)
+        ax.plot(k, mean, lw=1.6, color=st.colour, ls=st.dash, label=m, marker=st.marker, ms=4,
+                markevery=marks(len(k), i))  # fmt: skip
+        ax.fill_between(k, lo, hi, alpha=0.2, color=st.colour)
     ax.set_xlabel("step k")
     ax.set_ylabel("efficiency POS / POS*")
     ax.set_xlim(k[0], k[-1])
     ax.set_ylim(0, 1)
-    ax.legend(fontsize=7)
+    outside_legend(ax)
     ax.set_title(label(f"{sc.name}: how well each path uses its effort, 95 % bands"), fontsize=9)
     save(fig, out / "fig5_efficiency.png", dpi=110)
     plt.close(fig)
@@ -451,6 +512,7 @@ def sweep_figures(
     ``levels`` order; ``winners[p]``: the best method at point p. Computes nothing.
     """
     plt = _plt()
+    look = styles(list(methods))
     varying = [i for i, a in enumerate(axes) if len(a["levels"]) > 1]
     index = {lv: p for p, lv in enumerate(levels)}
     written = []
@@ -481,12 +543,12 @@ def sweep_figures(
                 for i in range(len(x)):
                     lv = tuple(i if a == x_axis else fixed.get(a, 0) for a in range(len(axes)))
                     pts.append(index[lv])
-            look = styles(list(methods))
             for m in methods:
                 v = values[m][pts] / 1e3
-                c, ls = look[m]
-                (line,) = ax.plot(x, v[:, 0], marker="o", ls=ls, ms=3, lw=1.3, label=m, color=c)
-                ax.fill_between(x, v[:, 1], v[:, 2], color=line.get_color(), alpha=0.18)
+                st = look[m]
+                ax.plot(x, v[:, 0], marker=st.marker, ls=st.dash, ms=4, lw=1.3, label=m,
+                        color=st.colour)  # fmt: skip
+                ax.fill_between(x, v[:, 1], v[:, 2], color=st.colour, alpha=0.18)
             if x_axis is not None:
                 ax.set_xticks(x, texts, fontsize=7)
             title = "; ".join(
@@ -498,7 +560,7 @@ def sweep_figures(
             ax.set_xlabel(label(axes[x_axis]["name"]) if x_axis is not None else "")
         for row in grid:
             row[0].set_ylabel(ylabel, fontsize=8)
-        grid[0][0].legend(fontsize=7)
+        outside_legend(grid[0][-1])
         save(fig, out / name, dpi=100)
         plt.close(fig)
         written.append(name)
@@ -521,7 +583,8 @@ def _sweep_maps(axes, varying, index, levels, methods, regret, winners, out) -> 
         lv[a], lv[b] = i, j
         return index[tuple(lv)]
 
-    colours = [COLOURS.get(m, f"C{k}") for k, m in enumerate(methods)]
+    look = styles(list(methods))
+    colours = [look[m].colour for m in methods]
     win = np.array([[methods.index(winners[point(i, j)]) for i in range(len(xa))]
                     for j in range(len(xb))])  # fmt: skip
     fig, ax = plt.subplots(figsize=(1.2 * len(xa) + 3, 0.8 * len(xb) + 2))
@@ -529,7 +592,8 @@ def _sweep_maps(axes, varying, index, levels, methods, regret, winners, out) -> 
               origin="lower", aspect="auto")  # fmt: skip
     for j in range(len(xb)):
         for i in range(len(xa)):
-            ax.text(i, j, methods[win[j, i]], ha="center", va="center", fontsize=7, color="w")
+            ax.text(i, j, methods[win[j, i]], ha="center", va="center", fontsize=7,
+                    color=ink(colours[win[j, i]]))  # fmt: skip
     ax.set_xticks(range(len(xa)), ta)
     ax.set_yticks(range(len(xb)), tb)
     ax.set_xlabel(label(axes[a]["name"]))
