@@ -302,7 +302,7 @@ def test_predict_comes_before_every_decision_and_scan_in_time_order():
 def test_a_library_user_writes_the_run_files_in_one_call(small, tmp_path):
     res, written, notes = fly_and_write(small, "possibilistic", 3, tmp_path, steps=5,
                                         figures=False)  # fmt: skip
-    assert written == ["steps.csv", "targets.csv", "summary.json", "history.npz"]
+    assert written == ["steps.csv", "targets.csv", "estimates.csv", "summary.json", "history.npz"]
     assert not notes
     lines = (tmp_path / "steps.csv").read_text().splitlines()
     assert lines[0].split(",") == list(STEP_COLUMNS) and len(lines) == 6

@@ -154,6 +154,8 @@ class RunRecord:
     detected: list[int] = field(default_factory=list)
     #: geographic areas: the final map layers, float32 ``(layers, n_cells)``, zlib-compressed
     maps: bytes | None = None
+    #: the final estimates: ``(cell, x_m, y_m, presence)`` per estimate cell, by cell
+    estimates: list[tuple[int, float, float, float]] = field(default_factory=list)
 
     @property
     def n_rows(self) -> int:
@@ -210,4 +212,20 @@ def record_from_result(
         point=point,
         detected=res.detected_k.tolist(),
         maps=pack_layers(presence_layers(res.belief.maps())) if maps else None,
+        estimates=final_estimates(res),
     )
+
+
+def estimate_cells(res: MissionResult) -> NDArray[np.int64]:
+    """The cells of the final estimate set (SPEC §6: active cells whose presence exceeds
+    tau), in cell order."""
+    return np.flatnonzero(res.belief.estimate_mask & res.grid.active).astype(np.int64)
+
+
+def final_estimates(res: MissionResult) -> list[tuple[int, float, float, float]]:
+    """``(cell, x_m, y_m, presence)`` of each final estimate, in cell order."""
+    cells = estimate_cells(res)
+    xy = res.grid.centres[cells]
+    presence = res.belief.presence_map()[cells]
+    return [(int(c), float(x), float(y), float(v))
+            for c, (x, y), v in zip(cells, xy, presence, strict=True)]  # fmt: skip

@@ -50,6 +50,13 @@ MAPS_TABLE = (
     "CREATE TABLE IF NOT EXISTS maps (point INTEGER NOT NULL, method TEXT NOT NULL, "
     "run INTEGER NOT NULL, layers BLOB NOT NULL, PRIMARY KEY (point, method, run))"
 )
+#: the final estimates of each run (SPEC §6), a row per estimate cell: what a user loads in
+#: pandas (``pd.read_sql("SELECT * FROM estimates", sqlite3.connect("runs.sqlite"))``)
+ESTIMATES_TABLE = (
+    "CREATE TABLE IF NOT EXISTS estimates (point INTEGER NOT NULL, method TEXT NOT NULL, "
+    "run INTEGER NOT NULL, cell INTEGER NOT NULL, x_m REAL NOT NULL, y_m REAL NOT NULL, "
+    "presence REAL NOT NULL, PRIMARY KEY (point, method, run, cell)) WITHOUT ROWID"
+)
 #: earlier layouts, named in the refusal
 LAYOUTS = {
     "1": ("possearch 0.1", "one drone, no drone column"),
@@ -110,7 +117,8 @@ class Store:
 
         A run is whole when its ``runs`` row parses (seed, JSON starts and targets) and it
         has exactly ``n_steps x n_drones`` step rows, every one of them of the right type
-        (REAL or INTEGER, no NULL, no text). Returns (damaged runs, database problems).
+        (REAL or INTEGER, no NULL, no text), as are its estimate rows. Returns (damaged runs,
+        database problems).
         """
         problems: list[str] = []
         try:
@@ -142,6 +150,14 @@ class Store:
                     f"SELECT DISTINCT point, method, run FROM steps WHERE {typed}"
                 )
             }
+            if self._has_table("estimates"):
+                bad_typed |= set(
+                    self.conn.execute(
+                        "SELECT DISTINCT point, method, run FROM estimates WHERE "
+                        "typeof(cell) != 'integer' OR typeof(x_m) != 'real' OR "
+                        "typeof(y_m) != 'real' OR typeof(presence) != 'real'"
+                    )
+                )
         except sqlite3.Error as exc:
             return [], [*problems, f"unreadable ({exc})"]
         damaged: list[tuple[int, str, int]] = []
@@ -225,6 +241,7 @@ class Store:
                     "run INTEGER NOT NULL, k INTEGER NOT NULL, drone INTEGER NOT NULL, "
                     f"{_column_sql()}, PRIMARY KEY (point, method, run, k, drone)) WITHOUT ROWID"
                 )
+                conn.execute(ESTIMATES_TABLE)
                 conn.executemany("INSERT INTO meta VALUES (?, ?)", sorted(meta.items()))
                 conn.executemany(
                     "INSERT INTO points VALUES (?, ?, ?)",
@@ -302,6 +319,12 @@ class Store:
                 f"INSERT INTO steps VALUES ({marks})",
                 [(rec.point, rec.method, rec.run, *row) for row in rows],
             )
+            if rec.estimates:
+                self.conn.execute(ESTIMATES_TABLE)  # a database of an earlier 0.3 build
+                self.conn.executemany(
+                    "INSERT INTO estimates VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    [(rec.point, rec.method, rec.run, *e) for e in rec.estimates],
+                )
             if rec.maps is not None:
                 self.conn.execute(MAPS_TABLE)
                 self.conn.execute(
@@ -322,6 +345,27 @@ class Store:
         ).fetchall()
         want = set(runs)
         return [bytes(blob) for run, blob in rows if run in want]
+
+    def estimates(
+        self, method: str, run: int, point: int = 0
+    ) -> list[tuple[int, float, float, float]]:
+        """The final estimates ``(cell, x_m, y_m, presence)`` of one run, by cell (none for
+        a database made before the table existed)."""
+        if not self._has_table("estimates"):
+            return []
+        return self.conn.execute(
+            "SELECT cell, x_m, y_m, presence FROM estimates "
+            "WHERE point = ? AND method = ? AND run = ? ORDER BY cell",
+            (point, method, run),
+        ).fetchall()
+
+    def _has_table(self, name: str) -> bool:
+        return (
+            self.conn.execute(
+                "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?", (name,)
+            ).fetchone()
+            is not None
+        )
 
     # -- reading -----------------------------------------------------------------------
     def meta(self) -> dict[str, str]:
@@ -534,7 +578,8 @@ def repair(path: Path) -> tuple[int, int]:
             columns = {c: [row[i] for row in steps] for i, c in enumerate(STEP_COLUMNS)}
             maps = store.final_maps(p, m, [r])
             rec = RunRecord(m, r, seed, json.loads(starts), json.loads(targets), columns, p,
-                            json.loads(detected), maps[0] if maps else None)  # fmt: skip
+                            json.loads(detected), maps[0] if maps else None,
+                            store.estimates(m, r, p))  # fmt: skip
             rebuilt.commit_run(rec)
             kept += 1
     except sqlite3.Error as exc:

@@ -12,9 +12,10 @@ or, around a mission flown by other means, :class:`MissionRecorder` as its ``on_
 The files (SPEC §8, §10.9): ``steps.csv`` (one row per drone per step; lon/lat columns on a
 geographic area; the accounting columns of SPEC §11.2), ``targets.csv`` (with each target's
 first detection: step ``detected_k``, 0 for never, and clock time ``detected_s``),
-``summary.json`` (provenance, the echo of the thresholds, the final values, per-drone and
-fleet totals, the sweep widths, the path's length and coverage, the detection steps'
-quartiles, the config; NaN values as null), ``history.npz`` (what
+``estimates.csv`` (the final estimates: cell, centre, lon/lat where geographic, presence
+and each map layer), ``summary.json`` (provenance, the echo of the thresholds, the final
+values, per-drone and fleet totals, the sweep widths, the path's length and coverage, the
+detection steps' quartiles, the config; NaN values as null), ``history.npz`` (what
 ``possearch view`` draws), ``maps.tif`` and ``mission.geojson`` (geographic areas),
 ``band_possibility.csv`` (``possibilistic-shared``), and with matplotlib the figures
 (``scenario.png``, ``pd.png``, ``maps.png``, ``band_possibility.png``, ``mission.gif``).
@@ -40,7 +41,7 @@ from possearch.methods import parse_method, tau_for
 from possearch.mission.batch import fly
 from possearch.outputs.registry import register_writer, writers
 from possearch.provenance import git_commit
-from possearch.records import STEP_COLUMNS, MissionResult, presence_layers
+from possearch.records import STEP_COLUMNS, MissionResult, estimate_cells, presence_layers
 from possearch.report.viewer import MissionHistory
 from possearch.version import __version__
 from possearch.world.build import world
@@ -172,6 +173,28 @@ def _targets(ctx: MissionOutput) -> list[str]:
     return ["targets.csv"]
 
 
+def _estimates(ctx: MissionOutput) -> list[str]:
+    """``estimates.csv``: the final estimates (SPEC §6), one row per cell: its index, centre
+    (metres, and lon/lat on a geographic area), presence and every map layer's value."""
+    res = ctx.result
+    cells = estimate_cells(res)
+    xy = res.grid.centres[cells]
+    header = ["cell", "x_m", "y_m"]
+    cols: list[list[Any]] = [cells.tolist(), xy[:, 0].tolist(), xy[:, 1].tolist()]
+    geo = world(ctx.scenario).geo
+    if geo is not None:
+        lon, lat = geo.to_lonlat(xy[:, 0], xy[:, 1])
+        header += ["lon", "lat"]
+        cols += [lon.tolist(), lat.tolist()]
+    header.append("presence")
+    cols.append(res.belief.presence_map()[cells].tolist())
+    for name, layer in res.belief.maps().items():
+        header.append(name)
+        cols.append(np.asarray(layer, dtype=np.float64)[cells].tolist())
+    write_csv(ctx.out / "estimates.csv", header, zip(*cols, strict=True))
+    return ["estimates.csv"]
+
+
 def search_theory(res: MissionResult, scenario: Scenario) -> dict[str, Any]:
     """The accounting of SPEC §11.2 a mission's summary holds beside its final step's
     columns: the sweep widths of the scenario, the path's length and coverage, and the
@@ -268,7 +291,7 @@ def _geo(ctx: MissionOutput) -> list[str]:
     g = w.grid
     layers = presence_layers(res.belief.maps())
     write_maps_tif(ctx.out / "maps.tif", geo, layers, g.active)
-    estimates = np.flatnonzero(res.belief.estimate_mask & g.active)
+    estimates = estimate_cells(res)
     props = {"scenario": sc.name, "method": res.method, "seed": ctx.seed, "steps": res.n_steps}
     collection = mission_features(geo, res.paths, res.targets, estimates, layers,
                                   g.centres, props)  # fmt: skip
@@ -311,6 +334,9 @@ def _figures(ctx: MissionOutput) -> list[str]:
 register_writer("mission", "steps", _steps, "steps.csv: one row per drone per step")
 register_writer(
     "mission", "targets", _targets, "targets.csv: the true targets and their first detection"
+)
+register_writer(
+    "mission", "estimates", _estimates, "estimates.csv: the final estimates and their values"
 )
 register_writer("mission", "summary", _summary, "summary.json: provenance and totals")
 register_writer("mission", "history", _history, "history.npz: what possearch view draws")
