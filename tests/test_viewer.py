@@ -166,3 +166,123 @@ def test_a_large_mission_keeps_every_sth_step_and_the_last(tmp_path):
     layers = _inflate(data["layers"]).reshape(4, 2, n)
     for f, k in enumerate(data["ks"]):
         np.testing.assert_allclose(layers[f, 0] / LEVELS, seen[k], atol=0.5 / LEVELS)
+
+
+def _layout(page) -> dict:
+    return page.evaluate("""(() => {
+        const r = e => document.getElementById(e).getBoundingClientRect();
+        const main = document.getElementById('main').clientWidth, m = r('map'), s = r('side');
+        const beside = Math.abs(s.top - m.top) < 1 && s.left > m.right;
+        return {map: [m.left, m.top, m.width, m.height], beside: beside,
+                available: beside ? main - s.width - 16 : main,
+                bar: r('scaleline').width, scaleText: document.getElementById('scaletext')
+                    .textContent, cellPixels: window.possearchViewer.cellPixels,
+                scaleBar: window.possearchViewer.scaleBar}; })()""")
+
+
+def _point_at(page, lay: dict, x_m: float, y_m: float, cell: float) -> dict:
+    """Move the pointer over the map point (x_m, y_m) as a person would; the readout."""
+    left, top, _, height = lay["map"]
+    s = lay["cellPixels"]
+    page.mouse.move(left + x_m / cell * s, top + height - y_m / cell * s)
+    return {"pointer": page.evaluate("window.possearchViewer.pointer"),
+            "text": page.inner_text("#readout")}  # fmt: skip
+
+
+@pytest.mark.parametrize("size", [(1400, 1000), (800, 600)])
+def test_the_viewer_fills_the_window_with_scale_pointer_chart_and_keys(tmp_path, size):
+    """At two window sizes: the map takes >= 70 % of the width it has (aspect kept), the
+    scale bar's pixels are its metres at the drawn cell size, the pointer readout gives the
+    metres under a known pixel, the chart's step marker follows the slider, the keys step
+    and play, the page stays offline and error-free; a resize redraws to the new width."""
+    sync = _browser()
+    out = _run(tmp_path, "possibilistic", steps=15)
+    url = (out / "mission.html").resolve().as_uri()
+    data = payload(out)
+    with sync.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+        seen = {"errors": [], "requests": []}
+        page.on("console", lambda m: seen["errors"].append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: seen["errors"].append(str(e)))
+        page.on("request", lambda r: seen["requests"].append(r.url))
+        page.goto(url)
+        page.wait_for_function("window.possearchViewer && window.possearchViewer.ready")
+        lay = _layout(page)
+        assert lay["beside"] == (size[0] >= 1100)
+        left, top, width, height = lay["map"]
+        assert width >= 0.7 * lay["available"] - 1, lay
+        assert height == pytest.approx(width * data["ny"] / data["nx"], abs=1.0)  # aspect
+        assert lay["cellPixels"] == pytest.approx(width / data["nx"], rel=1e-9)
+        metres = lay["scaleBar"]["metres"]
+        assert lay["bar"] == pytest.approx(metres / data["cell"] * width / data["nx"], abs=0.5)
+        assert lay["scaleText"] in (f"{metres / 1000:g} km", f"{metres:g} m")
+        # the pointer over the centre of cell (3, 2): 3 500 m east, 2 500 m north
+        got = _point_at(page, lay, 3500.0, 2500.0, data["cell"])
+        tol = data["cell"] / lay["cellPixels"]  # a pixel, in metres
+        assert got["pointer"]["x"] == pytest.approx(3500.0, abs=tol)
+        assert got["pointer"]["y"] == pytest.approx(2500.0, abs=tol)
+        assert f"x {got['pointer']['x']:.0f} m, y {got['pointer']['y']:.0f} m" in got["text"]
+        assert got["pointer"]["lon"] is None  # a rectangle: metres only
+        # the chart's marker follows the slider
+        page.focus("#step")
+        page.keyboard.press("Home")
+        first = page.evaluate("window.possearchViewer.chartMarkerX")
+        page.keyboard.press("End")
+        last = page.evaluate("window.possearchViewer.chartMarkerX")
+        page.keyboard.press("ArrowLeft")
+        before_last = page.evaluate("window.possearchViewer.chartMarkerX")
+        assert first < before_last < last
+        # keys on the page: arrows step, space plays and pauses
+        page.evaluate("document.activeElement.blur()")
+        page.evaluate("window.possearchViewer.setStep(5)")
+        page.keyboard.press("ArrowRight")
+        assert page.evaluate("window.possearchViewer.drawnStep") == 6
+        page.keyboard.press("ArrowLeft")
+        page.keyboard.press("ArrowLeft")
+        assert page.evaluate("window.possearchViewer.drawnStep") == 4
+        page.keyboard.press(" ")
+        assert page.evaluate("window.possearchViewer.playing()")
+        page.keyboard.press(" ")
+        assert not page.evaluate("window.possearchViewer.playing()")
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / f"viewer_{size[0]}x{size[1]}.png"))
+        # a resize redraws the map to the new room
+        page.set_viewport_size({"width": size[0] - 200, "height": size[1]})
+        page.wait_for_function(f"document.getElementById('map').getBoundingClientRect().width"
+                               f" != {width}")  # fmt: skip
+        again = _layout(page)
+        assert again["map"][2] >= 0.7 * again["available"] - 1
+        browser.close()
+    assert seen["errors"] == []
+    assert seen["requests"] == [url]
+
+
+def test_the_viewer_reads_lon_lat_under_the_pointer_on_the_lake(tmp_path):
+    """On a geographic area the readout adds the longitude and latitude, interpolated in the
+    run's lattice: within 1e-6 degrees of pyproj at the pointer's metres."""
+    pytest.importorskip("pyproj")
+    sync = _browser()
+    out = _run(tmp_path, "possibilistic", steps=3, cfg=ROOT / "examples" / "lake" / "config.toml")
+    url = (out / "mission.html").resolve().as_uri()
+    data = payload(out)
+    from possearch import load_toml
+
+    geo = world(load_toml(ROOT / "examples" / "lake" / "config.toml")).geo
+    with sync.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        page.goto(url)
+        page.wait_for_function("window.possearchViewer && window.possearchViewer.ready")
+        lay = _layout(page)
+        w, h = data["nx"] * data["cell"], data["ny"] * data["cell"]
+        for fx, fy in ((0.31, 0.47), (0.8, 0.15), (0.05, 0.95)):
+            got = _point_at(page, lay, fx * w, fy * h, data["cell"])
+            ptr = got["pointer"]
+            lon, lat = geo.to_lonlat(ptr["x"], ptr["y"])
+            assert ptr["lon"] == pytest.approx(float(lon), abs=1e-6)
+            assert ptr["lat"] == pytest.approx(float(lat), abs=1e-6)
+            assert f"lon {ptr['lon']:.6f}, lat {ptr['lat']:.6f}" in got["text"]
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / "viewer_lake.png"))
+        browser.close()

@@ -8,9 +8,14 @@ OSPA of each step into ``mission.html``: the data travel inside the page (zlib-c
 base64; the browser inflates them with its own ``DecompressionStream``), the script is
 inline, nothing is fetched from any host, so the file works offline from ``file://``.
 
-The page holds no science: it draws what the run recorded. Its state is exposed for tests
+The page holds no science: it draws what the run recorded. The map fills the window (on
+resize too; cells stay square), with a scale bar, the metres under the pointer (and the
+longitude and latitude on a geographic area, interpolated in a lattice the run computed with
+the projection), estimates drawn above the targets, and a chart of OSPA and POS against the
+step with the shown step marked; arrows step, space plays. Its state is exposed for tests
 and scripts as ``window.possearchViewer`` (``ready``, ``step``, ``drawnStep``, ``layer``,
-``setStep(k)``, ``setLayer(name)``).
+``cellPixels``, ``scaleBar``, ``pointer``, ``chartMarkerX``, ``playing()``, ``setStep(k)``,
+``setLayer(name)``).
 """
 
 from __future__ import annotations
@@ -77,12 +82,15 @@ class MissionHistory:
         first = drone == 0
         rings: list[list[list[float]]] = []
         epsg = 0
+        lonlat = np.zeros((0, 0, 2))
         geo = world(sc).geo
         if geo is not None:
             epsg = geo.epsg
             for part in getattr(geo.polygon, "geoms", [geo.polygon]):
                 for ring in (part.exterior, *part.interiors):
                     rings.append(np.round(np.asarray(ring.coords), 1).tolist())
+            lonlat = lonlat_lattice(geo, g.nx * g.cell_m, g.ny * g.cell_m)
+        pos = np.asarray(res.columns["pos"], dtype=np.float64)[first]
         with open(path, "wb") as fh:
             np.savez_compressed(
                 fh,
@@ -99,8 +107,26 @@ class MissionHistory:
                 n_estimates=np.asarray(res.columns["n_estimates"])[first],
                 rings=np.array(json.dumps(rings)),
                 epsg=np.array(epsg),
+                lonlat=lonlat,
+                pos=pos,
                 title=np.array(f"{sc.name}: {res.method}"),
             )
+
+
+#: points per side of the lon/lat lattice the page interpolates the pointer's position in
+LATTICE = 33
+
+
+def lonlat_lattice(geo: Any, width_m: float, height_m: float) -> NDArray[np.float64]:
+    """WGS84 ``(lon, lat)`` at ``LATTICE x LATTICE`` points evenly over the grid's extent
+    (row j at ``y = j height / (LATTICE - 1)``): the page reads the pointer's longitude and
+    latitude by bilinear interpolation in it (within 1e-6 degrees of the projection on
+    areas up to a few hundred kilometres; tested against pyproj)."""
+    xs = np.linspace(0.0, width_m, LATTICE)
+    ys = np.linspace(0.0, height_m, LATTICE)
+    x, y = np.meshgrid(xs, ys)
+    lon, lat = geo.to_lonlat(x.ravel(), y.ravel())
+    return np.stack([lon, lat], axis=-1).reshape(LATTICE, LATTICE, 2)
 
 
 def _pack(a: NDArray) -> str:
@@ -138,6 +164,10 @@ def payload(run_dir: Path) -> dict[str, Any]:
             "nEstimates": h["n_estimates"].astype(int).tolist(),
             "rings": json.loads(str(h["rings"])),
             "epsg": int(h["epsg"]),
+            "lonlat": h["lonlat"].tolist() if "lonlat" in h.files else [],
+            "pos": [None if v != v else round(float(v), 6) for v in h["pos"]]
+            if "pos" in h.files
+            else [],
         }
     except (OSError, KeyError, ValueError) as exc:
         raise ExperimentError(f"{path}: not a possearch history ({exc})") from None
@@ -165,32 +195,57 @@ PAGE = """<!DOCTYPE html>
 <html lang="en">
 <head>
 <meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
 <title>possearch: __TITLE__</title>
 <style>
  body { font: 14px system-ui, sans-serif; margin: 16px; color: #222; }
- #bar { display: flex; gap: 12px; align-items: center; flex-wrap: wrap; margin: 8px 0; }
- #step { width: 360px; }
- canvas { border: 1px solid #999; image-rendering: pixelated; }
+ h2 { margin: 0 0 4px 0; font-size: 18px; }
+ #bar { display: flex; gap: 12px; align-items: center; flex-wrap: wrap; margin: 6px 0; }
+ #step { width: 320px; }
+ #main { display: flex; gap: 16px; align-items: flex-start; }
+ #mapbox { position: relative; }
+ #map { display: block; outline: 1px solid #999; image-rendering: pixelated; cursor: crosshair; }
+ #scalebar { display: flex; align-items: center; gap: 6px; margin-top: 4px; font-size: 12px; }
+ #scaleline { height: 6px; border: 2px solid #222; border-top: none; box-sizing: border-box; }
+ #side { width: 320px; flex: none; }
+ #chart { display: block; border: 1px solid #ccc; }
+ #readout { font: 12px ui-monospace, monospace; margin: 6px 0; min-height: 2.6em; }
  #legend { display: flex; align-items: center; gap: 6px; }
  #ramp { width: 160px; height: 12px; border: 1px solid #999; }
- .key span { display: inline-block; width: 10px; height: 10px; margin: 0 4px 0 10px; }
+ .key div { margin: 2px 0; }
+ .key span { display: inline-block; width: 10px; height: 10px; margin-right: 6px; }
+ @media (max-width: 1099px) { #main { flex-direction: column; } #side { width: 100%; } }
 </style>
 </head>
 <body>
 <h2>__TITLE__</h2>
 <div id="bar">
- <button id="play" type="button">play</button>
+ <button id="play" type="button" title="space">play</button>
  <input id="step" type="range" min="0" max="0" value="0" aria-label="step">
  <span id="status">loading...</span>
  <label>layer <select id="layer"></select></label>
  <span id="legend">0 <canvas id="ramp" width="160" height="12"></canvas> 1</span>
 </div>
-<canvas id="map" width="10" height="10"></canvas>
-<div class="key"><span style="background:#fff;border:1px solid #000"></span>drone path
- <span style="background:#e8175d"></span>estimates at this step
- <span style="background:#fff;border:2px solid #111"></span>true targets (crosses)
- <span style="background:#bbb"></span>not searched (outside the area)</div>
-<p id="note"></p>
+<div id="main">
+ <div id="mapbox">
+  <canvas id="map" width="10" height="10"></canvas>
+  <div id="scalebar"><div id="scaleline"></div><span id="scaletext"></span></div>
+ </div>
+ <div id="side">
+  <canvas id="chart" width="320" height="170" aria-label="OSPA and POS against the step"></canvas>
+  <div id="readout">point at the map for its coordinates</div>
+  <div class="key">
+   <div><span style="background:#e8175d"></span>estimates at this step (squares, on top)</div>
+   <div><span style="background:#fff;border:2px solid #111"></span>true targets (crosses)</div>
+   <div><span style="background:#fff;border:1px solid #000"></span>drone path, drone now
+    <span style="background:#ff8c00;margin-left:6px"></span></div>
+   <div><span style="background:#bbb"></span>not searched (outside the area)</div>
+   <div>chart: <b style="color:#0072B2">OSPA (km)</b>, <b style="color:#D55E00">POS</b>;
+    the line marks this step. Keys: arrows step, space plays.</div>
+  </div>
+  <p id="note"></p>
+ </div>
+</div>
 <script>
 "use strict";
 const D = __DATA__;
@@ -208,16 +263,74 @@ async function inflate(text) {
 }
 function bit(packed, offset, i) { return (packed[offset + (i >> 3)] >> (7 - (i & 7))) & 1; }
 const V = window.possearchViewer = { ready: false, step: 1, drawnStep: 0, layer: D.names[0],
-                                     frame: 0 };
+                                     frame: 0, cellPixels: 0, scaleBar: null, pointer: null,
+                                     chartMarkerX: null };
 const map = document.getElementById("map"), ctx = map.getContext("2d");
+const chart = document.getElementById("chart"), cht = chart.getContext("2d");
 const slider = document.getElementById("step"), status = document.getElementById("status");
-const select = document.getElementById("layer");
-const n = D.nx * D.ny, scale = Math.max(1, Math.floor(760 / Math.max(D.nx, D.ny)));
-map.width = D.nx * scale; map.height = D.ny * scale;
+const select = document.getElementById("layer"), readout = document.getElementById("readout");
+const playButton = document.getElementById("play");
+const n = D.nx * D.ny, widthM = D.nx * D.cell, heightM = D.ny * D.cell;
 const cells = document.createElement("canvas"); cells.width = D.nx; cells.height = D.ny;
 const cctx = cells.getContext("2d"), image = cctx.createImageData(D.nx, D.ny);
-let mask, layers, estimates, timer = null;
-const px = x => x / D.cell * scale, py = y => (D.ny - y / D.cell) * scale;
+let mask, layers, estimates, timer = null, scale = 1, cssW = 10, cssH = 10;
+const px = x => x / D.cell * scale, py = y => cssH - y / D.cell * scale;
+function layout() {  // the map fills the room it has, aspect kept (cells stay square)
+  const wide = window.innerWidth >= 1100, room = document.getElementById("main").clientWidth;
+  const availW = Math.max(50, wide ? room - 320 - 16 : room);
+  const top = document.getElementById("mapbox").getBoundingClientRect().top + window.scrollY;
+  const availH = Math.max(50, window.innerHeight - top - 34);
+  let s = Math.min(availW / D.nx, availH / D.ny);
+  if (s * D.nx < 0.7 * availW) s = 0.7 * availW / D.nx;  // a tall area: the page scrolls
+  cssW = Math.max(1, Math.floor(s * D.nx)); scale = cssW / D.nx; cssH = D.ny * scale;
+  const dpr = window.devicePixelRatio || 1;
+  map.width = Math.round(cssW * dpr); map.height = Math.round(cssH * dpr);
+  map.style.width = cssW + "px"; map.style.height = cssH + "px";
+  ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  V.cellPixels = scale;
+  const want = widthM / 5, p10 = Math.pow(10, Math.floor(Math.log10(want)));
+  const metres = [5, 2, 1].map(m => m * p10).find(m => m <= want) || p10;
+  const line = document.getElementById("scaleline"), pixels = metres / D.cell * scale;
+  line.style.width = pixels + "px";
+  document.getElementById("scaletext").textContent =
+    metres >= 1000 ? `${metres / 1000} km` : `${metres} m`;
+  V.scaleBar = { metres: metres, pixels: pixels };
+  const cw = Math.min(320, room);
+  chart.width = Math.round(cw * dpr); chart.height = Math.round(170 * dpr);
+  chart.style.width = cw + "px"; chart.style.height = "170px";
+  cht.setTransform(dpr, 0, 0, dpr, 0, 0);
+}
+function drawChart(k) {
+  const w = parseFloat(chart.style.width), h = 170, l = 40, r = 34, t = 10, b = 24;
+  cht.clearRect(0, 0, w, h);
+  const top = Math.max(1e-9, ...D.ospa) / 1000, steps = Math.max(1, D.steps);
+  const X = s => l + (s - 1) / Math.max(1, steps - 1) * (w - l - r);
+  cht.strokeStyle = "#999"; cht.lineWidth = 1; cht.strokeRect(l, t, w - l - r, h - t - b);
+  cht.fillStyle = "#222"; cht.font = "11px system-ui, sans-serif";
+  cht.fillText(top.toFixed(1), 4, t + 8); cht.fillText("0", 4, h - b);
+  cht.fillText("step", w / 2 - 10, h - 6); cht.fillText("1", l - 3, h - b + 12);
+  cht.fillText(String(steps), w - r - 12, h - b + 12);
+  const series = [[D.ospa.map(v => v / 1000 / top), "#0072B2"]];
+  if (D.pos.length && D.pos.some(v => v !== null)) {
+    series.push([D.pos, "#D55E00"]);
+    cht.fillText("1", w - r + 4, t + 8); cht.fillText("0", w - r + 4, h - b);
+  }
+  for (const [values, stroke] of series) {
+    cht.strokeStyle = stroke; cht.lineWidth = 1.6; cht.beginPath();
+    let on = false;
+    values.forEach((v, i) => {
+      if (v === null) { on = false; return; }
+      const x = X(i + 1), y = h - b - v * (h - t - b);
+      on ? cht.lineTo(x, y) : cht.moveTo(x, y); on = true;
+    });
+    cht.stroke();
+  }
+  const mx = X(k);
+  cht.strokeStyle = "#222"; cht.lineWidth = 1; cht.setLineDash([3, 2]);
+  cht.beginPath(); cht.moveTo(mx, t); cht.lineTo(mx, h - b); cht.stroke(); cht.setLineDash([]);
+  V.chartMarkerX = mx;
+  chart.dataset.marker = String(mx);
+}
 function draw() {
   const f = V.frame, k = D.ks[f], li = D.names.indexOf(V.layer);
   const base = (f * D.names.length + li) * n;
@@ -231,27 +344,31 @@ function draw() {
   }
   cctx.putImageData(image, 0, 0);
   ctx.imageSmoothingEnabled = false;
-  ctx.drawImage(cells, 0, 0, map.width, map.height);
+  ctx.clearRect(0, 0, cssW, cssH);
+  ctx.drawImage(cells, 0, 0, cssW, cssH);
   ctx.lineWidth = 1.5; ctx.strokeStyle = "#333";
   for (const ring of D.rings) {
     ctx.beginPath();
     ring.forEach((p, i) => i ? ctx.lineTo(px(p[0]), py(p[1])) : ctx.moveTo(px(p[0]), py(p[1])));
     ctx.stroke();
   }
-  const eo = f * D.estimateBytes, half = Math.max(2, scale / 2);
-  ctx.strokeStyle = "#e8175d"; ctx.lineWidth = 1.5;
-  for (let c = 0; c < n; c++) {
-    if (bit(estimates, eo, c)) {
-      const x = (c % D.nx + 0.5) * D.cell, y = (Math.floor(c / D.nx) + 0.5) * D.cell;
-      ctx.strokeRect(px(x) - half, py(y) - half, 2 * half, 2 * half);
-    }
-  }
+  const arm = Math.max(4, Math.min(8, scale * 0.35));
   for (const [colourOf, width] of [["#111", 4], ["#fff", 1.8]]) {  // white cross, dark halo
     ctx.strokeStyle = colourOf; ctx.lineWidth = width;
     for (const t of D.targets) {
       const x = px(t[0]), y = py(t[1]);
-      ctx.beginPath(); ctx.moveTo(x - 4, y - 4); ctx.lineTo(x + 4, y + 4);
-      ctx.moveTo(x - 4, y + 4); ctx.lineTo(x + 4, y - 4); ctx.stroke();
+      ctx.beginPath(); ctx.moveTo(x - arm, y - arm); ctx.lineTo(x + arm, y + arm);
+      ctx.moveTo(x - arm, y + arm); ctx.lineTo(x + arm, y - arm); ctx.stroke();
+    }
+  }
+  const eo = f * D.estimateBytes, half = Math.max(5, scale * 0.5);
+  for (const [colourOf, width] of [["#fff", 4.5], ["#e8175d", 2.5]]) {  // above the targets
+    ctx.strokeStyle = colourOf; ctx.lineWidth = width;
+    for (let c = 0; c < n; c++) {
+      if (bit(estimates, eo, c)) {
+        const x = (c % D.nx + 0.5) * D.cell, y = (Math.floor(c / D.nx) + 0.5) * D.cell;
+        ctx.strokeRect(px(x) - half, py(y) - half, 2 * half, 2 * half);
+      }
     }
   }
   const drones = D.poses[0].length;
@@ -266,14 +383,48 @@ function draw() {
     ctx.fillStyle = "#ff8c00"; ctx.beginPath();
     ctx.arc(px(p[0]), py(p[1]), 5, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
   }
-  const km = (D.ospa[k - 1] / 1000).toFixed(2);
+  const km = (D.ospa[k - 1] / 1000).toFixed(2), pos = D.pos.length ? D.pos[k - 1] : null;
   status.textContent = `step ${k} / ${D.steps} \u00b7 OSPA ${km} km` +
+    (pos === null ? "" : ` \u00b7 POS ${pos.toFixed(3)}`) +
     ` \u00b7 ${D.nEstimates[k - 1]} estimates`;
   slider.value = String(f);
   map.dataset.step = String(k);
   V.step = k;
   V.drawnStep = k;
+  drawChart(k);
 }
+function lonlatAt(x, y) {  // bilinear in the lattice the run computed with the projection
+  const L = D.lonlat, m = L.length;
+  const gx = Math.min(m - 1, Math.max(0, x / widthM * (m - 1)));
+  const gy = Math.min(m - 1, Math.max(0, y / heightM * (m - 1)));
+  const i = Math.min(m - 2, Math.floor(gx)), j = Math.min(m - 2, Math.floor(gy));
+  const fx = gx - i, fy = gy - j, out = [0, 0];
+  for (let q = 0; q < 2; q++) {
+    out[q] = (1 - fx) * (1 - fy) * L[j][i][q] + fx * (1 - fy) * L[j][i + 1][q] +
+             (1 - fx) * fy * L[j + 1][i][q] + fx * fy * L[j + 1][i + 1][q];
+  }
+  return out;
+}
+map.addEventListener("mousemove", ev => {
+  const rect = map.getBoundingClientRect();
+  const x = (ev.clientX - rect.left) / scale * D.cell;
+  const y = (rect.top + cssH - ev.clientY) / scale * D.cell;
+  if (x < 0 || y < 0 || x > widthM || y > heightM) return;
+  const p = { x: x, y: y, lon: null, lat: null };
+  let text = `x ${x.toFixed(0)} m, y ${y.toFixed(0)} m`;
+  if (D.lonlat.length) {
+    [p.lon, p.lat] = lonlatAt(x, y);
+    text += `\nlon ${p.lon.toFixed(6)}, lat ${p.lat.toFixed(6)}`;
+  }
+  const c = Math.floor(y / D.cell) * D.nx + Math.floor(x / D.cell);
+  if (layers && bit(mask, 0, c)) {
+    const v = layers[(V.frame * D.names.length + D.names.indexOf(V.layer)) * n + c] / 255;
+    text += ` \u00b7 ${V.layer} ${v.toFixed(2)}`;
+  }
+  readout.textContent = text;
+  readout.style.whiteSpace = "pre";
+  V.pointer = p;
+});
 V.setFrame = f => { V.frame = Math.min(D.frames - 1, Math.max(0, Math.round(f))); draw(); };
 V.setStep = k => {  // the last recorded frame at or before step k
   let f = 0;
@@ -283,18 +434,29 @@ V.setStep = k => {  // the last recorded frame at or before step k
 V.setLayer = name => {
   if (D.names.includes(name)) { V.layer = name; select.value = name; draw(); }
 };
-slider.addEventListener("input", () => V.setFrame(Number(slider.value)));
-select.addEventListener("change", () => V.setLayer(select.value));
-document.getElementById("play").addEventListener("click", ev => {
-  if (timer) { clearInterval(timer); timer = null; ev.target.textContent = "play"; return; }
+function togglePlay() {
+  if (timer) { clearInterval(timer); timer = null; playButton.textContent = "play"; return; }
   if (V.frame >= D.frames - 1) V.setFrame(0);
-  ev.target.textContent = "pause";
+  playButton.textContent = "pause";
   timer = setInterval(() => {
     if (V.frame >= D.frames - 1) {
-      clearInterval(timer); timer = null; ev.target.textContent = "play";
+      clearInterval(timer); timer = null; playButton.textContent = "play";
     } else V.setFrame(V.frame + 1);
   }, 80);
+}
+V.playing = () => timer !== null;
+slider.addEventListener("input", () => V.setFrame(Number(slider.value)));
+select.addEventListener("change", () => V.setLayer(select.value));
+playButton.addEventListener("click", togglePlay);
+document.addEventListener("keydown", ev => {
+  if (!V.ready || ev.target === select) return;
+  if ((ev.key === "ArrowRight" || ev.key === "ArrowLeft") && ev.target !== slider) {
+    V.setFrame(V.frame + (ev.key === "ArrowRight" ? 1 : -1)); ev.preventDefault();
+  } else if (ev.key === " " && ev.target !== playButton) {
+    togglePlay(); ev.preventDefault();
+  }
 });
+window.addEventListener("resize", () => { if (V.ready) { layout(); draw(); } });
 (async () => {
   [mask, layers, estimates] = await Promise.all([inflate(D.mask), inflate(D.layers),
                                                  inflate(D.estimates)]);
@@ -311,6 +473,7 @@ document.getElementById("play").addEventListener("click", ev => {
   document.getElementById("note").textContent = `${D.nx} x ${D.ny} cells of ${D.cell} m` +
     (D.epsg ? `, EPSG:${D.epsg}` : "") + `; layer values in 256 levels` +
     (D.frames < D.steps ? `; maps of ${D.frames} of the ${D.steps} steps.` : ".");
+  layout();
   V.setFrame(D.frames - 1);
   V.ready = true;
 })();
