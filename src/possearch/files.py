@@ -13,10 +13,135 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
+import stat
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from possearch.errors import ExperimentError
+
+MiB = 2**20
+#: the most bytes possearch reads of each kind of input file (stated in the refusal)
+CONFIG_BYTES = 4 * MiB  # a TOML config or sweep grid
+GEOJSON_BYTES = 64 * MiB
+ARRAY_BYTES = 1024 * MiB  # a .npy mask or prior
+RASTER_BYTES = 1024 * MiB
+HISTORY_BYTES = 1024 * MiB  # a run's history.npz, as the viewer reads it
+#: the deepest nesting of arrays and tables a JSON or TOML input may have
+MAX_NESTING = 64
+
+
+class InputFileError(Exception):
+    """An input file cannot be read as asked: ``problem`` says why, in a phrase (the caller
+    names the key or option it came from)."""
+
+    def __init__(self, problem: str) -> None:
+        super().__init__(problem)
+        self.problem = problem
+
+
+def regular_size(path: str | Path, limit: int) -> int:
+    """The size of ``path`` if it is a regular file (symlinks followed) of at most ``limit``
+    bytes; else :class:`InputFileError` (a device such as ``/dev/zero``, a FIFO or a
+    directory is never read: it could be endless)."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise InputFileError("file not found") from None
+    except OSError as exc:
+        raise InputFileError(f"cannot read file ({exc.strerror or exc})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputFileError("is a directory, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise InputFileError("not a regular file (a device, FIFO or socket is not read)")
+    if st.st_size > limit:
+        raise InputFileError(f"{st.st_size} bytes, over the {_size(limit)} limit for this file")
+    return st.st_size
+
+
+def read_input(path: str | Path, limit: int) -> bytes:
+    """The bytes of a regular input file of at most ``limit`` bytes (checked before and
+    while reading: a file that grows is cut off at the bound, not read to the end)."""
+    regular_size(path, limit)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise InputFileError(f"cannot read file ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise InputFileError(f"over the {_size(limit)} limit for this file")
+    return data
+
+
+def hash_input(h: Any, path: str | Path, limit: int) -> None:
+    """Feed a regular input file of at most ``limit`` bytes to the hash ``h``, a MiB at a
+    time."""
+    regular_size(path, limit)
+    seen = 0
+    try:
+        with open(path, "rb") as fh:
+            while chunk := fh.read(MiB):
+                seen += len(chunk)
+                if seen > limit:
+                    raise InputFileError(f"over the {_size(limit)} limit for this file")
+                h.update(chunk)
+    except OSError as exc:
+        raise InputFileError(f"cannot read file ({exc.strerror or exc})") from None
+
+
+def check_nesting(text: str) -> None:
+    """:class:`InputFileError` if ``text`` nests arrays or tables deeper than
+    :data:`MAX_NESTING` (see :func:`nesting`)."""
+    if nesting(text) > MAX_NESTING:
+        raise InputFileError(f"nested deeper than {MAX_NESTING} levels of arrays or tables")
+
+
+def read_input_text(path: str | Path, limit: int) -> str:
+    """:func:`read_input` decoded as UTF-8."""
+    try:
+        return read_input(path, limit).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+
+
+def _size(n: int) -> str:
+    return f"{n // MiB} MiB" if n >= MiB and n % MiB == 0 else f"{n} bytes"
+
+
+def nesting(text: str) -> int:
+    """The deepest nesting of ``[`` and ``{`` in a JSON or TOML text, outside strings and
+    comments (TOML's basic, literal and multi-line strings; ``#`` to the end of a line),
+    found in one pass before a recursive parser sees it."""
+    depth = deepest = 0
+    i, n = 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch in "\"'":
+            triple = text.startswith(ch * 3, i)
+            end = ch * 3 if triple else ch
+            i += len(end)
+            while i < n:
+                if ch == '"' and text[i] == "\\":
+                    i += 2
+                    continue
+                if text.startswith(end, i):
+                    i += len(end)
+                    break
+                if not triple and text[i] == "\n":  # an unclosed one-line string ends here
+                    break
+                i += 1
+            continue
+        if ch == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        if ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth = max(0, depth - 1)
+        i += 1
+    return deepest
 
 
 @contextlib.contextmanager

@@ -19,6 +19,7 @@ from possearch.config.presets import preset_dict
 from possearch.config.schema import Scenario
 from possearch.config.validate import build, validate
 from possearch.errors import ConfigError
+from possearch.files import CONFIG_BYTES, InputFileError, check_nesting, read_input_text
 
 
 def from_dict(
@@ -87,7 +88,7 @@ def load_config(
     over = merge(sets_to_dict(sets), overrides or {})
     if path is not None:
         p = Path(path)
-        return loads_toml(_read(p), str(p), over, p.resolve().parent)
+        return loads_toml(read_config_text(p), str(p), over, p.resolve().parent)
     return from_dict({"preset": preset or "paper"}, over)
 
 
@@ -121,15 +122,12 @@ def _resolve_files(data: dict[str, Any], base: Path) -> dict[str, Any]:
     return data
 
 
-def _read(p: Path) -> str:
+def read_config_text(p: Path, key: str = "--config") -> str:
     try:
-        return p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("--config", "file not found", str(p), "an existing TOML file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(
-            "--config", f"cannot read file: {exc}", str(p), "a readable UTF-8 file"
-        ) from None
+        return read_input_text(p, CONFIG_BYTES)
+    except InputFileError as exc:
+        expected = "an existing TOML file" if exc.problem == "file not found" else "a TOML file"
+        raise ConfigError(key, exc.problem, str(p), expected) from None
 
 
 def load_toml(path: str | Path) -> Scenario:
@@ -143,10 +141,17 @@ def loads_toml(
     overrides: dict[str, Any] | None = None,
     base_dir: str | Path | None = None,
 ) -> Scenario:
+    return from_dict(parse_toml(text, source), overrides, base_dir)
+
+
+def parse_toml(text: str, source: str) -> dict[str, Any]:
+    """A TOML document, its nesting bounded before the (recursive) parser sees it."""
     try:
-        data = tomllib.loads(text)
+        check_nesting(text)
+        return tomllib.loads(text)
+    except InputFileError as exc:
+        raise ConfigError(source, exc.problem, None, "a flat config") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(source, f"not valid TOML: {exc}", None, "") from None
     except RecursionError:
         raise ConfigError(source, "nested too deeply", None, "a flat config") from None
-    return from_dict(data, overrides, base_dir)

@@ -9,26 +9,55 @@ preset is merged into a ``kind = "table"`` curve.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from collections.abc import Iterable
 from typing import Any
 
 from possearch.errors import ConfigError
 
+#: a word taken as a string without quotes (``line``, ``data/mask.npy``, ``bayes-true:mcts``)
+_BARE = re.compile(r"[^\s=\[\]{}\"'#,]+")
 #: nesting deeper than this is refused (a config is a few levels deep)
 MAX_DEPTH = 16
 
 
 def parse_value(text: str) -> Any:
-    """A TOML value, or the text itself when it is not one (``line`` -> ``"line"``)."""
+    """Exactly one TOML value, or the text itself when it is not one and is a plain word
+    (``line`` -> ``"line"``: no spaces, ``=``, brackets, quotes, ``#`` or commas). Text
+    that goes on after the value (``0.5\nzeta=0.1`` would
+    parse as a TOML document of two keys) or holds a line break or control character is
+    refused: a ``--set`` sets one value."""
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        doc = tomllib.loads(f"v = {text}")
     except (tomllib.TOMLDecodeError, RecursionError):
+        if not _BARE.fullmatch(text):
+            raise ConfigError(
+                "--set",
+                "not one TOML value (a word without quotes may not hold spaces, line breaks, "
+                "'=', brackets, quotes or '#')",
+                text,
+                'one TOML value, e.g. 0.5, "line" or [1, 2]',
+            ) from None
         return text
+    if set(doc) != {"v"}:
+        raise ConfigError(
+            "--set",
+            "more than one TOML value (the text goes on after the value)",
+            text,
+            'exactly one TOML value, e.g. 0.5 or "line"',
+        )
+    return doc["v"]
 
 
 def parse_set(item: str) -> tuple[list[str], Any]:
     """``KEY=VALUE`` -> (key path, value)."""
+    path, value = split_set(item)
+    return path, parse_value(value)
+
+
+def split_set(item: str) -> tuple[list[str], str]:
+    """``KEY=VALUE`` -> (key path, the value's text), the key checked."""
     key, sep, value = item.partition("=")
     key = key.strip()
     if not sep or not key:
@@ -36,7 +65,7 @@ def parse_set(item: str) -> tuple[list[str], Any]:
     path = key.split(".")
     if len(path) > MAX_DEPTH or any(not part.strip() for part in path):
         raise ConfigError("--set", "not a dotted key", key, "like sensor.false_alarm")
-    return [p.strip() for p in path], parse_value(value.strip())
+    return [p.strip() for p in path], value.strip()
 
 
 def sets_to_dict(items: Iterable[str]) -> dict[str, Any]:

@@ -21,7 +21,14 @@ from possearch.config.scenario import Scenario
 from possearch.errors import ExperimentError
 from possearch.experiment.executors import make_executor
 from possearch.experiment.store import DB_NAME, SCHEMA_VERSION, Store, creating_path
-from possearch.files import own_directory
+from possearch.files import (
+    ARRAY_BYTES,
+    GEOJSON_BYTES,
+    RASTER_BYTES,
+    InputFileError,
+    hash_input,
+    own_directory,
+)
 from possearch.methods import check_tau_keys, parse_methods
 from possearch.mission import fly
 from possearch.mission.warm import warm
@@ -60,12 +67,14 @@ def input_digest(*scenarios: Scenario) -> str:
     h = hashlib.sha256()
     for scenario in scenarios:
         a, p = scenario.area, scenario.prior
-        for path in (a.mask_file, a.polygon_file, p.file, p.raster, p.raster_hi):
+        for path, limit in ((a.mask_file, ARRAY_BYTES), (a.polygon_file, GEOJSON_BYTES),
+                            (p.file, ARRAY_BYTES), (p.raster, RASTER_BYTES),
+                            (p.raster_hi, RASTER_BYTES)):  # fmt: skip
             if path is not None:
                 try:
-                    h.update(Path(path).read_bytes())
-                except OSError as exc:
-                    raise ExperimentError(f"{path}: cannot read ({exc.strerror or exc})") from None
+                    hash_input(h, path, limit)
+                except InputFileError as exc:
+                    raise ExperimentError(f"{path}: {exc.problem}") from None
     return h.hexdigest()
 
 

@@ -36,7 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from possearch.config.overrides import merge, parse_set, parse_value
+from possearch.config.load import parse_toml, read_config_text
+from possearch.config.overrides import merge, parse_value, split_set
 from possearch.config.presets import PRESETS, SWEEPS, sweep_dict
 from possearch.config.scenario import Scenario, load_config
 from possearch.errors import ConfigError
@@ -52,6 +53,8 @@ from possearch.records import TaskFailure
 
 #: the most points of one sweep (each is a scenario validated up front and a row per method)
 MAX_POINTS = 10_000
+#: the longest text of one --set list of values (10 000 short values fit)
+MAX_VALUES_TEXT = 200_000
 GRID_KEYS = ("description", "preset", "config", "methods", "runs", "steps", "seed", "set",
              "axes", "zip")  # fmt: skip
 
@@ -104,9 +107,25 @@ def split_values(text: str) -> list[Any]:
 
     Values are TOML, separated by commas outside brackets, braces and quotes.
     """
+    if len(text) > MAX_VALUES_TEXT:
+        raise ConfigError(
+            "--set",
+            f"a list of values of {len(text)} characters, over the bound of {MAX_VALUES_TEXT}",
+            text[:40] + "...",
+            "a shorter list (or a --grid file)",
+        )
     try:
-        values = tomllib.loads(f"v = [{text}]")["v"]
-        return list(values)
+        doc = tomllib.loads(f"v = [{text}]")
+        if set(doc) == {"v"}:
+            values = doc["v"]
+            if len(values) > MAX_POINTS:
+                raise ConfigError(
+                    "--set",
+                    f"{len(values)} values on one axis",
+                    text[:40] + "...",
+                    f"at most {MAX_POINTS} (the bound on a sweep's points)",
+                )
+            return list(values)
     except (tomllib.TOMLDecodeError, RecursionError):
         pass
     parts: list[str] = []
@@ -191,9 +210,9 @@ def axes_from_sets(sets: Sequence[str]) -> tuple[dict[str, Any], list[Axis]]:
     fixed: dict[str, Any] = {}
     axes: list[Axis] = []
     for item in sets:
-        path, _ = parse_set(item)  # checks the KEY=VALUE form
+        path, text = split_set(item)
         key = ".".join(path)
-        values = split_values(item.partition("=")[2].strip())
+        values = split_values(text)
         if len(values) == 1:
             fixed = merge(fixed, _nested(key, values[0]))
         else:
@@ -203,16 +222,7 @@ def axes_from_sets(sets: Sequence[str]) -> tuple[dict[str, Any], list[Axis]]:
 
 
 def read_grid(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("--grid", "file not found", str(path), "an existing TOML file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError("--grid", f"cannot read file: {exc}", str(path), "") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(path), f"not valid TOML: {exc}", None, "") from None
+    data = parse_toml(read_config_text(path, "--grid"), str(path))
     if "config" in data and isinstance(data["config"], str):
         data["config"] = str((path.resolve().parent / data["config"]).resolve())
     return data

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.errors import ConfigError
+from possearch.files import GEOJSON_BYTES, InputFileError, check_nesting, read_input_text
 from possearch.geo import require
 
 KEY = "area.polygon_file"
@@ -95,16 +96,29 @@ def read_polygon(path: str) -> Any:
     geometry = require(KEY, "shapely.geometry")
     validation = require(KEY, "shapely.validation")
     try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(KEY, "file not found", path, "an existing GeoJSON file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        text = read_input_text(path, GEOJSON_BYTES)
+        check_nesting(text)
+    except InputFileError as exc:
+        expected = (
+            "an existing GeoJSON file" if exc.problem == "file not found" else "a GeoJSON file"
+        )
+        raise ConfigError(KEY, exc.problem, path, expected) from None
+    try:
+        data = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
         reason = " ".join(str(exc).split())[:100]
         raise ConfigError(KEY, f"not readable GeoJSON ({reason})", path, "a GeoJSON file") from None
     parts = list(_geometries(data, path))
     if not parts:
         raise ConfigError(KEY, "holds no polygon", path, "a Polygon or MultiPolygon")
+    vertices = 0
+    for g in parts:
+        vertices += _check_rings(g, path)
+        if vertices > MAX_VERTICES:
+            raise ConfigError(KEY, f"more than {MAX_VERTICES} vertices (it would take minutes "
+                              "to mask the grid)", path,
+                              "a simplified polygon (e.g. ogr2ogr -simplify, or shapely's "
+                              "simplify)")  # fmt: skip
     shapes = []
     for g in parts:
         try:
@@ -132,6 +146,49 @@ def read_polygon(path: str) -> Any:
     if poly.area == 0.0:
         raise ConfigError(KEY, "empty polygon (no area)", path, "a polygon with an area")
     return poly
+
+
+#: the most polygon vertices an area may have (10^6 took 65 s to mask in 0.2)
+MAX_VERTICES = 200_000
+
+
+def _check_rings(g: dict[str, Any], path: str) -> int:
+    """RFC 7946 where it matters: every position two or three numbers (a third, the
+    altitude, is ignored), every ring closed (its last position its first) and of at least
+    four positions. Returns the number of positions."""
+    coords = g.get("coordinates")
+    polys = [coords] if g.get("type") == "Polygon" else coords
+    if not isinstance(polys, list):
+        raise ConfigError(KEY, "malformed coordinates (not an array)", path, "")
+    n = 0
+    for pi, poly in enumerate(polys):
+        if not isinstance(poly, list) or not poly:
+            raise ConfigError(KEY, f"malformed coordinates (polygon {pi} holds no ring)", path, "")
+        for ri, ring in enumerate(poly):
+            where = f"ring {ri} of polygon {pi}"
+            if not isinstance(ring, list) or len(ring) < 4:
+                raise ConfigError(
+                    KEY, f"{where} has fewer than 4 positions", path,
+                    "a closed ring: at least 4 positions, the last the first",
+                )  # fmt: skip
+            for vi, pos in enumerate(ring):
+                ok = isinstance(pos, list) and len(pos) in (2, 3)
+                ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in pos)
+                if not ok or not all(math.isfinite(v) for v in pos):
+                    raise ConfigError(
+                        KEY, f"position {vi} of {where} is not two or three numbers",
+                        _clip(pos), "[longitude, latitude] numbers (RFC 7946)",
+                    )  # fmt: skip
+            if ring[0][:2] != ring[-1][:2]:
+                raise ConfigError(KEY, f"{where} is not closed (its last position is not its "
+                                  "first)", path, "a closed ring (RFC 7946 3.1.6)")  # fmt: skip
+            n += len(ring)
+    return n
+
+
+def _clip(value: Any) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _geometries(data: Any, path: str):

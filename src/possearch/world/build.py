@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.errors import ConfigError
+from possearch.files import ARRAY_BYTES, InputFileError, regular_size
 from possearch.world import targets as world_targets
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
@@ -174,7 +175,9 @@ class World:
         if p.file is not None:
             return self._prior_file(p.file)
         if self.raster_prior is not None:
-            lo, hi = (np.nan_to_num(v, nan=0.0).reshape(-1) for v in self.raster_prior)
+            # inactive cells are never searched: their values are not checked (SPEC §10.9)
+            lo, hi = (np.where(self.grid.active, np.nan_to_num(v.reshape(-1), nan=0.0), 0.0)
+                      for v in self.raster_prior)  # fmt: skip
             key = "prior.raster" if self.raster_prior[0] is self.raster_prior[1] else "prior"
             return check_prior_values(key, lo, hi, self.grid, p.raster or "")
         if p.lo == 0.0 and p.hi == 1.0:
@@ -246,10 +249,12 @@ def world(scenario: Any) -> World:
 def load_array(key: str, path: str) -> NDArray:
     """A numeric ``.npy`` array (no pickles), or a one-line error naming ``key``."""
     try:
+        regular_size(path, ARRAY_BYTES)
         with open(path, "rb") as fh:
             arr = np.load(fh, allow_pickle=False)
-    except FileNotFoundError:
-        raise ConfigError(key, "file not found", path, "an existing .npy file") from None
+    except InputFileError as exc:
+        expected = "an existing .npy file" if exc.problem == "file not found" else "a .npy file"
+        raise ConfigError(key, exc.problem, path, expected) from None
     except (OSError, ValueError, EOFError) as exc:
         reason = " ".join(str(exc).split())[:120]
         raise ConfigError(key, f"not a readable .npy array ({reason})", path, "") from None

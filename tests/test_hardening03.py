@@ -1,0 +1,234 @@
+"""Hardening 0.2's surfaces (issue 25): every hostile input is built here and must give one
+line naming the key or option, quickly, with no traceback.
+
+Classes: unbounded reads (devices, huge files), deep nesting, lenient GeoJSON and rasters,
+``--set`` that swallows text.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+
+from possearch import ConfigError, from_dict
+from possearch.config.overrides import parse_value
+from possearch.files import MAX_NESTING, InputFileError, nesting, read_input
+from tests.conftest import small_dict
+from tests.helpers import cli, write_small
+
+ZERO = "/dev/zero"
+
+
+def one_line(r, *needles: str) -> str:
+    """The command failed with exit 2 and one line on stderr holding every needle."""
+    assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    for n in needles:
+        assert n in lines[0], lines[0]
+    return lines[0]
+
+
+# -- 1. unbounded reads ------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("section", "key"),
+    [("area", "polygon_file"), ("area", "mask_file"), ("prior", "file"), ("prior", "raster")],
+)
+def test_a_device_named_as_an_input_file_is_refused_unread(tmp_path, section, key):
+    from tests.test_geo import geo_dict
+
+    d = geo_dict(tmp_path) if key != "mask_file" else small_dict()
+    d.setdefault(section, {})[key] = ZERO
+    t0 = time.monotonic()
+    with pytest.raises(ConfigError, match=rf"^{section}.{key}: not a regular file") as err:
+        from_dict(d)
+    assert time.monotonic() - t0 < 5.0  # refused before reading, not after exhausting memory
+    assert "\n" not in str(err.value)
+
+
+def test_a_device_as_config_grid_or_grid_config_is_one_line(tmp_path):
+    one_line(cli("run", "--config", ZERO, "--out", str(tmp_path / "a")), "--config",
+             "not a regular file")  # fmt: skip
+    one_line(cli("sweep", "--grid", ZERO, "--out", str(tmp_path / "b")), "--grid",
+             "not a regular file")  # fmt: skip
+    grid = tmp_path / "grid.toml"
+    grid.write_text(f'config = "{ZERO}"\nruns = 1\n[axes]\n"search.tau" = [0.7, 0.8]\n')
+    one_line(cli("sweep", "--grid", str(grid), "--out", str(tmp_path / "c")),
+             "not a regular file")  # fmt: skip
+
+
+def test_a_huge_input_file_is_refused_by_its_size_before_reading(tmp_path):
+    big = tmp_path / "huge.npy"
+    with open(big, "wb") as fh:  # sparse: 3 GiB on paper, nothing on disk
+        fh.truncate(3 * 2**30)
+    d = small_dict()
+    d["area"]["mask_file"] = str(big)
+    with pytest.raises(ConfigError, match=r"^area.mask_file: 3221225472 bytes, over the 1024 MiB"):
+        from_dict(d)
+    cfg = tmp_path / "big.toml"
+    with open(cfg, "wb") as fh:
+        fh.truncate(5 * 2**20)
+    with pytest.raises(InputFileError, match="over the 4 MiB limit"):
+        from possearch.config.load import load_config
+
+        try:
+            load_config(path=cfg)
+        except ConfigError as exc:
+            raise InputFileError(exc.what) from None
+    with pytest.raises(InputFileError, match="is a directory"):
+        read_input(tmp_path, 10)
+
+
+# -- 2. deep nesting -------------------------------------------------------------------------
+def test_nesting_is_measured_outside_strings_and_comments():
+    assert nesting('a = [[1, 2], {b = "[[[["}] # [[[[') == 2
+    assert nesting("x = '''\n[[[\n'''\ny = [\"\\\"[\"]") == 1
+    assert nesting("[" * 100_000) == 100_000
+
+
+def test_deep_geojson_and_toml_are_refused_before_parsing(tmp_path):
+    deep = tmp_path / "deep.geojson"
+    deep.write_text('{"type": "Polygon", "coordinates": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    d = small_dict()
+    d["area"] = {"polygon_file": str(deep), "cell_size_m": 1000.0}
+    with pytest.raises(ConfigError, match=rf"area.polygon_file: nested deeper than {MAX_NESTING}"):
+        from_dict(d)
+    cfg = tmp_path / "deep.toml"
+    cfg.write_text("a = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    one_line(cli("run", "--config", str(cfg), "--out", str(tmp_path / "o")), "nested deeper")
+
+
+# -- 8. --set is one value -------------------------------------------------------------------
+def test_a_set_value_is_exactly_one_toml_value(tmp_path):
+    assert parse_value("0.5") == 0.5 and parse_value("line") == "line"
+    assert parse_value("[1,\n 2]") == [1, 2]  # one value over two lines is one value
+    for text in ("0.5\nzeta=0.1", "0.5\n[search]\ntau = 0.9", "a\nb", "0.5 x = 1"):
+        with pytest.raises(ConfigError, match=r"^--set: (more than one|not one) TOML value"):
+            parse_value(text)
+    cfg = write_small(tmp_path / "s.toml")
+    one_line(cli("run", "--config", str(cfg), "--set", "search.tau=0.5\nzeta=0.1", "--out",
+                 str(tmp_path / "o")), "--set", "more than one TOML value")  # fmt: skip
+
+
+def test_a_sweep_axis_of_too_many_values_is_refused_at_once(tmp_path):
+    values = ",".join(f"{0.5 + i * 1e-6:.6f}" for i in range(10_001))
+    t0 = time.monotonic()
+    one_line(cli("sweep", "--preset", "paper", "--set", f"search.tau={values}", "--out",
+                 str(tmp_path / "o")), "10001 values on one axis")  # fmt: skip
+    assert time.monotonic() - t0 < 30.0
+
+
+# -- 9. RFC 7946 and rasters -----------------------------------------------------------------
+def _geo(tmp_path, rings, kind="Polygon"):
+    from tests.test_geo import geo_dict, write_polygon
+
+    d = geo_dict(tmp_path)
+    path = write_polygon(tmp_path / "area.geojson")
+    data = json.loads(path.read_text())
+    data["geometry"] = {"type": kind, "coordinates": rings}
+    path.write_text(json.dumps(data))
+    return d
+
+
+def _ring():
+    from tests.test_geo import SQUARE, _lonlat
+
+    return _lonlat(SQUARE)
+
+
+def test_geojson_rings_must_be_closed_and_positions_numbers(tmp_path):
+    pytest.importorskip("shapely")
+    ring = _ring()
+    with pytest.raises(ConfigError, match=r"ring 0 of polygon 0 is not closed"):
+        from_dict(_geo(tmp_path, [ring[:-1] + [ring[1]]]))
+    bad = [list(p) for p in ring]
+    bad[2][0] = str(bad[2][0])
+    with pytest.raises(ConfigError, match=r"position 2 of ring 0 of polygon 0 is not two or three"):
+        from_dict(_geo(tmp_path, [bad]))
+    for odd in ([True, 46.0], [9.0], [9.0, 46.0, 1.0, 2.0], [float("nan"), 46.0]):
+        bad = [list(p) for p in ring]
+        bad[1] = odd
+        with pytest.raises(ConfigError, match=r"position 1 of ring 0"):
+            from_dict(_geo(tmp_path, [bad]))
+    with pytest.raises(ConfigError, match=r"fewer than 4 positions"):
+        from_dict(_geo(tmp_path, [[ring[0], ring[1], ring[0]]]))
+    # a third coordinate (altitude) is allowed and ignored: the same grid as without it
+    flat = from_dict(_geo(tmp_path, [ring]))
+    high = from_dict(_geo(tmp_path, [[[*p, 412.0] for p in ring]]))
+    from possearch.world.build import world
+
+    assert np.array_equal(world(flat).grid.active, world(high).grid.active)
+
+
+def test_a_polygon_of_too_many_vertices_is_refused_with_the_reason(tmp_path):
+    pytest.importorskip("shapely")
+    n = 200_001
+    t = np.linspace(0.0, 2 * np.pi, n)
+    ring = np.stack([9.0 + 0.05 * np.cos(t), 46.0 + 0.03 * np.sin(t)], axis=1).tolist()
+    ring[-1] = ring[0]
+    with pytest.raises(ConfigError, match=r"more than 200000 vertices .*simplif"):
+        from_dict(_geo(tmp_path, [ring]))
+
+
+def _raster(tmp_path, values, dtype="float32"):
+    import rasterio
+
+    from possearch.geo.area import load_area, north_up
+    from tests.test_geo import write_polygon
+
+    frame = load_area(str(write_polygon(tmp_path / "a.geojson")), 1000.0, None, 10**6)
+    path = tmp_path / f"r{abs(hash(values.tobytes())) % 10**8}.tif"
+    t = north_up(frame.x0, frame.y0 + 9000.0, 500.0)
+    with rasterio.open(path, "w", driver="GTiff", height=values.shape[0], width=values.shape[1],
+                       count=1, dtype=dtype, crs="EPSG:32632", transform=t) as dst:  # fmt: skip
+        dst.write(values.astype(dtype), 1)
+    return path, frame
+
+
+@pytest.mark.parametrize("value", [np.inf, -np.inf, -0.3, 1.7])
+def test_raster_pixels_that_are_not_probabilities_on_active_cells_are_refused(tmp_path, value):
+    """500 m pixels, 2 x 2 per 1 km cell, north row first: a 2 x 2 patch of ``value`` on an
+    active cell is refused naming its first pixel; the same patch in the hole (inactive
+    cells, SPEC §10.9) is accepted, as those cells are never searched."""
+    pytest.importorskip("rasterio")
+    from tests.test_geo import geo_dict
+
+    px = np.full((18, 20), 0.2)
+    px[2:4, 2:4] = value  # grid row 7, columns 1: inside the square, outside the hole
+    path, frame = _raster(tmp_path, px)
+    assert frame.mask[7, 1]
+    says = r".*(outside \[0, 1\]|not finite), and lies on active cell 71 .*4 such"
+    with pytest.raises(ConfigError, match=r"^prior.raster: pixel \(row 2, column 2\) is " + says):
+        from_dict(geo_dict(tmp_path, prior={"raster": str(path)}))
+    px = np.full((18, 20), 0.2)
+    px[12:14, 10:12] = value  # grid row 2, column 5: in the hole
+    path, frame = _raster(tmp_path, px)
+    assert not frame.mask[2, 5]
+    sc = from_dict(geo_dict(tmp_path, prior={"raster": str(path)}))
+    from possearch.world.build import world
+
+    assert world(sc).prior_interval is not None
+
+
+def test_a_complex_raster_is_refused(tmp_path):
+    pytest.importorskip("rasterio")
+    from tests.test_geo import geo_dict
+
+    path, _ = _raster(tmp_path, np.full((18, 20), 0.2 + 0.1j), dtype="complex64")
+    with pytest.raises(ConfigError, match=r"^prior.raster: values of type complex64, not real"):
+        from_dict(geo_dict(tmp_path, prior={"raster": str(path)}))
+
+
+def test_input_file_errors_name_the_key_in_the_cli(tmp_path):
+    d = small_dict()
+    d["area"]["mask_file"] = ZERO
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(tomli_w.dumps(d))
+    one_line(cli("run", "--config", str(cfg), "--out", str(tmp_path / "o")),
+             "area.mask_file", "not a regular file")  # fmt: skip
+    assert not Path(tmp_path / "o" / "steps.csv").exists()
