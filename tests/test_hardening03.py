@@ -232,3 +232,125 @@ def test_input_file_errors_name_the_key_in_the_cli(tmp_path):
     one_line(cli("run", "--config", str(cfg), "--out", str(tmp_path / "o")),
              "area.mask_file", "not a regular file")  # fmt: skip
     assert not Path(tmp_path / "o" / "steps.csv").exists()
+
+
+# -- 3. the viewer on a damaged history --------------------------------------------------------
+@pytest.fixture(scope="module")
+def history(tmp_path_factory) -> bytes:
+    from possearch.outputs import fly_and_write
+
+    out = tmp_path_factory.mktemp("run")
+    fly_and_write(from_dict(small_dict()), "possibilistic", 0, out, steps=4, figures=False)
+    return (out / "history.npz").read_bytes()
+
+
+def _rewrite(good: bytes, path: Path, **members) -> Path:
+    """``good`` with some members replaced (``None``: dropped)."""
+    import io
+    import zipfile
+
+    src = zipfile.ZipFile(io.BytesIO(good))
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for info in src.infolist():
+            key = info.filename.removesuffix(".npy")
+            if key in members:
+                if members[key] is not None:
+                    buf = io.BytesIO()
+                    np.save(buf, members[key], allow_pickle=False)
+                    z.writestr(info.filename, buf.getvalue())
+            else:
+                z.writestr(info.filename, src.read(info))
+        have = {i.filename.removesuffix(".npy") for i in src.infolist()}
+        for key in set(members) - have:
+            buf = io.BytesIO()
+            np.save(buf, members[key], allow_pickle=False)
+            z.writestr(f"{key}.npy", buf.getvalue())
+    return path
+
+
+def _view(path: Path):
+    from possearch.errors import ExperimentError
+    from possearch.report.viewer import payload
+
+    with pytest.raises(ExperimentError, match=r"not a possearch history") as err:
+        payload(path.parent)
+    assert "\n" not in str(err.value)
+    return str(err.value)
+
+
+def _damaged(tmp_path, data: bytes) -> Path:
+    d = tmp_path / f"d{len(list(tmp_path.iterdir()))}"
+    d.mkdir()
+    (d / "history.npz").write_bytes(data)
+    return d / "history.npz"
+
+
+def test_the_viewer_refuses_damaged_histories_in_one_line(tmp_path, history):
+    from possearch.report.viewer import payload
+
+    good = _damaged(tmp_path, history)
+    assert payload(good.parent)["frames"] == 4  # the good one reads
+    _view(_damaged(tmp_path, b""))
+    for share in (0.1, 0.5, 0.99):
+        _view(_damaged(tmp_path, history[: int(len(history) * share)]))
+    scribbled = bytearray(history)
+    rng = np.random.default_rng(5)
+    for i in rng.integers(200, len(history) - 200, 40):
+        scribbled[i] ^= 0xFF
+    _view(_damaged(tmp_path, bytes(scribbled)))
+    d = tmp_path / "zero_d"
+    d.mkdir()
+    says = _view(_rewrite(history, d / "history.npz", layers=np.array(3, dtype=np.uint8)))
+    assert "'layers'" in says
+    d = tmp_path / "rings"
+    d.mkdir()
+    deep = "[" * 100_000 + "]" * 100_000
+    assert "rings" in _view(_rewrite(history, d / "history.npz", rings=np.array(deep)))
+    d = tmp_path / "extra"
+    d.mkdir()
+    assert "unknown member" in _view(_rewrite(history, d / "history.npz", evil=np.zeros(3)))
+    d = tmp_path / "missing"
+    d.mkdir()
+    assert "missing member 'poses'" in _view(_rewrite(history, d / "history.npz", poses=None))
+    d = tmp_path / "unfit"
+    d.mkdir()
+    assert "'mask'" in _view(_rewrite(history, d / "history.npz", mask=np.ones((3, 3), bool)))
+    r = cli("view", str(tmp_path / "d1"))
+    one_line(r, "not a possearch history")
+
+
+def test_the_viewer_refuses_a_zip_bomb_and_a_lying_header_before_inflating(tmp_path, history):
+    import io
+    import resource
+    import zipfile
+
+    # a member that declares 11.2 GiB in its .npy header but holds a few bytes
+    d = tmp_path / "liar"
+    d.mkdir()
+    head = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        head, {"descr": "|u1", "fortran_order": False, "shape": (1000, 2, 6_000_000)}
+    )
+    with zipfile.ZipFile(d / "history.npz", "w", zipfile.ZIP_DEFLATED) as z:
+        src = zipfile.ZipFile(io.BytesIO(history))
+        for info in src.infolist():
+            body = head.getvalue() + b"\0" * 64 if info.filename == "layers.npy" else src.read(info)
+            z.writestr(info.filename, body)
+    assert "truncated or padded" in _view(d / "history.npz")
+    # a member of 600 MiB of zeros (under 1 MiB compressed)
+    d = tmp_path / "bomb"
+    d.mkdir()
+    with zipfile.ZipFile(d / "history.npz", "w", zipfile.ZIP_DEFLATED) as z:
+        src = zipfile.ZipFile(io.BytesIO(history))
+        for info in src.infolist():
+            if info.filename != "layers.npy":
+                z.writestr(info.filename, src.read(info))
+        with z.open("layers.npy", "w", force_zip64=True) as fh:
+            chunk = bytes(2**20)
+            for _ in range(600):
+                fh.write(chunk)
+    assert (d / "history.npz").stat().st_size < 4 * 2**20
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    assert "inflate beyond" in _view(d / "history.npz")
+    grown_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+    assert grown_kib < 100 * 1024  # nothing of the 600 MiB was inflated

@@ -30,7 +30,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.errors import ExperimentError
-from possearch.files import atomic_write_text
+from possearch.files import (
+    HISTORY_BYTES,
+    InputFileError,
+    atomic_write_text,
+    check_nesting,
+    regular_size,
+)
 from possearch.records import presence_layers
 from possearch.world.build import world
 
@@ -133,47 +139,158 @@ def _pack(a: NDArray) -> str:
     return base64.b64encode(zlib.compress(np.ascontiguousarray(a).tobytes(), 6)).decode("ascii")
 
 
+#: each member of a history: its dtype kinds and number of dimensions (None: any)
+MEMBERS: dict[str, tuple[str, int]] = {
+    "layers": ("u", 3),
+    "estimates": ("u", 2),
+    "names": ("U", 1),
+    "ks": ("i", 1),
+    "mask": ("b", 2),
+    "shape": ("i", 1),
+    "cell_m": ("f", 0),
+    "poses": ("f", 3),
+    "targets": ("f", 2),
+    "ospa_m": ("f", 1),
+    "n_estimates": ("i", 1),
+    "rings": ("U", 0),
+    "epsg": ("i", 0),
+    "title": ("U", 0),
+    "lonlat": ("f", 3),  # since 0.3
+    "pos": ("f", 1),  # since 0.3
+}
+OPTIONAL = frozenset({"lonlat", "pos"})
+#: the most bytes a history's members may inflate to (a run keeps at most BUDGET of layers)
+INFLATED_BYTES = 4 * BUDGET
+
+
+def read_history(path: Path) -> dict[str, NDArray]:
+    """The arrays of a ``history.npz``, validated before anything is inflated: a regular
+    file within :data:`possearch.files.HISTORY_BYTES`, a zip whose directory lists the
+    members of :data:`MEMBERS` (nothing else), each an ``.npy`` whose header's dtype and
+    dimensions are the expected ones and whose declared size (header plus data) is the
+    member's size in the directory and within the bound; then the shapes are checked
+    against each other. A damaged or hostile file is one :class:`ExperimentError` line."""
+    import zipfile
+
+    def bad(why: str) -> ExperimentError:
+        return ExperimentError(f"{path}: not a possearch history ({' '.join(why.split())})")
+
+    try:
+        regular_size(path, HISTORY_BYTES)
+    except InputFileError as exc:
+        raise bad(exc.problem) from None
+    out: dict[str, NDArray] = {}
+    try:
+        with zipfile.ZipFile(path) as z:
+            infos = {i.filename: i for i in z.infolist()}
+            names = {n.removesuffix(".npy") for n in infos}
+            if unknown := sorted(names - set(MEMBERS)):
+                raise bad(f"unknown member {unknown[0]!r}")
+            if missing := sorted(set(MEMBERS) - OPTIONAL - names):
+                raise bad(f"missing member {missing[0]!r}")
+            if sum(i.file_size for i in infos.values()) > INFLATED_BYTES:
+                raise bad(f"its members inflate beyond {INFLATED_BYTES // 2**20} MiB")
+            for name, info in infos.items():
+                key = name.removesuffix(".npy")
+                with z.open(info) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    if version not in ((1, 0), (2, 0)):
+                        raise bad(f"member {key!r} is .npy format {version}")
+                    header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                              else np.lib.format.read_array_header_2_0)  # fmt: skip
+                    shape, _, dtype = header(fh, max_header_size=10_000)
+                    kind, ndim = MEMBERS[key]
+                    if dtype.kind != kind or len(shape) != ndim or dtype.hasobject:
+                        raise bad(f"member {key!r} is {dtype} of {len(shape)} dimensions")
+                    if fh.tell() + int(np.prod(shape)) * dtype.itemsize != info.file_size:
+                        raise bad(f"member {key!r} is truncated or padded")
+            for name, info in infos.items():  # sizes are sound: now inflate
+                with z.open(info) as fh:
+                    out[name.removesuffix(".npy")] = np.lib.format.read_array(
+                        fh, allow_pickle=False
+                    )
+    except ExperimentError:
+        raise
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        raise bad(f"{type(exc).__name__}: {exc}"[:120]) from None
+    _check_shapes(out, bad)
+    return out
+
+
+def _check_shapes(h: dict[str, NDArray], bad: Any) -> None:
+    if h["shape"].shape != (2,) or np.any(h["shape"] < 1):
+        raise bad("member 'shape' is not two positive sizes")
+    nx, ny = (int(v) for v in h["shape"])
+    frames, n_names, n_cells = h["layers"].shape
+    steps = h["poses"].shape[0] - 1
+    checks = (
+        (h["mask"].shape == (ny, nx), "mask"),
+        (n_cells == nx * ny and n_names == h["names"].shape[0] >= 1, "layers"),
+        (h["estimates"].shape == (frames, -(-n_cells // 8)), "estimates"),
+        (h["ks"].shape == (frames,) and bool(np.all((h["ks"] >= 1) & (h["ks"] <= steps))), "ks"),
+        (h["poses"].shape[2] == 2 and h["poses"].shape[1] >= 1, "poses"),
+        (h["targets"].shape[1] == 2, "targets"),
+        (h["ospa_m"].shape == (steps,) and h["n_estimates"].shape == (steps,), "ospa_m"),
+        ("pos" not in h or h["pos"].shape == (steps,), "pos"),
+        ("lonlat" not in h or h["lonlat"].shape[2] == 2, "lonlat"),
+        (bool(np.isfinite(h["cell_m"])) and float(h["cell_m"]) > 0, "cell_m"),
+    )
+    for ok, name in checks:
+        if not ok:
+            raise bad(f"member {name!r} does not fit the others")
+    rings = str(h["rings"])
+    try:
+        check_nesting(rings)
+        parsed = json.loads(rings)
+    except (InputFileError, ValueError, RecursionError):
+        raise bad("member 'rings' is not the area's rings") from None
+    ok = isinstance(parsed, list) and all(
+        isinstance(r, list)
+        and all(isinstance(p, list) and len(p) == 2 and all(isinstance(v, int | float) for v in p)
+                for p in r)
+        for r in parsed
+    )  # fmt: skip
+    if not ok:
+        raise bad("member 'rings' is not the area's rings")
+    h["rings_parsed"] = parsed  # type: ignore[assignment]
+
+
 def payload(run_dir: Path) -> dict[str, Any]:
-    """What the page needs, from a run directory's ``history.npz``."""
+    """What the page needs, from a run directory's ``history.npz`` (validated first, see
+    :func:`read_history`)."""
     path = run_dir / "history.npz"
-    if not path.is_file():
+    if not path.is_file() and not path.is_symlink():
         raise ExperimentError(
             f"{run_dir}: holds no history.npz (a directory written by 'possearch run')"
         )
-    try:
-        h = np.load(path, allow_pickle=False)
-        nx, ny = (int(v) for v in h["shape"])
-        layers = h["layers"]
-        steps = int(layers.shape[0])
-        data = {
-            "title": str(h["title"]),
-            "nx": nx,
-            "ny": ny,
-            "cell": float(h["cell_m"]),
-            "names": [str(n) for n in h["names"]],
-            "steps": int(h["poses"].shape[0]) - 1,
-            "frames": steps,
-            "ks": h["ks"].astype(int).tolist(),
-            "mask": _pack(np.packbits(h["mask"].reshape(-1))),
-            "layers": _pack(layers),
-            "estimates": _pack(h["estimates"]),
-            "estimateBytes": int(h["estimates"].shape[1]) if steps else 0,
-            "poses": np.round(h["poses"], 1).tolist(),
-            "targets": np.round(h["targets"], 1).tolist(),
-            "ospa": np.round(h["ospa_m"], 1).tolist(),
-            "nEstimates": h["n_estimates"].astype(int).tolist(),
-            "rings": json.loads(str(h["rings"])),
-            "epsg": int(h["epsg"]),
-            "lonlat": h["lonlat"].tolist() if "lonlat" in h.files else [],
-            "pos": [None if v != v else round(float(v), 6) for v in h["pos"]]
-            if "pos" in h.files
-            else [],
-        }
-    except (OSError, KeyError, ValueError) as exc:
-        raise ExperimentError(f"{path}: not a possearch history ({exc})") from None
+    h = read_history(path)
+    nx, ny = (int(v) for v in h["shape"])
+    layers = h["layers"]
+    steps = int(layers.shape[0])
     if steps == 0:
         raise ExperimentError(f"{path}: the mission has no step to show")
-    return data
+    return {
+        "title": str(h["title"]),
+        "nx": nx,
+        "ny": ny,
+        "cell": float(h["cell_m"]),
+        "names": [str(n) for n in h["names"]],
+        "steps": int(h["poses"].shape[0]) - 1,
+        "frames": steps,
+        "ks": h["ks"].astype(int).tolist(),
+        "mask": _pack(np.packbits(h["mask"].reshape(-1))),
+        "layers": _pack(layers),
+        "estimates": _pack(h["estimates"]),
+        "estimateBytes": int(h["estimates"].shape[1]),
+        "poses": np.round(h["poses"], 1).tolist(),
+        "targets": np.round(h["targets"], 1).tolist(),
+        "ospa": np.round(h["ospa_m"], 1).tolist(),
+        "nEstimates": h["n_estimates"].astype(int).tolist(),
+        "rings": h["rings_parsed"],
+        "epsg": int(h["epsg"]),
+        "lonlat": h["lonlat"].tolist() if "lonlat" in h else [],
+        "pos": [None if v != v else round(float(v), 6) for v in h["pos"]] if "pos" in h else [],
+    }
 
 
 def write_viewer(run_dir: Path, out: Path | None = None) -> Path:
