@@ -354,3 +354,86 @@ def test_the_viewer_refuses_a_zip_bomb_and_a_lying_header_before_inflating(tmp_p
     assert "inflate beyond" in _view(d / "history.npz")
     grown_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
     assert grown_kib < 100 * 1024  # nothing of the 600 MiB was inflated
+
+
+# -- 4. the database check and repair ----------------------------------------------------------
+def _experiment(tmp_path: Path, kind: str = "experiment") -> tuple[Path, list[str]]:
+    import sqlite3  # noqa: F401
+
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / kind
+    if kind == "sweep":
+        base = ["sweep", "--config", str(cfg), "--set", "search.tau=0.7,0.8"]
+    else:
+        base = ["experiment", "--config", str(cfg)]
+    base += ["--methods", "bayes-mid,possibilistic", "--runs", "3", "--steps", "4", "--out",
+             str(out), "--workers", "1", "--no-figures", "--quiet"]  # fmt: skip
+    r = cli(*base)
+    assert r.returncode == 0, r.stderr
+    return out, base
+
+
+def _sql(out: Path, sql: str) -> None:
+    import sqlite3
+
+    con = sqlite3.connect(out / "runs.sqlite")
+    con.execute(sql)
+    con.commit()
+    con.close()
+
+
+@pytest.mark.parametrize(
+    "sql",
+    [
+        "UPDATE steps SET k = 'x' WHERE run = 2 AND method = 'bayes-mid' AND k = 2",
+        "UPDATE steps SET k = k + 1000 WHERE run = 2 AND method = 'bayes-mid'",
+        "UPDATE steps SET drone = 7 WHERE run = 1 AND method = 'possibilistic' AND k = 1",
+        "UPDATE estimates SET x_m = 'far' WHERE run = 0",
+    ],
+)
+def test_out_of_range_steps_are_damage_that_repair_fixes(tmp_path, sql):
+    out, base = _experiment(tmp_path)
+    ref = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix == ".csv"}
+    _sql(out, sql)
+    assert "estimates" not in sql or _has_estimates(out)  # the damage is real
+    for args in (("report", str(out)), (*base, "--resume")):
+        one_line(cli(*args), "damaged database", f"possearch repair {out}")
+    r = cli("repair", str(out))
+    assert r.returncode == 0 and "dropped 1" in r.stdout, r.stdout + r.stderr
+    assert "continue with possearch experiment" in r.stdout
+    r = cli(*base, "--resume")
+    assert r.returncode == 0, r.stderr
+    for name, data in ref.items():
+        assert (out / name).read_bytes() == data, name
+
+
+def _has_estimates(out: Path) -> bool:
+    import sqlite3
+
+    con = sqlite3.connect(out / "runs.sqlite")
+    try:
+        return con.execute("SELECT count(*) FROM estimates WHERE run = 0").fetchone()[0] > 0
+    finally:
+        con.close()
+
+
+def test_a_repair_that_cannot_help_says_so_and_leaves_nothing(tmp_path):
+    out, base = _experiment(tmp_path)
+    _sql(out, "UPDATE meta SET value = 'abc' WHERE key = 'steps'")
+    before = sorted(p.name for p in out.iterdir())
+    one_line(cli("repair", str(out)), "cannot repair", "meta.steps is not a whole number")
+    assert sorted(p.name for p in out.iterdir()) == before  # no .repaired, no .damaged
+
+
+def test_repair_keeps_every_earlier_damaged_file_and_names_the_sweep_command(tmp_path):
+    out, base = _experiment(tmp_path, "sweep")
+    planted = out / "runs.sqlite.damaged"
+    planted.write_bytes(b"the user's own file")
+    _sql(out, "UPDATE steps SET k = k + 1000 WHERE run = 2 AND method = 'bayes-mid'")
+    r = cli("repair", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "runs.sqlite.damaged.1" in r.stdout and "continue with possearch sweep" in r.stdout
+    assert planted.read_bytes() == b"the user's own file"
+    assert (out / "runs.sqlite.damaged.1").exists()
+    r = cli(*base, "--resume")
+    assert r.returncode == 0, r.stderr

@@ -480,14 +480,19 @@ def cmd_report(a: argparse.Namespace) -> int:
 
 
 def cmd_repair(a: argparse.Namespace) -> int:
-    from possearch.experiment.store import DB_NAME, repair
+    from possearch.experiment.store import DB_NAME, Store, repair
     from possearch.files import own_directory
 
     with own_directory(a.dir):
-        kept, dropped = repair(a.dir / DB_NAME)
+        kept, dropped, kept_as = repair(a.dir / DB_NAME)
+        kind = Store.open_readonly(a.dir / DB_NAME)
+        try:
+            command = "sweep" if kind.meta().get("kind") == "sweep" else "experiment"
+        finally:
+            kind.close()
     print(
         f"{a.dir}: kept {kept} whole runs, dropped {dropped}; the damaged file is "
-        f"{DB_NAME}.damaged; continue with possearch experiment ... --resume"
+        f"{kept_as}; continue with possearch {command} ... --out {a.dir} --resume"
     )
     return 0
 

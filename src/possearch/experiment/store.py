@@ -27,6 +27,7 @@ contents however many workers ran it and in whatever order runs finished.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sqlite3
@@ -150,6 +151,17 @@ class Store:
                     f"SELECT DISTINCT point, method, run FROM steps WHERE {typed}"
                 )
             }
+            # every step row's k in 1..n_steps and drone in 0..n_drones - 1 of its run (with
+            # the primary key and the count, the rows are then exactly the runs' steps), and
+            # no step row without its run
+            bad_typed |= set(
+                self.conn.execute(
+                    "SELECT DISTINCT s.point, s.method, s.run FROM steps AS s LEFT JOIN runs "
+                    "AS r ON r.point = s.point AND r.method = s.method AND r.run = s.run "
+                    "WHERE r.run IS NULL OR typeof(s.k) != 'integer' OR s.k < 1 OR "
+                    "s.k > r.n_steps OR s.drone < 0 OR s.drone >= r.n_drones"
+                )
+            )
             if self._has_table("estimates"):
                 bad_typed |= set(
                     self.conn.execute(
@@ -161,6 +173,8 @@ class Store:
         except sqlite3.Error as exc:
             return [], [*problems, f"unreadable ({exc})"]
         damaged: list[tuple[int, str, int]] = []
+        listed = {(p, m, r) for p, m, r, *_ in rows}
+        damaged += sorted(k for k in bad_typed if k not in listed)  # steps without their run
         for p, m, r, seed, starts, targets, detected, n_steps, n_drones in rows:
             ok = isinstance(seed, int) and isinstance(n_steps, int) and isinstance(n_drones, int)
             try:
@@ -529,12 +543,16 @@ def _first_difference(old: str | None, new: str | None) -> tuple[str, str, str]:
     return "config", str(old), str(new)
 
 
-def repair(path: Path) -> tuple[int, int]:
-    """Rebuild the database at ``path`` from its whole runs; returns (kept, dropped).
+def repair(path: Path) -> tuple[int, int, str]:
+    """Rebuild the database at ``path`` from its whole runs; returns (kept, dropped, the
+    name the damaged file was kept under).
 
     The whole runs (see :meth:`Store.damaged_runs`) are copied with the meta table into a
-    new database built aside and renamed into place; the damaged file is kept beside it as
-    ``runs.sqlite.damaged``. ``--resume`` then recomputes the dropped runs.
+    new database built aside, checked as ``--resume`` checks it, and renamed into place;
+    the damaged file is kept beside it as ``runs.sqlite.damaged`` (or ``.damaged.1``, ...:
+    an earlier one is never replaced). ``--resume`` then recomputes the dropped runs. A
+    database whose damage is not in its runs (its meta or points) cannot be repaired: one
+    line, and nothing is left behind.
     """
     if not path.is_file() or path.is_symlink():
         raise ExperimentError(f"{path}: no experiment database here")
@@ -549,7 +567,12 @@ def repair(path: Path) -> tuple[int, int]:
     if meta.get("schema") != SCHEMA_VERSION:
         src.close()
         raise ExperimentError(f"{path}: not a schema {SCHEMA_VERSION} database; cannot repair")
-    damaged, _ = store.damaged_runs()
+    damaged, problems = store.damaged_runs()
+    if problems:
+        src.close()
+        raise ExperimentError(
+            f"{path}: cannot repair: {'; '.join(problems)}; run it again in a new directory"
+        )
     bad = set(damaged)
     kept = 0
     try:
@@ -559,7 +582,8 @@ def repair(path: Path) -> tuple[int, int]:
         raise ExperimentError(
             f"{path}: its points table is unreadable ({exc}); cannot repair"
         ) from None
-    rebuilt = Store.create(path.with_name(path.name + ".repaired"), meta, points)
+    aside = path.with_name(path.name + ".repaired")
+    rebuilt = Store.create(aside, meta, points)
     try:
         for p, m, r, seed, starts, targets, detected in src.execute(
             "SELECT point, method, run, seed, starts, targets, detected FROM runs"
@@ -582,15 +606,42 @@ def repair(path: Path) -> tuple[int, int]:
                             store.estimates(m, r, p))  # fmt: skip
             rebuilt.commit_run(rec)
             kept += 1
-    except sqlite3.Error as exc:
+        left, still = rebuilt.damaged_runs()
+        if left or still:
+            raise ExperimentError(
+                f"{path}: cannot repair: the rebuilt database is still damaged "
+                f"({'; '.join(still) or _run_name(*left[0])}); run it again in a new directory"
+            )
+    except BaseException as exc:
         rebuilt.close()
-        raise ExperimentError(f"{path}: cannot read it to repair ({exc})") from None
+        _remove_db(aside)
+        if isinstance(exc, sqlite3.Error):
+            raise ExperimentError(f"{path}: cannot read it to repair ({exc})") from None
+        raise
     finally:
         src.close()
     rebuilt.close()
+    kept_as = _fresh(path.with_name(f"{path.name}.damaged"))
     for suffix in ("", "-wal", "-shm"):  # the damaged file's journal goes with it
         old = Path(f"{path}{suffix}")
         if old.exists():
-            os.replace(old, path.with_name(f"{path.name}.damaged{suffix}"))
+            os.replace(old, Path(f"{kept_as}{suffix}"))
     os.replace(rebuilt.path, path)
-    return kept, len(bad)
+    return kept, len(bad), kept_as.name
+
+
+def _fresh(path: Path) -> Path:
+    """``path``, or ``path.1``, ``path.2``, ...: the first name no file (or journal) has."""
+    i = 0
+    while True:
+        p = path if i == 0 else path.with_name(f"{path.name}.{i}")
+        if not any(Path(f"{p}{s}").exists() or Path(f"{p}{s}").is_symlink()
+                   for s in ("", "-wal", "-shm")):  # fmt: skip
+            return p
+        i += 1
+
+
+def _remove_db(path: Path) -> None:
+    for suffix in ("", "-wal", "-shm", "-journal"):
+        with contextlib.suppress(OSError):
+            Path(f"{path}{suffix}").unlink()
