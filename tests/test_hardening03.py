@@ -437,3 +437,67 @@ def test_repair_keeps_every_earlier_damaged_file_and_names_the_sweep_command(tmp
     assert (out / "runs.sqlite.damaged.1").exists()
     r = cli(*base, "--resume")
     assert r.returncode == 0, r.stderr
+
+
+# -- 7. no overwrites ----------------------------------------------------------------------------
+def _run_dir(tmp_path: Path) -> Path:
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "run"
+    r = cli("run", "--config", str(cfg), "--steps", "3", "--out", str(out), "--no-figures",
+            "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_view_writes_only_new_paths_or_its_own_pages(tmp_path):
+    import os
+    import stat
+
+    run = _run_dir(tmp_path)
+    assert cli("view", str(run)).returncode == 0
+    assert cli("view", str(run)).returncode == 0  # its own page: replaced
+    mine = tmp_path / "notes.html"
+    mine.write_text("<html>my notes</html>")
+    one_line(cli("view", str(run), "--out", str(mine)), "not written by possearch", "--force")
+    assert mine.read_text() == "<html>my notes</html>"
+    assert cli("view", str(run), "--out", str(mine), "--force").returncode == 0
+    assert b"<title>possearch: " in mine.read_bytes()[:512]
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    one_line(cli("view", str(run), "--out", str(fifo), "--force"), "not a regular file")
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    node = tmp_path / "full"
+    try:
+        os.mknod(node, stat.S_IFCHR | 0o600, os.makedev(1, 7))  # a twin of /dev/full
+    except PermissionError:
+        node = Path("/dev/full")  # not root: only a device we cannot replace anyway
+    one_line(cli("view", str(run), "--out", str(node)), "not a regular file")
+    assert stat.S_ISCHR(os.lstat(node).st_mode)
+    (tmp_path / "elsewhere").write_text("x")
+    link = tmp_path / "link.html"
+    link.symlink_to(tmp_path / "elsewhere")
+    one_line(cli("view", str(run), "--out", str(link)), "symbolic link")
+    assert link.is_symlink() and (tmp_path / "elsewhere").read_text() == "x"
+    one_line(cli("view", str(run), "--out", str(run / "history.npz"), "--force"), "history")
+
+
+def test_compare_never_writes_over_a_users_file_or_into_its_inputs(tmp_path):
+    cfg = write_small(tmp_path / "s.toml")
+    dirs = []
+    for n in (1, 2):
+        out = tmp_path / f"d{n}"
+        r = cli("experiment", "--config", str(cfg), "--methods", "possibilistic", "--runs", "2",
+                "--steps", "3", "--set", f"drone.count={n}", "--out", str(out), "--workers", "1",
+                "--no-figures", "--quiet")  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        dirs.append(str(out))
+    one_line(cli("compare", *dirs, "--out", dirs[0], "--no-figures"), "is one of the experiments")
+    dest = tmp_path / "cmp"
+    dest.mkdir()
+    (dest / "compare.csv").write_text("my,own,table\n")
+    one_line(cli("compare", *dirs, "--out", str(dest), "--no-figures"), "compare.csv",
+             "not written by possearch")  # fmt: skip
+    assert (dest / "compare.csv").read_text() == "my,own,table\n"
+    assert cli("compare", *dirs, "--out", str(dest), "--no-figures", "--force").returncode == 0
+    assert cli("compare", *dirs, "--out", str(dest), "--no-figures").returncode == 0  # its own
+    assert (dest / "compare.csv").read_text().startswith("time_s,")

@@ -274,6 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     cmp_.add_argument("--out", type=Path, required=True, help="output directory")
     cmp_.add_argument("--no-figures", action="store_true", help="skip the PNG figure")
+    cmp_.add_argument(
+        "--force", action="store_true", help="overwrite files possearch did not write"
+    )
 
     v = sub.add_parser(
         "view",
@@ -286,6 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument(
         "--out", type=Path, default=None, help="page to write (default DIR/mission.html)"
     )
+    v.add_argument("--force", action="store_true", help="overwrite a file possearch did not write")
 
     sub.add_parser("presets", help="list the preset scenarios")
     sub.add_parser("methods", help="list the belief models and planners")
@@ -501,7 +505,7 @@ def cmd_compare(a: argparse.Namespace) -> int:
     from possearch.report.compare import compare
 
     labels = a.labels.split(",") if a.labels else [d.name for d in a.dirs]
-    written = compare(list(a.dirs), labels, a.out, figures=not a.no_figures)
+    written = compare(list(a.dirs), labels, a.out, figures=not a.no_figures, force=a.force)
     print(f"wrote {', '.join(written)} to {a.out}")
     return 0
 
@@ -546,7 +550,7 @@ def cmd_config(a: argparse.Namespace) -> int:
 def cmd_view(a: argparse.Namespace) -> int:
     from possearch.report.viewer import write_viewer
 
-    path = write_viewer(a.dir, a.out)
+    path = write_viewer(a.dir, a.out, force=a.force)
     print(f"wrote {path}")
     return 0
 

@@ -170,6 +170,47 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
+def refuse_overwrite(path: Path, ours: Callable[[Path], bool], force: bool = False) -> None:
+    """Refuse (one :class:`ExperimentError` line) to write ``path`` where something other
+    than a regular file is (a device, a directory, a symlink: never written through or
+    replaced), or a regular file that ``ours`` does not recognise as a possearch output,
+    unless ``force`` (which still refuses anything but a regular file or a symlink)."""
+    if path.is_symlink():
+        if force:
+            return
+        raise ExperimentError(f"{path}: is a symbolic link; not replaced (pass --force to)")
+    if not path.exists():
+        return
+    if not path.is_file():
+        raise ExperimentError(f"{path}: exists and is not a regular file; not written")
+    if force or ours(path):
+        return
+    raise ExperimentError(
+        f"{path}: exists and was not written by possearch; not overwritten (pass --force to)"
+    )
+
+
+def starts_with(marker: bytes, within: int = 4096) -> Callable[[Path], bool]:
+    """``ours`` for :func:`refuse_overwrite`: the file holds ``marker`` in its first bytes."""
+
+    def check(path: Path) -> bool:
+        try:
+            with open(path, "rb") as fh:
+                return marker in fh.read(within)
+        except OSError:
+            return False
+
+    return check
+
+
+def same_file(a: Path, b: Path) -> bool:
+    """Whether two paths name one file or directory (resolved; False if either is missing)."""
+    try:
+        return a.resolve() == b.resolve() or os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
 def _discard(tmp: Path) -> None:
     with contextlib.suppress(OSError):
         tmp.unlink()

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from possearch.errors import ExperimentError
-from possearch.files import atomic_write_text
+from possearch.files import atomic_write_text, refuse_overwrite, same_file, starts_with
 from possearch.report import plotting
 from possearch.report.tables import load, time_curves
 from possearch.stats import mean_band, paired_band
@@ -25,9 +25,24 @@ from possearch.stats import mean_band, paired_band
 REPORT_HOURS = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
 
 
-def compare(dirs: list[Path], labels: list[str], out: Path, figures: bool = True) -> list[str]:
+#: the outputs of :func:`compare`, and how each begins when possearch wrote it
+OUTPUTS = {"compare.csv": b"time_s,", "compare.md": b"# Mean OSPA against elapsed time\n"}
+
+
+def compare(
+    dirs: list[Path], labels: list[str], out: Path, figures: bool = True, force: bool = False
+) -> list[str]:
     if len(labels) != len(dirs):
         raise ExperimentError(f"{len(labels)} labels for {len(dirs)} experiments")
+    for d in dirs:
+        if same_file(out, d):
+            raise ExperimentError(
+                f"{out}: is one of the experiments compared; choose another --out"
+            )
+    for name, mark in OUTPUTS.items():
+        refuse_overwrite(out / name, starts_with(mark, len(mark)), force)
+    ours = (out / "compare.md").is_file() and starts_with(OUTPUTS["compare.md"])(out / "compare.md")
+    refuse_overwrite(out / "compare_ospa_time.png", lambda _: ours, force)
     datas = [load(d) for d in dirs]
     try:
         cutoffs = {d.scenario.ospa.cutoff_m for d in datas}

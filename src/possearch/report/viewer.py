@@ -35,7 +35,10 @@ from possearch.files import (
     InputFileError,
     atomic_write_text,
     check_nesting,
+    refuse_overwrite,
     regular_size,
+    same_file,
+    starts_with,
 )
 from possearch.records import presence_layers
 from possearch.world.build import world
@@ -293,10 +296,19 @@ def payload(run_dir: Path) -> dict[str, Any]:
     }
 
 
-def write_viewer(run_dir: Path, out: Path | None = None) -> Path:
-    """Write ``mission.html`` (default inside ``run_dir``) and return its path."""
-    data = payload(run_dir)
+#: how a page written by :func:`write_viewer` begins (what may be overwritten without --force)
+MARK = b"<title>possearch: "
+
+
+def write_viewer(run_dir: Path, out: Path | None = None, force: bool = False) -> Path:
+    """Write ``mission.html`` (default inside ``run_dir``) and return its path. An existing
+    file is replaced only if it is such a page (or ``force``); never a device, a directory
+    or the run's own history."""
     target = out or run_dir / "mission.html"
+    if same_file(target, run_dir / "history.npz"):
+        raise ExperimentError(f"{target}: is the run's history; the page is not written over it")
+    refuse_overwrite(target, starts_with(MARK, 512), force)
+    data = payload(run_dir)
     page = PAGE.replace("__TITLE__", _escape(data["title"])).replace(
         "__DATA__", json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
     )
