@@ -501,3 +501,43 @@ def test_compare_never_writes_over_a_users_file_or_into_its_inputs(tmp_path):
     assert cli("compare", *dirs, "--out", str(dest), "--no-figures", "--force").returncode == 0
     assert cli("compare", *dirs, "--out", str(dest), "--no-figures").returncode == 0  # its own
     assert (dest / "compare.csv").read_text().startswith("time_s,")
+
+
+# -- 5. a full disk during a sweep ---------------------------------------------------------------
+def test_a_disk_filling_at_any_moment_of_a_sweep_is_one_line_and_resumes(tmp_path):
+    """A 3 MiB tmpfs filled to leave 16 KiB .. 1.5 MiB: the sweep stops at a different
+    moment each time (creating the database, reading it, committing a run, writing the
+    report), always in one line with exit 2; freed, ``--resume`` ends with the outputs of
+    an undisturbed sweep."""
+    from tests.test_hardening import _fill, _mount, _umount
+
+    cfg = write_small(tmp_path / "s.toml")
+    args = ["--config", str(cfg), "--set", "search.tau=0.6,0.7,0.8,0.9", "--methods",
+            "possibilistic,bayes-true", "--runs", "4", "--steps", "30", "--workers", "1",
+            "--quiet", "--no-figures"]  # fmt: skip
+    ref = tmp_path / "ref"
+    assert cli("sweep", *args, "--out", str(ref)).returncode == 0
+    want = (ref / "sweep.csv").read_bytes()
+    mnt = tmp_path / "disk"
+    _mount(mnt, "3m")
+    try:
+        stopped = 0
+        for kb in (16, 48, 64, 72, 160, 700, 1500):
+            out = mnt / f"sw{kb}"
+            _fill(mnt, kb * 1024)
+            r = cli("sweep", *args, "--out", str(out))
+            (mnt / "filler").unlink()
+            assert "Traceback" not in r.stderr, (kb, r.stderr[-3000:])
+            if r.returncode == 0:
+                continue
+            stopped += 1
+            one_line(r)
+            if (out / "runs.sqlite").exists():
+                r = cli("sweep", *args, "--out", str(out), "--resume")
+                assert r.returncode == 0, (kb, r.stderr)
+                assert (out / "sweep.csv").read_bytes() == want, kb
+            for p in out.glob("*") if out.exists() else []:
+                p.unlink()
+        assert stopped >= 4  # the disk did fill at several moments
+    finally:
+        _umount(mnt)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 import signal
+import sqlite3
 import sys
 import time
 import warnings
@@ -649,6 +650,11 @@ def _main(argv: Sequence[str] | None) -> int:
     except OSError as exc:  # a path or device the checks above did not foresee: one line
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except sqlite3.Error as exc:  # the database failed where no check foresaw (a full disk)
+        full = " (the disk may be full)" if "disk" in str(exc) or "full" in str(exc) else ""
+        print(f"error: the database: {' '.join(str(exc).split())}{full}; {INTERRUPTED}",
+              file=sys.stderr)  # fmt: skip
         return 2
 
 
