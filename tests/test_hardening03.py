@@ -541,3 +541,52 @@ def test_a_disk_filling_at_any_moment_of_a_sweep_is_one_line_and_resumes(tmp_pat
         assert stopped >= 4  # the disk did fill at several moments
     finally:
         _umount(mnt)
+
+
+# -- 6. huge sweeps: the plan and the report are linear in the points ---------------------------
+def test_a_sweep_plan_parses_its_config_once_and_its_report_reads_the_points_once(
+    tmp_path, monkeypatch
+):
+    """The 0.2 plan read and parsed the config file for every point, and its report read the
+    whole points table and the set of finished runs again for every point (quadratic: a
+    10 000-point sweep flew its first mission after 85 s here, its report would have taken
+    most of an hour). Counted, not timed: one parse for the plan, one read of each table
+    for the report, whatever the number of points."""
+    import possearch.config.load as load_mod
+    import possearch.experiment.sweep as sweep_mod
+    from possearch.experiment.store import Store
+    from possearch.report.sweep import load_sweep
+
+    cfg = write_small(tmp_path / "s.toml")
+    calls = {"parse": 0, "points": 0, "done": 0}
+    real_parse = load_mod.parse_toml
+
+    def parse(text, source):
+        calls["parse"] += 1
+        return real_parse(text, source)
+
+    monkeypatch.setattr(sweep_mod, "parse_toml", parse)
+    taus = ",".join(f"{0.5 + 0.01 * i:.2f}" for i in range(10))
+    plan = sweep_mod.plan_sweep(config=cfg, sets=[f"search.tau={taus}", "search.zeta=0.7,0.8,0.9"],
+                                methods="possibilistic", runs=1, steps=2)  # fmt: skip
+    assert len(plan.points) == 30 and calls["parse"] == 1
+    assert [p.scenario.search.tau for p in plan.points[:3]] == [0.5, 0.5, 0.5]
+    out = tmp_path / "sw"
+    r = cli("sweep", "--config", str(cfg), "--set", f"search.tau={taus}", "--set",
+            "search.zeta=0.7,0.8,0.9", "--methods", "possibilistic", "--runs", "1", "--steps",
+            "2", "--workers", "1", "--out", str(out), "--quiet", "--no-figures")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    for name in ("points", "done"):
+        real = getattr(Store, name)
+
+        def counted(self, *a, _real=real, _name=name, **k):
+            calls[_name] += 1
+            return _real(self, *a, **k)
+
+        monkeypatch.setattr(Store, name, counted)
+    store = Store.open_readonly(out / "runs.sqlite")
+    try:
+        data = load_sweep(out, store)
+    finally:
+        store.close()
+    assert len(data.points) == 30 and calls["points"] == 1 and calls["done"] == 1

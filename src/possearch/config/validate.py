@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import types
 import typing
@@ -93,12 +94,18 @@ def _range_text(meta: dict[str, Any]) -> str:
     return f"{lo}value{hi}" if lo or hi else ""
 
 
+@functools.cache
+def _shape(cls: type) -> tuple[dict[str, Any], dict[str, dataclasses.Field]]:
+    """A config dataclass's resolved type hints and fields (resolving the hints is most of
+    the cost of a build: a 10 000-point sweep builds 10 000 scenarios)."""
+    return typing.get_type_hints(cls), {f.name: f for f in dataclasses.fields(cls)}
+
+
 def build(cls: type, data: Any, prefix: str) -> Any:
     """Build dataclass ``cls`` from a plain mapping, checking every key (no coercion)."""
     if not isinstance(data, dict):
         raise ConfigError(prefix or "config", "wrong type", data, "a table")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints, fields = _shape(cls)
     for key in data:
         if key not in fields:
             full = f"{prefix}.{key}" if prefix else key

@@ -26,6 +26,7 @@ replace the file's, its axes are added after the file's.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import json
 import math
@@ -36,7 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from possearch.config.load import parse_toml, read_config_text
+from possearch.config.load import from_dict, parse_toml, read_config_text
 from possearch.config.overrides import merge, parse_value, split_set
 from possearch.config.presets import PRESETS, SWEEPS, sweep_dict
 from possearch.config.scenario import Scenario, load_config
@@ -285,11 +286,19 @@ def plan_sweep(
         )
     caught: list[str] = []
 
+    # the config file is read and parsed once, not once per point
+    text = read_config_text(config) if config is not None else None
+    parsed = parse_toml(text, str(config)) if text is not None else None
+    base_dir = config.resolve().parent if config is not None else None
+
     def build(over: dict[str, Any], where: str) -> Scenario:
         with warnings.catch_warnings(record=True) as ws:
             warnings.simplefilter("always")
             try:
-                sc = load_config(preset, config, (), over)
+                if parsed is None:
+                    sc = load_config(preset, None, (), over)
+                else:
+                    sc = from_dict(copy.deepcopy(parsed), over, base_dir)
                 check_tau_keys(sc)
             except ConfigError as exc:
                 raise ConfigError(exc.key, exc.what, exc.got, exc.expected, where) from None

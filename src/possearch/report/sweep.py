@@ -61,7 +61,8 @@ def load_sweep(out: Path, store: Store) -> SweepData:
     meta = store.meta()
     axes = json.loads(meta["axes"]) if meta["axes"] else []
     rows = store.points()
-    points = [load(out, store, p) for p in range(len(rows))]
+    done = store.done()
+    points = [load(out, store, p, rows, done) for p in range(len(rows))]
     methods = meta["methods"].split(",")
     final, average = [], []
     for d in points:

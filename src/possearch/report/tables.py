@@ -75,8 +75,15 @@ def open_store(out: Path) -> tuple[Store, dict[str, str]]:
     return store, meta
 
 
-def load(out: Path, store: Store | None = None, point: int = 0) -> ExperimentData:
-    """One point of a store as arrays (an experiment's only point by default)."""
+def load(
+    out: Path,
+    store: Store | None = None,
+    point: int = 0,
+    points: list[tuple[str, str]] | None = None,
+    done: set[tuple[int, str, int]] | None = None,
+) -> ExperimentData:
+    """One point of a store as arrays (an experiment's only point by default); a sweep's
+    report passes the store's ``points`` and ``done`` read once for all its points."""
     if store is None:
         store, meta = open_store(out)
         if meta["kind"] != "experiment":
@@ -86,17 +93,17 @@ def load(out: Path, store: Store | None = None, point: int = 0) -> ExperimentDat
                 f"'possearch report {out}')"
             )
     meta = store.meta()
-    label, toml = store.points()[point]
+    label, toml = (points if points is not None else store.points())[point]
     scenario = loads_toml(toml, f"{out}/{DB_NAME}:points[{point}]")
     methods = meta["methods"].split(",")
     steps = int(meta["steps"])
-    done = {(m, r) for p, m, r in store.done() if p == point}
-    stray = {m for m, _ in done} - set(methods)
+    done_here = {(m, r) for p, m, r in (done if done is not None else store.done()) if p == point}
+    stray = {m for m, _ in done_here} - set(methods)
     if stray:
         raise ExperimentError(
             f"{out}: database mixes runs of methods not in its config: {sorted(stray)}"
         )
-    runs = sorted({r for _, r in done if all((m, r) in done for m in methods)})
+    runs = sorted({r for _, r in done_here if all((m, r) in done_here for m in methods)})
     rows = store.runs(point)
     for r in rows:
         if r["n_steps"] != steps:
