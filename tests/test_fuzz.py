@@ -267,3 +267,107 @@ def test_out_path_shapes(name, tmp_path, capsys):
     out = name if name.startswith("/") else str(tmp_path / name)
     _check(["run", "--preset", "paper", "--steps", "1", "--no-figures", "--quiet", "--force",
             "--out", out], capsys)  # fmt: skip
+
+
+# -- issue 25: the inputs added in 0.2, fuzzed in process (only possearch's own errors) ------
+_set_text = st.one_of(
+    st.text(max_size=30),
+    st.sampled_from(["0.5", "[1, 2]", '"line"', "line", "{a = 1}", "1e999", "nan", "0x1F"]),
+).flatmap(lambda base: st.tuples(st.just(base), st.text(max_size=12)))
+
+
+@settings(max_examples=FUZZ * 2, deadline=None)
+@given(_set_text)
+def test_set_values_are_one_value_or_one_error(pair):
+    from possearch import ConfigError
+    from possearch.config.overrides import parse_value, sets_to_dict
+    from possearch.experiment.sweep import split_values
+
+    base, tail = pair
+    for text in (base, base + tail, base + "\n" + tail):
+        for fn in (parse_value, split_values, lambda t: sets_to_dict([f"search.tau={t}"])):
+            try:
+                fn(text)
+            except ConfigError as exc:
+                assert "\n" not in str(exc)
+
+
+def _mutate_bytes(data: bytes, ops) -> bytes:
+    b = bytearray(data)
+    for kind, where, value in ops:
+        i = where % max(1, len(b))
+        if kind == 0:
+            b[i] = value
+        elif kind == 1:
+            del b[i : i + value]
+        else:
+            b[i:i] = bytes([value]) * (value % 7 + 1)
+    return bytes(b)
+
+
+_ops = st.lists(st.tuples(st.integers(0, 2), st.integers(0, 10**9), st.integers(0, 255)),
+                min_size=1, max_size=6)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def good_history(tmp_path_factory) -> bytes:
+    from possearch import from_dict
+    from possearch.outputs import fly_and_write
+
+    out = tmp_path_factory.mktemp("fuzzrun")
+    fly_and_write(from_dict(small_dict()), "possibilistic", 0, out, steps=3, figures=False)
+    return (out / "history.npz").read_bytes()
+
+
+@settings(max_examples=FUZZ * 2, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(_ops)
+def test_mutated_histories_are_read_or_refused_in_one_line(good_history, tmp_path, ops):
+    from possearch.errors import ExperimentError
+    from possearch.report.viewer import payload
+
+    d = tmp_path / f"h{next(_counter)}"
+    d.mkdir()
+    (d / "history.npz").write_bytes(_mutate_bytes(good_history, ops))
+    try:
+        payload(d)
+    except ExperimentError as exc:
+        assert "\n" not in str(exc)
+
+
+@pytest.fixture(scope="module")
+def good_geojson(tmp_path_factory) -> bytes:
+    from tests.test_geo import write_polygon
+
+    return write_polygon(tmp_path_factory.mktemp("g") / "a.geojson").read_bytes()
+
+
+@settings(max_examples=FUZZ * 2, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(_ops)
+def test_mutated_geojson_is_read_or_refused_in_one_line(good_geojson, tmp_path, ops):
+    from possearch import ConfigError
+    from possearch.geo.area import read_polygon
+
+    path = tmp_path / f"g{next(_counter)}.geojson"
+    path.write_bytes(_mutate_bytes(good_geojson, ops))
+    try:
+        read_polygon(str(path))
+    except ConfigError as exc:
+        assert "\n" not in str(exc)
+
+
+@settings(max_examples=FUZZ, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(st.text(max_size=200), _ops)
+def test_random_grid_files_are_planned_or_refused_in_one_line(tmp_path, text, ops):
+    from possearch import ConfigError
+    from possearch.experiment.sweep import plan_sweep
+
+    good = b'preset = "paper"\nruns = 1\n[axes]\n"search.tau" = [0.7, 0.8]\n'
+    path = tmp_path / f"grid{next(_counter)}.toml"
+    path.write_bytes(_mutate_bytes(good, ops) if text == "" else text.encode("utf-8", "replace"))
+    try:
+        plan_sweep(grid=path)
+    except ConfigError as exc:
+        assert "\n" not in str(exc)

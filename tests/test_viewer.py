@@ -286,3 +286,34 @@ def test_the_viewer_reads_lon_lat_under_the_pointer_on_the_lake(tmp_path):
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(ARTIFACTS / "viewer_lake.png"))
         browser.close()
+
+
+def test_a_hostile_name_shows_as_text_in_the_viewer(tmp_path):
+    """A scenario named ``</script><script>alert(1)</script>`` (the title the page draws):
+    the page shows it as text, no script of it runs, no dialog opens (issue 25)."""
+    sync = _browser()
+    evil = "</script><script>alert(1)</script><img src=x onerror=alert(2)>"
+    cfg = write_small(tmp_path / "evil.toml")
+    text = cfg.read_text(encoding="utf-8").replace('name = "small"', f"name = {json.dumps(evil)}")
+    assert evil in text
+    cfg.write_text(text, encoding="utf-8")
+    out = _run(tmp_path, "possibilistic", steps=3, cfg=cfg)
+    url = (out / "mission.html").resolve().as_uri()
+    dialogs: list[str] = []
+    with sync.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        page = browser.new_page()
+        page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))  # before loading
+        seen = {"errors": [], "requests": []}
+        page.on("pageerror", lambda e: seen["errors"].append(str(e)))
+        page.on("request", lambda r: seen["requests"].append(r.url))
+        page.goto(url)
+        page.wait_for_function("window.possearchViewer && window.possearchViewer.ready")
+        page.evaluate("setTimeout(() => alert('the listener works'), 0)")
+        page.wait_for_timeout(300)
+        assert page.inner_text("h2") == f"{evil}: possibilistic"
+        assert page.title() == f"possearch: {evil}: possibilistic"
+        assert page.evaluate("document.querySelectorAll('img').length") == 0
+        browser.close()
+    assert dialogs == ["the listener works"] and seen["errors"] == []
+    assert seen["requests"] == [url]
