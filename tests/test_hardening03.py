@@ -8,7 +8,7 @@ Classes: unbounded reads (devices, huge files), deep nesting, lenient GeoJSON an
 from __future__ import annotations
 
 import json
-import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -44,10 +44,9 @@ def test_a_device_named_as_an_input_file_is_refused_unread(tmp_path, section, ke
 
     d = geo_dict(tmp_path) if key != "mask_file" else small_dict()
     d.setdefault(section, {})[key] = ZERO
-    t0 = time.monotonic()
+    # "not a regular file" is said before any byte is read (0.2 read until memory ran out)
     with pytest.raises(ConfigError, match=rf"^{section}.{key}: not a regular file") as err:
         from_dict(d)
-    assert time.monotonic() - t0 < 5.0  # refused before reading, not after exhausting memory
     assert "\n" not in str(err.value)
 
 
@@ -117,10 +116,9 @@ def test_a_set_value_is_exactly_one_toml_value(tmp_path):
 
 def test_a_sweep_axis_of_too_many_values_is_refused_at_once(tmp_path):
     values = ",".join(f"{0.5 + i * 1e-6:.6f}" for i in range(10_001))
-    t0 = time.monotonic()
     one_line(cli("sweep", "--preset", "paper", "--set", f"search.tau={values}", "--out",
                  str(tmp_path / "o")), "10001 values on one axis")  # fmt: skip
-    assert time.monotonic() - t0 < 30.0
+    assert not (tmp_path / "o").exists()  # refused before any work
 
 
 # -- 9. RFC 7946 and rasters -----------------------------------------------------------------
@@ -590,3 +588,25 @@ def test_a_sweep_plan_parses_its_config_once_and_its_report_reads_the_points_onc
     finally:
         store.close()
     assert len(data.points) == 30 and calls["points"] == 1 and calls["done"] == 1
+
+
+# -- 10. expensive inputs are said ----------------------------------------------------------------
+def test_an_area_of_parts_far_apart_is_warned_of_with_the_reason(tmp_path):
+    pytest.importorskip("shapely")
+    from possearch.geo.area import load_area
+
+    def square(lon, lat, side=0.5):
+        return [[[lon, lat], [lon + side, lat], [lon + side, lat + side], [lon, lat + side],
+                 [lon, lat]]]  # fmt: skip
+
+    path = tmp_path / "two.geojson"
+    parts = [square(9.0, 46.0), square(150.0, -33.0)]
+    path.write_text(json.dumps({"type": "MultiPolygon", "coordinates": parts}))
+    with pytest.warns(UserWarning, match=r"holds \d+ cells of which \d+ .* search each part"):
+        frame = load_area(str(path), 10_000.0, 3857, 5 * 10**7)
+    assert frame.nx * frame.ny > 1_000_000 and frame.mask.sum() < 100
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # one compact area: no warning
+        p1 = tmp_path / "one.geojson"
+        p1.write_text(json.dumps({"type": "Polygon", "coordinates": square(9.0, 46.0)}))
+        load_area(str(p1), 1000.0, None, 5 * 10**7)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -148,6 +149,9 @@ def read_polygon(path: str) -> Any:
     return poly
 
 
+#: a box of more cells than this with less than this share of them in the area is warned of
+SPARSE_CELLS = 1_000_000
+SPARSE_SHARE = 0.05
 #: the most polygon vertices an area may have (10^6 took 65 s to mask in 0.2)
 MAX_VERTICES = 200_000
 
@@ -259,6 +263,7 @@ def load_area(path: str, cell_m: float, epsg: int | None, max_cells: int) -> Geo
     xs = (np.arange(nx) + 0.5) * cell_m
     ys = (np.arange(ny) + 0.5) * cell_m
     gx, gy = np.meshgrid(xs, ys)
+    shapely.prepare(local)  # an index of the edges: the mask of a fine shore in seconds
     mask = np.asarray(shapely.contains_xy(local, gx, gy), dtype=bool)
     if not mask.any():
         raise ConfigError(
@@ -266,6 +271,16 @@ def load_area(path: str, cell_m: float, epsg: int | None, max_cells: int) -> Geo
             "no cell centre lies inside the polygon",
             cell_m,
             f"cells smaller than the polygon ({x1 - x0:.0f} m x {y1 - y0:.0f} m)",
+        )
+    active = int(mask.sum())
+    if nx * ny > SPARSE_CELLS and active < SPARSE_SHARE * nx * ny:
+        warnings.warn(
+            f"{KEY}: the polygon's box holds {nx * ny} cells of which {active} "
+            f"({100.0 * active / (nx * ny):.2g} %) are in the area: every step costs in "
+            "proportion to the box, so this will be slow (parts far apart, say Europe and "
+            "Australia in one MultiPolygon): search each part as its own area",
+            UserWarning,
+            stacklevel=2,
         )
     return GeoFrame(int(epsg), float(x0), float(y0), nx, ny, float(cell_m), mask,
                     shapely.to_wkb(local), shapely.to_wkb(poly))  # fmt: skip
