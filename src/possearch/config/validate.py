@@ -126,10 +126,33 @@ def build(cls: type, data: Any, prefix: str) -> Any:
     return cls(**kwargs)
 
 
+#: built config sections (frozen dataclasses) by (class, key, contents): the points of a
+#: sweep differ in a key or two and share every other section
+_BUILT: dict[tuple[Any, ...], Any] = {}
+
+
+def _frozen(value: Any) -> Any:
+    """A hashable stand-in of plain TOML data (types kept: 1 and 1.0 and True differ)."""
+    if isinstance(value, dict):
+        return ("{", tuple((k, _frozen(v)) for k, v in value.items()))
+    if isinstance(value, list | tuple):
+        return ("[", tuple(_frozen(v) for v in value))
+    return (type(value).__name__, value if value == value else "nan")
+
+
 def _convert(key: str, value: Any, tp: Any, meta: dict[str, Any]) -> Any:
     origin = typing.get_origin(tp)
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
-        return build(tp, value, key)
+        try:
+            memo = (tp, key, _frozen(value))
+            hash(memo)
+        except TypeError:  # a value of no plain type: built (and refused) as usual
+            return build(tp, value, key)
+        if memo not in _BUILT:
+            if len(_BUILT) > 4096:
+                _BUILT.clear()
+            _BUILT[memo] = build(tp, value, key)
+        return _BUILT[memo]
     if origin in (typing.Union, types.UnionType):
         inner = [a for a in typing.get_args(tp) if a is not type(None)]
         return _convert(key, value, inner[0], meta)
@@ -148,6 +171,65 @@ def _convert(key: str, value: Any, tp: Any, meta: dict[str, Any]) -> Any:
         elem = typing.get_args(tp)[1]
         return {str(k): _check_scalar(f"{key}.{k}", v, elem, meta) for k, v in value.items()}
     return _check_scalar(key, value, tp, meta)
+
+
+#: (sensor config, profile family) pairs whose curves passed :func:`_check_curves`: the
+#: curve checks evaluate every curve at thousands of ranges, and the 10 000 points of a
+#: sweep usually share one sensor (its warnings are then given once, by the first)
+_CURVES_CHECKED: set[tuple[Any, str]] = set()
+
+
+def _check_curves(sc: Scenario) -> None:
+    """The detection curves: valid, tabulable, non-increasing, the true one inside the
+    band (else one line); a warning if the true curve is not near 0 at the range cut."""
+    s, w = sc.sensor, world(sc)
+    for key in ("pd_true", "pd_a", "pd_b"):
+        curve_cfg: CurveConfig = getattr(s, key)
+        check_curve(curve_cfg, f"sensor.{key}")
+        if curve_cfg.kind == "gaussian" and curve_cfg.sigma_m is not None:
+            nodes = gaussian_table_nodes(curve_cfg.sigma_m, s.max_range_m)
+            if nodes > MAX_TABLE:
+                raise ConfigError(
+                    f"sensor.{key}.sigma_m",
+                    f"too small for sensor.max_range_m = {s.max_range_m:g} (its eq. 18 "
+                    f"table would need {nodes:.3g} nodes)",
+                    curve_cfg.sigma_m,
+                    f">= {s.max_range_m * 500 / (MAX_TABLE - 2):.3g}",
+                )
+        at = is_non_increasing(curve(curve_cfg), s.max_range_m)
+        if at is not None:
+            raise ConfigError(
+                f"sensor.{key}", f"Pd increases with range at {at:g} m", "", "non-increasing"
+            )
+    gaussian_band = (s.pd_a.kind, s.pd_b.kind) == ("gaussian",) * 2
+    for key, family in (("sensor.band_family", s.band_family),
+                        ("search.profile_family", sc.search.profile_family)):  # fmt: skip
+        if family == "parameters" and not gaussian_band:
+            raise ConfigError(
+                key,
+                "needs both band curves of kind 'gaussian' (it interpolates mu and sigma)",
+                family,
+                "'mixture', or gaussian pd_a and pd_b",
+            )
+    true_key = "sensor.pd_true" if s.band_position is None else "sensor.band_position"
+    true = w.true_curve
+    out = first_outside_band(true, w.band, s.max_range_m)
+    if out is not None:
+        dd = np.array([out])
+        raise ConfigError(
+            true_key,
+            f"true curve leaves the band [min(pd_a, pd_b), max(pd_a, pd_b)] at {out:g} m",
+            float(true(dd)[0]),
+            f"within [{float(w.band.lo(dd)[0]):.6g}, {float(w.band.hi(dd)[0]):.6g}]",
+        )
+    tail = float(true(np.array([s.max_range_m]))[0])
+    if tail > 0.01:
+        warnings.warn(
+            f"the true curve ({true_key}) is {tail:.3g} at max_range_m = {s.max_range_m:g}: "
+            "the range cut shapes the results (SPEC §2.2)",
+            UserWarning,
+            stacklevel=2,
+        )
 
 
 def validate(sc: Scenario) -> Scenario:
@@ -206,53 +288,11 @@ def validate(sc: Scenario) -> Scenario:
             s.max_range_m,
             f">= {reach:g} (half a cell diagonal, slant)",
         )
-    for key in ("pd_true", "pd_a", "pd_b"):
-        curve_cfg: CurveConfig = getattr(s, key)
-        check_curve(curve_cfg, f"sensor.{key}")
-        if curve_cfg.kind == "gaussian" and curve_cfg.sigma_m is not None:
-            nodes = gaussian_table_nodes(curve_cfg.sigma_m, s.max_range_m)
-            if nodes > MAX_TABLE:
-                raise ConfigError(
-                    f"sensor.{key}.sigma_m",
-                    f"too small for sensor.max_range_m = {s.max_range_m:g} (its eq. 18 "
-                    f"table would need {nodes:.3g} nodes)",
-                    curve_cfg.sigma_m,
-                    f">= {s.max_range_m * 500 / (MAX_TABLE - 2):.3g}",
-                )
-        at = is_non_increasing(curve(curve_cfg), s.max_range_m)
-        if at is not None:
-            raise ConfigError(
-                f"sensor.{key}", f"Pd increases with range at {at:g} m", "", "non-increasing"
-            )
-    gaussian_band = (s.pd_a.kind, s.pd_b.kind) == ("gaussian",) * 2
-    for key, family in (("sensor.band_family", s.band_family),
-                        ("search.profile_family", sc.search.profile_family)):  # fmt: skip
-        if family == "parameters" and not gaussian_band:
-            raise ConfigError(
-                key,
-                "needs both band curves of kind 'gaussian' (it interpolates mu and sigma)",
-                family,
-                "'mixture', or gaussian pd_a and pd_b",
-            )
-    true_key = "sensor.pd_true" if s.band_position is None else "sensor.band_position"
-    true = w.true_curve
-    out = first_outside_band(true, w.band, s.max_range_m)
-    if out is not None:
-        dd = np.array([out])
-        raise ConfigError(
-            true_key,
-            f"true curve leaves the band [min(pd_a, pd_b), max(pd_a, pd_b)] at {out:g} m",
-            float(true(dd)[0]),
-            f"within [{float(w.band.lo(dd)[0]):.6g}, {float(w.band.hi(dd)[0]):.6g}]",
-        )
-    tail = float(true(np.array([s.max_range_m]))[0])
-    if tail > 0.01:
-        warnings.warn(
-            f"the true curve ({true_key}) is {tail:.3g} at max_range_m = {s.max_range_m:g}: "
-            "the range cut shapes the results (SPEC §2.2)",
-            UserWarning,
-            stacklevel=2,
-        )
+    if (s, sc.search.profile_family) not in _CURVES_CHECKED:  # a sweep's points share it
+        _check_curves(sc)
+        if len(_CURVES_CHECKED) > 256:
+            _CURVES_CHECKED.clear()
+        _CURVES_CHECKED.add((s, sc.search.profile_family))
     lo, hi = s.fa_interval
     if lo > hi:
         raise ConfigError("sensor.false_alarm_lo", "above false_alarm_hi", lo, f"<= {hi:g}")
