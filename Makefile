@@ -46,6 +46,7 @@ bench: venv
 	$(BIN)/python benchmarks/planners.py
 	$(BIN)/python benchmarks/cold_start.py
 	$(BIN)/python benchmarks/accounting.py
+	$(BIN)/python benchmarks/huge_sweep.py
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .mypy_cache .ruff_cache
