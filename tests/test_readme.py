@@ -33,9 +33,8 @@ def test_the_readmes_name_the_commit_each_result_was_made_at():
             dirs = set(re.findall(r"docs/results/([\w-]+)/", para))
             if readme.parent != ROOT:
                 dirs.add(readme.relative_to(ROOT / "docs" / "results").parts[0])
-            for commit in re.findall(r"at commit ([0-9a-f]{7,40})", para):
-                if f"{commit}" in para.split("0.2's, made at commit")[-1][:20]:
-                    continue  # named as the 0.2 commit the result is identical to
+            earlier = set(re.findall(r"0\.2's, made at commit ([0-9a-f]{7,40})", para))
+            for commit in set(re.findall(r"at commit ([0-9a-f]{7,40})", para)) - earlier:
                 for d in dirs & set(made):
                     checked += 1
                     assert any(c.startswith(commit) for c in made[d]), (readme.name, d, commit)
