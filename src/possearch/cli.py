@@ -182,6 +182,33 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument("--quiet", action="store_true", help="print nothing on success")
 
+    pl = sub.add_parser(
+        "plan",
+        help="write the flight plan a method flies when nothing is reported",
+        description="Fly the method's mission with no target and no false alarm and write "
+        "its path as flight plans in WGS84 (SPEC §11.3): mission.plan (QGroundControl), "
+        "mission.waypoints (QGC WPL 110), mission.kml, mission.gpx; one set per drone. "
+        "A rectangle needs area.origin_lon / area.origin_lat.",
+    )
+    _add_scenario(pl)
+    pl.add_argument(
+        "--method", default="possibilistic",
+        help="search method BELIEF[:PLANNER] (default: %(default)s)",
+    )  # fmt: skip
+    pl.add_argument(
+        "--seed", type=_seed, default=0, help="the planner's stream (mcts); default %(default)s"
+    )
+    pl.add_argument(
+        "--steps", type=_positive_int("--steps"), default=None,
+        help="decision steps (default: search.max_steps of the scenario)",
+    )  # fmt: skip
+    pl.add_argument(
+        "--out", type=Path, required=True,
+        help="output directory (created; must be empty unless --force)",
+    )  # fmt: skip
+    pl.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    pl.add_argument("--quiet", action="store_true", help="print nothing on success")
+
     e = sub.add_parser(
         "experiment",
         help="Monte Carlo comparison of methods",
@@ -361,6 +388,37 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
             f"zeta {sc.search.zeta:g}, {sc.sensor.detection_model} model)"
         )
         print(f"wrote {', '.join(written)} to {a.out}")
+    return 0
+
+
+def cmd_plan(a: argparse.Namespace) -> int:
+    from possearch.files import own_directory
+    from possearch.methods import parse_method
+    from possearch.outputs.flightplan import require_placement
+
+    sc = load_scenario(a.preset, a.config, a.sets)
+    method = parse_method(a.method).name
+    require_placement(sc)  # before any flying
+    _check_out(a.out, a.force)
+    with own_directory(a.out):
+        return _plan_into(a, sc, method)
+
+
+def _plan_into(a: argparse.Namespace, sc, method: str) -> int:
+    from possearch.mission.batch import fly_open_loop
+    from possearch.outputs.flightplan import drone_paths, flight_plans, write_flight_plans
+
+    res = fly_open_loop(sc, method, a.seed, a.steps, on_step=lambda *_: raise_pending())
+    plans = flight_plans(res, sc)
+    written = write_flight_plans(a.out, plans)
+    if not a.quiet:
+        for i, (path, p) in enumerate(zip(drone_paths(res, sc), plans, strict=True)):
+            print(
+                f"drone {i}: {len(path) - 1} waypoints ({int(path.scan.sum())} scan poses), "
+                f"{path.length_m / 1e3:.1f} km, {path.time_s[-1] / 60:.1f} min at "
+                f"{p.altitude_m:g} m above home"
+            )
+        print(f"{method} on {sc.name}: wrote {', '.join(written)} to {a.out}")
     return 0
 
 
@@ -558,6 +616,7 @@ def cmd_view(a: argparse.Namespace) -> int:
 
 COMMANDS = {
     "run": cmd_run,
+    "plan": cmd_plan,
     "experiment": cmd_experiment,
     "sweep": cmd_sweep,
     "report": cmd_report,

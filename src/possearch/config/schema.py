@@ -68,6 +68,14 @@ class AreaConfig:
         default=None,
         metadata=rule(ge=1, help="projected CRS of a polygon area (default: its UTM zone)"),
     )
+    origin_lon: float | None = field(
+        default=None,
+        metadata=rule(ge=-180.0, le=180.0, help="a rectangle's south-west corner on the Earth"),
+    )
+    origin_lat: float | None = field(
+        default=None,
+        metadata=rule(ge=-80.0, le=84.0, help="(its UTM zone's axes are x and y; SPEC §11.3)"),
+    )
 
 
 @dataclass(frozen=True)
@@ -304,6 +312,30 @@ class PlannerConfig:
 
 
 @dataclass(frozen=True)
+class PlanConfig:
+    altitude_m: float | None = field(
+        default=None,
+        metadata=rule(
+            gt=0,
+            le=1e5,
+            help="waypoint altitude above home (default: sensor.altitude_m if positive, else 100)",
+        ),
+    )
+    max_chord_error_m: float = field(
+        default=25.0,
+        metadata=rule(gt=0, le=1e6, help="largest distance of a waypoint leg from its arc"),
+    )
+    firmware: str = field(
+        default="generic",
+        metadata=rule(choices=("generic", "ardupilot", "px4"), help="the plan's firmwareType"),
+    )
+    vehicle: str = field(
+        default="fixed-wing",
+        metadata=rule(choices=("fixed-wing", "multirotor"), help="the plan's vehicleType"),
+    )
+
+
+@dataclass(frozen=True)
 class OspaConfig:
     cutoff_m: float = field(metadata=rule(gt=0, help="OSPA cut-off c"))
     order: float = field(metadata=rule(ge=1, help="OSPA order p"))
@@ -322,6 +354,7 @@ class Scenario:
     prior: PriorConfig = field(default_factory=PriorConfig)
     fleet: FleetConfig = field(default_factory=FleetConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
+    plan: PlanConfig = field(default_factory=PlanConfig)
     name: str = field(default="custom", metadata=rule(help="scenario name"))
     description: str = field(default="", metadata=rule(help="free text"))
 

@@ -330,9 +330,18 @@ def _check_area(sc: Scenario) -> None:
                     "leave it out: the polygon sets the grid",
                 )  # fmt: skip
         w.geo  # noqa: B018 - reads and checks the polygon
+        for key in ("origin_lon", "origin_lat"):
+            if getattr(a, key) is not None:
+                raise ConfigError(
+                    f"area.{key}", "given with area.polygon_file", getattr(a, key),
+                    "leave it out: the polygon lies on the Earth already",
+                )  # fmt: skip
     else:
         if a.epsg is not None:
             raise ConfigError("area.epsg", "only with area.polygon_file", a.epsg, "absent")
+        if (a.origin_lon is None) != (a.origin_lat is None):
+            key = "area.origin_lat" if a.origin_lat is None else "area.origin_lon"
+            raise ConfigError(key, "missing", None, "both area.origin_lon and area.origin_lat")
         for key in ("width_m", "height_m"):
             if getattr(a, key) is None:
                 raise ConfigError(f"area.{key}", "missing", None, "metres (or area.polygon_file)")

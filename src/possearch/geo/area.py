@@ -284,3 +284,31 @@ def load_area(path: str, cell_m: float, epsg: int | None, max_cells: int) -> Geo
         )
     return GeoFrame(int(epsg), float(x0), float(y0), nx, ny, float(cell_m), mask,
                     shapely.to_wkb(local), shapely.to_wkb(poly))  # fmt: skip
+
+
+ORIGIN_KEY = "area.origin_lon"
+
+
+def place_rectangle(origin_lon: float, origin_lat: float, nx: int, ny: int,
+                    cell_m: float) -> GeoFrame:  # fmt: skip
+    """A rectangle in metres placed on the Earth (SPEC §11.3): its south-west corner at
+    ``(origin_lon, origin_lat)``, x and y along the grid axes of the origin's UTM zone."""
+    pyproj = require(ORIGIN_KEY, "pyproj")
+    shapely = require(ORIGIN_KEY, "shapely")
+    epsg = utm_epsg(origin_lon, origin_lat)
+    fwd = pyproj.Transformer.from_crs("EPSG:4326", f"EPSG:{epsg}", always_xy=True)
+    x0, y0 = fwd.transform(origin_lon, origin_lat)
+    if not (math.isfinite(x0) and math.isfinite(y0)):
+        raise ConfigError(ORIGIN_KEY, "cannot be projected", (origin_lon, origin_lat),
+                          "a longitude, latitude away from the poles")  # fmt: skip
+    width, height = nx * cell_m, ny * cell_m
+    box = shapely.box(0.0, 0.0, width, height)
+    # the box's edges densified to about 1 km before going back to lon/lat
+    ring = np.asarray(shapely.segmentize(box, max(1000.0, max(width, height) / 200.0))
+                      .exterior.coords)  # fmt: skip
+    inv = pyproj.Transformer.from_crs(f"EPSG:{epsg}", "EPSG:4326", always_xy=True)
+    lon, lat = inv.transform(ring[:, 0] + x0, ring[:, 1] + y0)
+    lonlat = shapely.Polygon(np.column_stack([lon, lat]))
+    return GeoFrame(epsg, float(x0), float(y0), nx, ny, float(cell_m),
+                    np.ones((ny, nx), dtype=bool), shapely.to_wkb(box),
+                    shapely.to_wkb(lonlat))  # fmt: skip

@@ -25,7 +25,7 @@ from possearch.records import MissionResult, Pose
 from possearch.seeding import drone_sensing, streams
 from possearch.world import targets as world_targets
 from possearch.world.build import world
-from possearch.world.sensor import Simulator
+from possearch.world.sensor import Scan, Simulator
 
 
 def place_targets(rng: np.random.Generator, scenario: Scenario) -> NDArray[np.float64]:
@@ -116,3 +116,32 @@ def fly(
     return run_mission(
         scenario, name, targets, sensing, starts=starts, steps=steps, planner_rng=s.planner, **kw
     )
+
+
+def fly_open_loop(
+    scenario: Scenario, method: str, seed: int = 0, steps: int | None = None,
+    on_step: OnStep | None = None,
+) -> MissionResult:  # fmt: skip
+    """The path ``method`` flies when nothing is reported (SPEC §11.3, ``possearch plan``):
+    its mission from the configured starts (no jitter) with no target and no false alarm;
+    every scan is report-free, and the belief still models F (its maps and rewards are
+    those of a mission that saw nothing). The planner's stream is run 0's of ``seed``
+    (only ``mcts`` draws from it); no target or sensing stream is used."""
+    name = parse_method(method).name
+    mission = Mission(scenario, name, np.zeros((0, 2)), None, steps,
+                      planner_rng=streams(seed, 0, name).planner, stop_epsilon=0.0,
+                      on_step=on_step)  # fmt: skip
+    simulator = Simulator(mission.grid, world(scenario).truth)
+    nothing = np.zeros(0, dtype=np.int64)
+    none_detected = np.zeros(0, dtype=bool)
+    while not mission.done:
+        mission.begin_step()
+        for i in range(mission.n_drones):
+            plan = mission.plan(i)
+            scans = []
+            for x, y, _ in mission.scan_poses(i, plan):
+                cells, ranges = simulator.sensing_area(x, y)
+                scans.append(Scan(cells, ranges, nothing, none_detected))
+            mission.apply(i, plan, scans)
+        mission.end_step()
+    return mission.result()

@@ -9,14 +9,17 @@ or, around a mission flown by other means, :class:`MissionRecorder` as its ``on_
 :func:`write_mission` afterwards. Every file comes from one writer registered in
 :mod:`possearch.outputs.registry` (kind ``"mission"``); a new format is one more writer.
 
-The files (SPEC §8, §10.9): ``steps.csv`` (one row per drone per step; lon/lat columns on a
-geographic area; the accounting columns of SPEC §11.2), ``targets.csv`` (with each target's
+The files (SPEC §8, §10.9, §11.3): ``steps.csv`` (one row per drone per step; lon/lat columns
+on an area placed on the Earth: a polygon, or a rectangle with ``area.origin_lon`` /
+``origin_lat``; the accounting columns of SPEC §11.2), ``targets.csv`` (with each target's
 first detection: step ``detected_k``, 0 for never, and clock time ``detected_s``),
 ``estimates.csv`` (the final estimates: cell, centre, lon/lat where geographic, presence
 and each map layer), ``summary.json`` (provenance, the echo of the thresholds, the final
 values, per-drone and fleet totals, the sweep widths, the path's length and coverage, the
 detection steps' quartiles, the config; NaN values as null), ``history.npz`` (what
-``possearch view`` draws), ``maps.tif`` and ``mission.geojson`` (geographic areas),
+``possearch view`` draws), ``maps.tif`` and ``mission.geojson`` and the flight plans of the
+flown path (``mission.plan``, ``.waypoints``, ``.kml``, ``.gpx``; :mod:`possearch.outputs.
+flightplan`) on an area placed on the Earth,
 ``band_possibility.csv`` (``possibilistic-shared``), and with matplotlib the figures
 (``scenario.png``, ``pd.png``, ``maps.png``, ``band_possibility.png``, ``mission.gif``).
 """
@@ -155,7 +158,7 @@ def _steps(ctx: MissionOutput) -> list[str]:
     res = ctx.result
     header = list(STEP_COLUMNS)
     cols = [res.columns[c].tolist() for c in STEP_COLUMNS]
-    geo = world(ctx.scenario).geo
+    geo = world(ctx.scenario).placement
     if geo is not None:  # longitude and latitude beside the metres (SPEC §10.9)
         lon, lat = geo.to_lonlat(res.columns["x_m"], res.columns["y_m"])
         at = header.index("y_m") + 1
@@ -181,7 +184,7 @@ def _estimates(ctx: MissionOutput) -> list[str]:
     xy = res.grid.centres[cells]
     header = ["cell", "x_m", "y_m"]
     cols: list[list[Any]] = [cells.tolist(), xy[:, 0].tolist(), xy[:, 1].tolist()]
-    geo = world(ctx.scenario).geo
+    geo = world(ctx.scenario).placement
     if geo is not None:
         lon, lat = geo.to_lonlat(xy[:, 0], xy[:, 1])
         header += ["lon", "lat"]
@@ -276,10 +279,11 @@ def _history(ctx: MissionOutput) -> list[str]:
 
 
 def _geo(ctx: MissionOutput) -> list[str]:
-    """``maps.tif`` and ``mission.geojson`` of a mission on a geographic area."""
+    """``maps.tif`` and ``mission.geojson`` of a mission on an area placed on the Earth
+    (a polygon area, or a rectangle with ``area.origin_lon`` / ``origin_lat``)."""
     sc, res = ctx.scenario, ctx.result
     w = world(sc)
-    geo = w.geo
+    geo = w.placement
     if geo is None:
         return []
     from possearch.geo.export import (  # the optional [geo] extra
@@ -297,6 +301,15 @@ def _geo(ctx: MissionOutput) -> list[str]:
                                   g.centres, props)  # fmt: skip
     write_mission_geojson(ctx.out / "mission.geojson", collection)
     return ["maps.tif", "mission.geojson"]
+
+
+def _flight_plans(ctx: MissionOutput) -> list[str]:
+    """The flown path as flight plans (SPEC §11.3), when the area lies on the Earth."""
+    if world(ctx.scenario).placement is None:
+        return []
+    from possearch.outputs.flightplan import flight_plans, write_flight_plans
+
+    return write_flight_plans(ctx.out, flight_plans(ctx.result, ctx.scenario))
 
 
 def _band(ctx: MissionOutput) -> list[str]:
@@ -341,5 +354,8 @@ register_writer(
 register_writer("mission", "summary", _summary, "summary.json: provenance and totals")
 register_writer("mission", "history", _history, "history.npz: what possearch view draws")
 register_writer("mission", "geo", _geo, "maps.tif and mission.geojson (geographic areas)")
+register_writer(
+    "mission", "flightplan", _flight_plans, "mission.plan, .waypoints, .kml, .gpx (area on Earth)"
+)
 register_writer("mission", "band", _band, "band_possibility.csv (possibilistic-shared)")
 register_writer("mission", "figures", _figures, "scenario, Pd, maps (and the animation)")

@@ -92,7 +92,7 @@ class MissionHistory:
         rings: list[list[list[float]]] = []
         epsg = 0
         lonlat = np.zeros((0, 0, 2))
-        geo = world(sc).geo
+        geo = world(sc).placement
         if geo is not None:
             epsg = geo.epsg
             for part in getattr(geo.polygon, "geoms", [geo.polygon]):

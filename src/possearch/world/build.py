@@ -92,6 +92,21 @@ class World:
         return load_area(a.polygon_file, float(a.cell_size_m), a.epsg, MAX_CELLS)
 
     @cached_property
+    def placement(self) -> GeoFrame | None:
+        """Where the grid lies on the Earth, for coordinates in WGS84: a polygon area's
+        frame, or a rectangle placed by ``area.origin_lon`` / ``origin_lat`` (SPEC §11.3);
+        None for a rectangle without an origin."""
+        if self.geo is not None:
+            return self.geo
+        a = self.scenario.area
+        if a.origin_lon is None or a.origin_lat is None:
+            return None
+        from possearch.geo.area import place_rectangle  # the optional [geo] extra
+
+        g = self.grid
+        return place_rectangle(float(a.origin_lon), float(a.origin_lat), g.nx, g.ny, g.cell_m)
+
+    @cached_property
     def raster_prior(self) -> Prior | None:
         """``(lo, hi)`` of a raster prior on the grid, ``(ny, nx)``, NaN where no data."""
         p = self.scenario.prior
