@@ -50,6 +50,10 @@ def _brute(x, y, th, actions, speed, depth, w, h) -> bool:
     return False
 
 
+#: the zone-free arguments of the airspace-aware kernels
+NO_ZONES = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)))
+
+
 def test_reachable_equals_brute_force_enumeration():
     actions = ActionSet(tuple(math.radians(w) for w in (-0.5, 0.0, 0.5)), (60.0, 120.0))
     speed, w, h = 30.0, 9_000.0, 7_000.0
@@ -61,7 +65,7 @@ def test_reachable_equals_brute_force_enumeration():
         th = rng.uniform(-math.pi, math.pi)
         for depth in (1, 2, 3):
             want = _brute(x, y, th, actions, speed, depth, w, h)
-            got = reachable(x, y, th, half, chord, depth, w, h, math.inf, math.inf)
+            got = reachable(x, y, th, half, chord, depth, w, h, math.inf, math.inf, *NO_ZONES)
             assert got == want
             agree += not want
     assert agree > 10  # the enumeration met poses with no way to stay inside
@@ -71,9 +75,16 @@ def test_orbit_inside_by_hand():
     r = 1000.0
     # heading east at (5000, 1500): the left circle's centre is (5000, 2500), it spans
     # y 1500..3500; the right circle's centre (5000, 500) dips below 0
-    assert orbit_inside(5000.0, 1500.0, 0.0, r, math.inf, 10_000.0, 10_000.0)
-    assert not orbit_inside(5000.0, 1500.0, 0.0, math.inf, r, 10_000.0, 10_000.0)
-    assert not orbit_inside(5000.0, 900.0, math.pi, r, math.inf, 10_000.0, 10_000.0)
+    none = np.zeros((0, 4))
+    assert orbit_inside(5000.0, 1500.0, 0.0, r, math.inf, 10_000.0, 10_000.0, none)
+    assert not orbit_inside(5000.0, 1500.0, 0.0, math.inf, r, 10_000.0, 10_000.0, none)
+    assert not orbit_inside(5000.0, 900.0, math.pi, r, math.inf, 10_000.0, 10_000.0, none)
+    # a zone edge 1 m inside the left circle (x = 5000 .. 5100 at y = 3499) blocks it; one
+    # 1 m outside (y = 3501) does not
+    inner = np.array([[5000.0, 3499.0, 5100.0, 3499.0]])
+    outer = np.array([[5000.0, 3501.0, 5100.0, 3501.0]])
+    assert not orbit_inside(5000.0, 1500.0, 0.0, r, math.inf, 10_000.0, 10_000.0, inner)
+    assert orbit_inside(5000.0, 1500.0, 0.0, r, math.inf, 10_000.0, 10_000.0, outer)
 
 
 def test_lanes_and_reversal_on_a_hand_drawn_area():

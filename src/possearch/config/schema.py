@@ -68,6 +68,12 @@ class AreaConfig:
         default=None,
         metadata=rule(ge=1, help="projected CRS of a polygon area (default: its UTM zone)"),
     )
+    no_fly_file: str | None = field(
+        default=None,
+        metadata=rule(
+            help="no-fly zones: GeoJSON polygons in WGS84, or a .npy (ny, nx) mask, True = no-fly"
+        ),
+    )
     origin_lon: float | None = field(
         default=None,
         metadata=rule(ge=-180.0, le=180.0, help="a rectangle's south-west corner on the Earth"),
@@ -298,6 +304,10 @@ class PlannerConfig:
     exploration: float = field(
         default=1.0 / math.sqrt(2.0),
         metadata=rule(ge=0.0, help="mcts: UCB1 constant on returns scaled to about 1"),
+    )
+    stay_over_active: bool = field(
+        default=False,
+        metadata=rule(help="inactive cells are no-fly zones as well (SPEC §11.3)"),
     )
     lane_heading_deg: float | None = field(
         default=None,

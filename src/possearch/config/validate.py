@@ -316,6 +316,18 @@ def validate(sc: Scenario) -> Scenario:
         )
     _check_starts(sc, g, d)
     _check_targets(g, t)
+    air = w.airspace  # reads and checks the no-fly zones
+    if air is not None:
+        from possearch.world.airspace import point_inside
+
+        for n, (x, y, _) in enumerate(w.start_poses()):
+            if point_inside(float(x), float(y), air.edges):
+                raise ConfigError(
+                    "drone.start_x_m" if not d.starts else f"drone.starts[{n}]",
+                    "start inside a no-fly zone", (float(x), float(y)),
+                    "a start outside area.no_fly_file's zones (and over active cells with "
+                    "planner.stay_over_active)",
+                )  # fmt: skip
     return sc
 
 

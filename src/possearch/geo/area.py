@@ -91,11 +91,11 @@ def utm_epsg(lon: float, lat: float) -> int:
     return (32600 if lat >= 0.0 else 32700) + zone
 
 
-def read_polygon(path: str) -> Any:
+def read_polygon(path: str, key: str = KEY) -> Any:
     """The polygon of a GeoJSON file as a valid shapely (Multi)Polygon in WGS84."""
-    shapely = require(KEY, "shapely")
-    geometry = require(KEY, "shapely.geometry")
-    validation = require(KEY, "shapely.validation")
+    shapely = require(key, "shapely")
+    geometry = require(key, "shapely.geometry")
+    validation = require(key, "shapely.validation")
     try:
         text = read_input_text(path, GEOJSON_BYTES)
         check_nesting(text)
@@ -103,20 +103,20 @@ def read_polygon(path: str) -> Any:
         expected = (
             "an existing GeoJSON file" if exc.problem == "file not found" else "a GeoJSON file"
         )
-        raise ConfigError(KEY, exc.problem, path, expected) from None
+        raise ConfigError(key, exc.problem, path, expected) from None
     try:
         data = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as exc:
         reason = " ".join(str(exc).split())[:100]
-        raise ConfigError(KEY, f"not readable GeoJSON ({reason})", path, "a GeoJSON file") from None
-    parts = list(_geometries(data, path))
+        raise ConfigError(key, f"not readable GeoJSON ({reason})", path, "a GeoJSON file") from None
+    parts = list(_geometries(data, path, key))
     if not parts:
-        raise ConfigError(KEY, "holds no polygon", path, "a Polygon or MultiPolygon")
+        raise ConfigError(key, "holds no polygon", path, "a Polygon or MultiPolygon")
     vertices = 0
     for g in parts:
-        vertices += _check_rings(g, path)
+        vertices += _check_rings(g, path, key)
         if vertices > MAX_VERTICES:
-            raise ConfigError(KEY, f"more than {MAX_VERTICES} vertices (it would take minutes "
+            raise ConfigError(key, f"more than {MAX_VERTICES} vertices (it would take minutes "
                               "to mask the grid)", path,
                               "a simplified polygon (e.g. ogr2ogr -simplify, or shapely's "
                               "simplify)")  # fmt: skip
@@ -126,26 +126,26 @@ def read_polygon(path: str) -> Any:
             shapes.append(geometry.shape(g))
         except Exception as exc:  # shapely's errors for malformed rings vary by version
             reason = " ".join(str(exc).split())[:100]
-            raise ConfigError(KEY, f"malformed coordinates ({reason})", path, "") from None
+            raise ConfigError(key, f"malformed coordinates ({reason})", path, "") from None
     poly = shapes[0] if len(shapes) == 1 else shapely.union_all(shapes)
     if poly.is_empty:
-        raise ConfigError(KEY, "empty polygon", path, "a polygon with an area")
+        raise ConfigError(key, "empty polygon", path, "a polygon with an area")
     coords = shapely.get_coordinates(poly)
     bad = ~((np.abs(coords[:, 0]) <= 180.0) & (np.abs(coords[:, 1]) <= 90.0))
     if bad.any():
         lon, lat = coords[int(np.argmax(bad))]
         raise ConfigError(
-            KEY,
+            key,
             f"coordinate ({lon:g}, {lat:g}) is not a WGS84 longitude, latitude",
             path,
             "longitude in [-180, 180], latitude in [-90, 90] (GeoJSON order: lon, lat)",
         )
     if not poly.is_valid:
         raise ConfigError(
-            KEY, f"invalid polygon ({validation.explain_validity(poly)})", path, "a simple polygon"
+            key, f"invalid polygon ({validation.explain_validity(poly)})", path, "a simple polygon"
         )
     if poly.area == 0.0:
-        raise ConfigError(KEY, "empty polygon (no area)", path, "a polygon with an area")
+        raise ConfigError(key, "empty polygon (no area)", path, "a polygon with an area")
     return poly
 
 
@@ -156,23 +156,23 @@ SPARSE_SHARE = 0.05
 MAX_VERTICES = 200_000
 
 
-def _check_rings(g: dict[str, Any], path: str) -> int:
+def _check_rings(g: dict[str, Any], path: str, key: str = KEY) -> int:
     """RFC 7946 where it matters: every position two or three numbers (a third, the
     altitude, is ignored), every ring closed (its last position its first) and of at least
     four positions. Returns the number of positions."""
     coords = g.get("coordinates")
     polys = [coords] if g.get("type") == "Polygon" else coords
     if not isinstance(polys, list):
-        raise ConfigError(KEY, "malformed coordinates (not an array)", path, "")
+        raise ConfigError(key, "malformed coordinates (not an array)", path, "")
     n = 0
     for pi, poly in enumerate(polys):
         if not isinstance(poly, list) or not poly:
-            raise ConfigError(KEY, f"malformed coordinates (polygon {pi} holds no ring)", path, "")
+            raise ConfigError(key, f"malformed coordinates (polygon {pi} holds no ring)", path, "")
         for ri, ring in enumerate(poly):
             where = f"ring {ri} of polygon {pi}"
             if not isinstance(ring, list) or len(ring) < 4:
                 raise ConfigError(
-                    KEY, f"{where} has fewer than 4 positions", path,
+                    key, f"{where} has fewer than 4 positions", path,
                     "a closed ring: at least 4 positions, the last the first",
                 )  # fmt: skip
             for vi, pos in enumerate(ring):
@@ -180,11 +180,11 @@ def _check_rings(g: dict[str, Any], path: str) -> int:
                 ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in pos)
                 if not ok or not all(math.isfinite(v) for v in pos):
                     raise ConfigError(
-                        KEY, f"position {vi} of {where} is not two or three numbers",
+                        key, f"position {vi} of {where} is not two or three numbers",
                         _clip(pos), "[longitude, latitude] numbers (RFC 7946)",
                     )  # fmt: skip
             if ring[0][:2] != ring[-1][:2]:
-                raise ConfigError(KEY, f"{where} is not closed (its last position is not its "
+                raise ConfigError(key, f"{where} is not closed (its last position is not its "
                                   "first)", path, "a closed ring (RFC 7946 3.1.6)")  # fmt: skip
             n += len(ring)
     return n
@@ -195,18 +195,18 @@ def _clip(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _geometries(data: Any, path: str):
+def _geometries(data: Any, path: str, key: str = KEY):
     kind = data.get("type") if isinstance(data, dict) else None
     if kind in ("Polygon", "MultiPolygon"):
         yield data
     elif kind == "Feature":
-        yield from _geometries(data.get("geometry"), path)
+        yield from _geometries(data.get("geometry"), path, key)
     elif kind == "FeatureCollection":
         for f in data.get("features") or []:
-            yield from _geometries(f, path)
+            yield from _geometries(f, path, key)
     else:
         raise ConfigError(
-            KEY,
+            key,
             f"not a GeoJSON Polygon or MultiPolygon (type {kind!r})",
             path,
             "a Polygon, MultiPolygon, or a Feature(Collection) of them",
@@ -312,3 +312,23 @@ def place_rectangle(origin_lon: float, origin_lat: float, nx: int, ny: int,
     return GeoFrame(epsg, float(x0), float(y0), nx, ny, float(cell_m),
                     np.ones((ny, nx), dtype=bool), shapely.to_wkb(box),
                     shapely.to_wkb(lonlat))  # fmt: skip
+
+
+NO_FLY_KEY = "area.no_fly_file"
+
+
+def no_fly_zones(path: str, frame: GeoFrame) -> Any:
+    """The no-fly polygons of a GeoJSON file (WGS84) in grid metres, merged (SPEC §11.3)."""
+    shapely = require(NO_FLY_KEY, "shapely")
+    zones = read_polygon(path, NO_FLY_KEY)
+    pyproj = require(NO_FLY_KEY, "pyproj")
+    fwd = pyproj.Transformer.from_crs("EPSG:4326", f"EPSG:{frame.epsg}", always_xy=True)
+    # edges straight in lon/lat, densified as the area's are
+    dense = shapely.segmentize(zones, 0.01)
+    projected = shapely.transform(
+        dense, lambda c: np.column_stack(fwd.transform(c[:, 0], c[:, 1])) - [frame.x0, frame.y0]
+    )
+    if not np.all(np.isfinite(shapely.get_coordinates(projected))):
+        raise ConfigError(NO_FLY_KEY, "cannot be projected to the area's CRS", path,
+                          "zones near the area")  # fmt: skip
+    return shapely.make_valid(projected)

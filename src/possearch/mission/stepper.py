@@ -104,6 +104,7 @@ class Mission:
         self.grid = w.grid
         self.actions = w.actions
         self.speed = scenario.drone.speed_mps
+        self.airspace = w.airspace
         self.belief = make_belief(scenario, m)
         self.planner = planner or make_planner(scenario, m)
         self.planner_rng = planner_rng if planner_rng is not None else np.random.default_rng(0)
@@ -182,6 +183,7 @@ class Mission:
             s.search.tie_tolerance,
             s.fleet.min_separation_m,
             self._reach,
+            self.airspace,
         )
 
     # -- the events -----------------------------------------------------------------------------

@@ -106,8 +106,10 @@ def drone_paths(result: MissionResult, scenario: Scenario) -> list[FlyablePath]:
 
 
 def _rings(geometry: Any) -> list[NDArray[np.float64]]:
+    """The outer rings of a (Multi)Polygon (a zone's hole is not airspace one may enter
+    from outside: the fence excludes the whole zone, conservatively)."""
     polys = getattr(geometry, "geoms", [geometry])
-    return [np.asarray(p.exterior.coords)[:, :2] for p in polys]
+    return [np.asarray(p.exterior.coords)[:, :2] for p in polys if not p.is_empty]
 
 
 def flight_plans(result: MissionResult, scenario: Scenario) -> list[FlightPlan]:
@@ -118,13 +120,19 @@ def flight_plans(result: MissionResult, scenario: Scenario) -> list[FlightPlan]:
     shapely = require("area.origin_lon", "shapely")
     area = _rings(shapely.from_wkb(frame.lonlat_wkb))
     alt = plan_altitude(scenario)
+    no_fly = []
+    air = world(scenario).airspace
+    if air is not None and air.zones_wkb is not None:  # exclusion polygons in lon/lat
+        for ring in _rings(shapely.from_wkb(air.zones_wkb)):
+            lon, lat = frame.to_lonlat(ring[:, 0], ring[:, 1])
+            no_fly.append(np.column_stack([lon, lat]))
     plans = []
     for path, start in zip(drone_paths(result, scenario), result.starts, strict=True):
         lon, lat = frame.to_lonlat(path.xy[1:, 0], path.xy[1:, 1])
         hlon, hlat = frame.to_lonlat(start[0], start[1])
         plans.append(FlightPlan(np.atleast_1d(lon), np.atleast_1d(lat), path.scan[1:],
                                 (float(hlon), float(hlat)), alt, scenario.drone.speed_mps,
-                                area, [], scenario.name, scenario.plan.firmware,
+                                area, no_fly, scenario.name, scenario.plan.firmware,
                                 scenario.plan.vehicle))  # fmt: skip
     return plans
 

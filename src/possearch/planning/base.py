@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from possearch.belief.base import GridBelief
 from possearch.planning._kernels import choose, inside, reachable_mask
+from possearch.world.airspace import Airspace
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 
@@ -39,6 +40,9 @@ class PlanView(NamedTuple):
     #: ``planner.admissibility = "reachable"``: an action is admissible only if this many
     #: further actions can keep the drone inside S (SPEC §10.7); 0 = the rule of SPEC §5
     reach_steps: int = 0
+    #: the no-fly zones (SPEC §11.3): an action whose flyable polyline meets one is not
+    #: admissible; None without zones
+    airspace: Airspace | None = None
 
     @property
     def x(self) -> float:
@@ -99,21 +103,38 @@ def end_poses(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """End pose of every action from the planning drone's pose, and its admissibility
     (the end pose inside S and, in a fleet, separated from the other drones; SPEC §5,
-    §10.5; with ``reach_steps``, also able to stay inside S that many actions more, §10.7)."""
+    §10.5; with ``reach_steps``, also able to stay inside S that many actions more, §10.7;
+    with no-fly zones, its flyable polyline clear of them, §11.3)."""
     ex, ey, eth = view.actions.end_poses(view.x, view.y, view.theta, view.speed)
     g = view.grid
     admissible = inside(ex, ey, g.width_m, g.height_m)
+    if view.airspace is not None:
+        admissible &= view.airspace.clear(view.x, view.y, view.theta)
     if view.min_separation_m > 0.0:
         admissible &= separated(view, ex, ey)
     if view.reach_steps > 0:
         half, chord = view.actions.turn_constants(view.speed)
         r_left, r_right = view.actions.orbit_radii(view.speed)
+        if view.airspace is not None:
+            sub_half, sub_chord, n_sub = view.airspace.offsets
+            edges = view.airspace.edges
+        else:
+            sub_half = sub_chord = np.zeros((1, 1))
+            n_sub, edges = np.zeros(1, dtype=np.int64), np.zeros((0, 4))
         admissible = reachable_mask(ex, ey, eth, admissible, half, chord, view.reach_steps,
-                                    g.width_m, g.height_m, r_left, r_right)  # fmt: skip
+                                    g.width_m, g.height_m, r_left, r_right, sub_half,
+                                    sub_chord, n_sub, edges)  # fmt: skip
     return ex, ey, eth, admissible
 
 
 def pick(view: PlanView, rewards: NDArray[np.float64], ex, ey, admissible) -> int:
-    """The tie rule and the fallback of SPEC §5, compiled."""
+    """The tie rule and the fallback of SPEC §5, compiled. With no-fly zones the fallback
+    (nothing admissible: the end pose nearest the centre of S) takes only actions clear of
+    the zones, while there are any."""
     cx, cy = view.grid.centre
+    if view.airspace is not None and not admissible.any():
+        clear = view.airspace.clear(view.x, view.y, view.theta)
+        if clear.any():
+            ex = np.where(clear, ex, np.inf)
+            ey = np.where(clear, ey, np.inf)
     return int(choose(rewards, admissible, ex, ey, cx, cy, view.tie_tolerance))

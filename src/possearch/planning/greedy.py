@@ -20,7 +20,9 @@ class GreedyPlanner:
             # one scan per action: all sensing areas and rewards in one compiled call
             rewards = view.belief.rewards_at(ex, ey, admissible)
         else:
-            rewards, admissible = _multi_scan_rewards(view)
+            # every scan pose inside S as well as the end pose's rules (reachable, zones)
+            rewards, every_scan = _multi_scan_rewards(view)
+            admissible = admissible & every_scan
             n_ok = int(np.count_nonzero(admissible))
         return Plan(pick(view, rewards, ex, ey, admissible), n_ok)
 

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from possearch.errors import ConfigError
 from possearch.files import ARRAY_BYTES, InputFileError, regular_size
 from possearch.world import targets as world_targets
+from possearch.world.airspace import Airspace, cells_geometry, mask_edges, polygon_edges
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 from possearch.world.sensor import (
@@ -105,6 +106,49 @@ class World:
 
         g = self.grid
         return place_rectangle(float(a.origin_lon), float(a.origin_lat), g.nx, g.ny, g.cell_m)
+
+    @cached_property
+    def airspace(self) -> Airspace | None:
+        """The no-fly zones (``area.no_fly_file``; with ``planner.stay_over_active`` the
+        inactive cells as well) and the exact test of paths against them (SPEC §11.3);
+        None without zones."""
+        sc = self.scenario
+        path = sc.area.no_fly_file
+        g = self.grid
+        cells = np.zeros((g.ny, g.nx), dtype=bool)
+        if sc.planner.stay_over_active:
+            cells |= ~g.active.reshape(g.ny, g.nx)
+        zones = None
+        if path is not None and path.lower().endswith(".npy"):
+            cells |= self._mask(path, "area.no_fly_file")
+        elif path is not None:
+            frame = self.placement
+            if frame is None:
+                raise ConfigError(
+                    "area.no_fly_file", "GeoJSON zones need the area on the Earth", path,
+                    "area.origin_lon / origin_lat or area.polygon_file (or a .npy cell mask)",
+                )  # fmt: skip
+            from possearch.geo.area import no_fly_zones  # the optional [geo] extra
+
+            zones = no_fly_zones(path, frame)
+        if zones is None and not cells.any():
+            return None
+        if zones is None:  # cells only: their union's edges need no shapely
+            edges, zones_wkb = mask_edges(cells, g.cell_m), None
+            try:
+                import shapely
+            except ImportError:
+                pass
+            else:  # for the exports and the viewer
+                zones_wkb = shapely.to_wkb(cells_geometry(cells, g.cell_m))
+        else:
+            import shapely  # present: the GeoJSON zones needed it
+
+            union = shapely.union_all([zones, cells_geometry(cells, g.cell_m)])
+            edges, zones_wkb = polygon_edges(union), shapely.to_wkb(union)
+        d = sc.drone
+        return Airspace(edges, zones_wkb, self.actions, float(d.speed_mps),
+                        float(sc.plan.max_chord_error_m))  # fmt: skip
 
     @cached_property
     def raster_prior(self) -> Prior | None:
@@ -219,8 +263,7 @@ class World:
         )
 
     # -- files ------------------------------------------------------------------------------
-    def _mask(self, path: str) -> NDArray[np.bool_]:
-        key = "area.mask_file"
+    def _mask(self, path: str, key: str = "area.mask_file") -> NDArray[np.bool_]:
         arr = load_array(key, path)
         width, height = self.extent
         cell = self.scenario.area.cell_size_m

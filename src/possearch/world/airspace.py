@@ -1,0 +1,206 @@
+"""Airspace: the zones a drone must not fly over, and the exact test of a path against them
+(SPEC §11.3).
+
+The zones are polygons in grid metres, from ``area.no_fly_file`` (GeoJSON polygons in
+WGS84 on an area placed on the Earth, or a ``.npy`` cell mask of the grid's shape, True =
+no-fly) and, with ``planner.stay_over_active``, every inactive cell. An action is
+inadmissible when its flyable polyline (:mod:`possearch.world.flight`: the chords within
+``plan.max_chord_error_m`` of its arc) meets a zone, boundary included.
+
+The test is exact on the polyline: a segment meets a set of polygons if and only if it meets
+one of their edges (closed segments, collinear overlap included) or one of its ends lies
+inside a polygon; a drone's current pose is checked once, then each chord against every edge.
+Zones are merged (their union) before their rings become edges, so the crossing-number test
+of a point is the union's. A cell mask's zone is the union of its closed cells (a path that
+touches a no-fly cell's side is refused: the conservative reading of "boundary included").
+The compiled kernels have a NumPy oracle in the tests (shapely's ``intersects``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from possearch._jit import njit
+from possearch.world.flight import chord_count
+from possearch.world.motion import ActionSet
+
+
+@njit(cache=True)
+def _orient(ax, ay, bx, by, cx, cy):
+    v = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    return 0 if v == 0.0 else (1 if v > 0.0 else -1)
+
+
+@njit(cache=True)
+def _on(ax, ay, bx, by, cx, cy):
+    """c (collinear with a-b) lies within the closed box of a-b."""
+    return min(ax, bx) <= cx <= max(ax, bx) and min(ay, by) <= cy <= max(ay, by)
+
+
+@njit(cache=True)
+def segment_hits(ax, ay, bx, by, edges):
+    """Whether the closed segment a-b meets any edge ``(x0, y0, x1, y1)`` of ``edges``."""
+    lo_x, hi_x = min(ax, bx), max(ax, bx)
+    lo_y, hi_y = min(ay, by), max(ay, by)
+    for e in range(edges.shape[0]):
+        cx, cy, dx, dy = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        if max(cx, dx) < lo_x or min(cx, dx) > hi_x or max(cy, dy) < lo_y or min(cy, dy) > hi_y:
+            continue
+        o1 = _orient(ax, ay, bx, by, cx, cy)
+        o2 = _orient(ax, ay, bx, by, dx, dy)
+        o3 = _orient(cx, cy, dx, dy, ax, ay)
+        o4 = _orient(cx, cy, dx, dy, bx, by)
+        if o1 != o2 and o3 != o4:
+            return True
+        if o1 == 0 and _on(ax, ay, bx, by, cx, cy):
+            return True
+        if o2 == 0 and _on(ax, ay, bx, by, dx, dy):
+            return True
+        if o3 == 0 and _on(cx, cy, dx, dy, ax, ay):
+            return True
+        if o4 == 0 and _on(cx, cy, dx, dy, bx, by):
+            return True
+    return False
+
+
+@njit(cache=True)
+def point_inside(x, y, edges):
+    """Crossing number of a ray to +x against the rings' edges: inside the union (a point on
+    an edge may go either way; :func:`segment_hits` catches it)."""
+    inside = False
+    for e in range(edges.shape[0]):
+        x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        if (y0 > y) != (y1 > y):
+            xc = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+            if xc > x:
+                inside = not inside
+    return inside
+
+
+@njit(cache=True)
+def action_clear(x, y, th, a, sub_half, sub_chord, n_sub, edges):
+    """Whether action ``a``'s polyline from ``(x, y, th)`` meets no edge (its start is
+    assumed outside the zones: the caller checks the current pose once)."""
+    px, py = x, y
+    for i in range(n_sub[a]):
+        qx = x + sub_chord[a, i] * math.cos(th + sub_half[a, i])
+        qy = y + sub_chord[a, i] * math.sin(th + sub_half[a, i])
+        if segment_hits(px, py, qx, qy, edges):
+            return False
+        px, py = qx, qy
+    return True
+
+
+@njit(cache=True)
+def clear_mask(x, y, th, sub_half, sub_chord, n_sub, edges):
+    """:func:`action_clear` of every action from one pose (all False from inside a zone)."""
+    n = n_sub.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    if point_inside(x, y, edges):
+        return out
+    for a in range(n):
+        out[a] = action_clear(x, y, th, a, sub_half, sub_chord, n_sub, edges)
+    return out
+
+
+def mask_edges(mask: NDArray[np.bool_], cell_m: float) -> NDArray[np.float64]:
+    """The boundary of the union of a mask's closed cells (``(ny, nx)``, row 0 southern) as
+    edges ``(x0, y0, x1, y1)``, collinear runs merged (a loop per ring: the crossing number
+    of a point is the union's)."""
+    m = np.asarray(mask, dtype=bool)
+    ny, nx = m.shape
+    pad = np.zeros((ny + 2, nx + 2), dtype=bool)
+    pad[1:-1, 1:-1] = m
+    edges: list[tuple[float, float, float, float]] = []
+    # horizontal sides: between rows j-1 and j (y = j * cell), where exactly one is a zone
+    h = pad[1:, 1:-1] != pad[:-1, 1:-1]  # (ny + 1, nx)
+    for j in range(ny + 1):
+        for i0, i1 in _runs(h[j]):
+            edges.append((i0 * cell_m, j * cell_m, i1 * cell_m, j * cell_m))
+    v = pad[1:-1, 1:] != pad[1:-1, :-1]  # (ny, nx + 1): between columns i-1 and i
+    for i in range(nx + 1):
+        for j0, j1 in _runs(v[:, i]):
+            edges.append((i * cell_m, j0 * cell_m, i * cell_m, j1 * cell_m))
+    return np.asarray(edges, dtype=np.float64).reshape(-1, 4)
+
+
+def _runs(flags: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    d = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(),
+                    strict=True))  # fmt: skip
+
+
+def cells_geometry(mask: NDArray[np.bool_], cell_m: float):
+    """The union of a mask's closed cells as a shapely geometry (empty without cells)."""
+    import shapely
+
+    j, i = np.nonzero(mask)
+    boxes = shapely.box(i * cell_m, j * cell_m, (i + 1) * cell_m, (j + 1) * cell_m)
+    return shapely.union_all(boxes) if boxes.size else shapely.Polygon()
+
+
+def polygon_edges(geometry) -> NDArray[np.float64]:
+    """Every ring's edges of a shapely (Multi)Polygon, ``(x0, y0, x1, y1)``."""
+    out = []
+    for poly in getattr(geometry, "geoms", [geometry]):
+        if poly.is_empty:
+            continue
+        for ring in (poly.exterior, *poly.interiors):
+            c = np.asarray(ring.coords)[:, :2]
+            out.append(np.column_stack([c[:-1], c[1:]]))
+    return np.concatenate(out) if out else np.zeros((0, 4))
+
+
+@dataclass(frozen=True, eq=False)
+class Airspace:
+    """The no-fly zones of a scenario: their edges in grid metres (the union's rings), the
+    zones as shapely geometry in grid metres (``zones_wkb``; figures, exports, oracles),
+    and the action set's polyline offsets for the compiled test."""
+
+    edges: NDArray[np.float64]
+    zones_wkb: bytes | None
+    actions: ActionSet
+    speed: float
+    max_chord_error_m: float
+
+    @cached_property
+    def offsets(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+        """Per action, the polyline's points after the start as ``(half angle, chord)``
+        from the start pose (``x + chord cos(th + half)``), padded; and their number."""
+        acts, v, e = self.actions, self.speed, self.max_chord_error_m
+        per: list[NDArray[np.float64]] = []
+        for om, du in zip(acts.omega.tolist(), acts.duration.tolist(), strict=True):
+            times: list[float] = []
+            t0 = 0.0
+            for ts in acts.scan_times(du).tolist():
+                n = chord_count(om, ts - t0, v, e)
+                times += [t0 + (ts - t0) * i / n for i in range(1, n + 1)]
+                t0 = ts
+            per.append(np.asarray(times))
+        n_sub = np.array([t.size for t in per], dtype=np.int64)
+        half = np.zeros((len(per), int(n_sub.max())))
+        chord = np.zeros_like(half)
+        for a, (t, om) in enumerate(zip(per, acts.omega.tolist(), strict=True)):
+            h = 0.5 * om * t
+            half[a, : t.size] = h
+            chord[a, : t.size] = v * t * np.sinc(h / np.pi)
+        return half, chord, n_sub
+
+    def clear(self, x: float, y: float, th: float) -> NDArray[np.bool_]:
+        """Whether each action's polyline from ``(x, y, th)`` stays out of every zone."""
+        half, chord, n_sub = self.offsets
+        return clear_mask(float(x), float(y), float(th), half, chord, n_sub, self.edges)
+
+    def path_clear(self, xy: NDArray[np.float64]) -> bool:
+        """Whether a polyline ``(n, 2)`` meets no zone (its first point outside them)."""
+        if point_inside(float(xy[0, 0]), float(xy[0, 1]), self.edges):
+            return False
+        for (ax, ay), (bx, by) in zip(xy[:-1].tolist(), xy[1:].tolist(), strict=True):
+            if segment_hits(ax, ay, bx, by, self.edges):
+                return False
+        return True

@@ -1,0 +1,210 @@
+"""No-fly zones (SPEC §11.3, issue 22): the compiled segment / polyline test against shapely
+(GEOS) as the oracle, the zones from a cell mask, GeoJSON and inactive cells, and missions
+whose flown polylines never meet a zone."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import shapely
+
+from possearch.config.scenario import from_dict
+from possearch.mission.batch import fly
+from possearch.outputs.flightplan import drone_paths
+from possearch.world.airspace import (
+    cells_geometry,
+    mask_edges,
+    point_inside,
+    polygon_edges,
+    segment_hits,
+)
+from possearch.world.build import world
+from tests.conftest import small_dict
+from tests.helpers import ROOT
+
+
+def zones_geometry():
+    """Two overlapping boxes and a triangle, merged: a non-convex union with a notch."""
+    return shapely.union_all([shapely.box(2, 2, 6, 4), shapely.box(4, 3, 5, 8),
+                              shapely.Polygon([(7, 1), (9, 1), (8, 3)])])  # fmt: skip
+
+
+def test_segment_test_agrees_with_shapely():
+    """Random segments, and segments built to touch the zones' vertices and run along
+    their edges (the boundary counts): ``segment_hits or an end inside`` equals GEOS's
+    ``intersects`` on every one."""
+    z = zones_geometry()
+    edges = polygon_edges(z)
+    rng = np.random.default_rng(1)
+    segs = list(rng.uniform(0, 10, (3000, 4)))
+    verts = shapely.get_coordinates(z)
+    for vx, vy in verts:  # end exactly on a vertex, from outside
+        segs.append(np.array([vx, vy, vx + 3.0, vy - 5.0]))
+    segs += [np.array([0.0, 2.0, 10.0, 2.0]), np.array([6.0, 0.0, 6.0, 3.0]),
+             np.array([5.0, 9.0, 5.0, 8.0]), np.array([0.0, 8.0, 4.0, 8.0])]  # fmt: skip
+    for s in segs:
+        ax, ay, bx, by = (float(v) for v in s)
+        ours = segment_hits(ax, ay, bx, by, edges) or point_inside(ax, ay, edges)
+        assert ours == shapely.intersects(z, shapely.LineString([(ax, ay), (bx, by)])), s
+
+
+def test_point_inside_is_the_union():
+    z = zones_geometry()
+    edges = polygon_edges(z)
+    pts = np.random.default_rng(2).uniform(0, 10, (4000, 2))
+    ours = np.array([point_inside(float(x), float(y), edges) for x, y in pts])
+    np.testing.assert_array_equal(ours, shapely.contains_xy(z, pts[:, 0], pts[:, 1]))
+
+
+def test_mask_edges_bound_the_cells():
+    """The merged edges of a mask's cells: the same rings as shapely's union of the closed
+    cells (same total length), and the same inside test."""
+    rng = np.random.default_rng(3)
+    m = rng.random((9, 12)) < 0.3
+    m[0, :] = True  # touching the grid's edge
+    edges = mask_edges(m, 2.0)
+    geom = cells_geometry(m, 2.0)
+    assert np.hypot(edges[:, 2] - edges[:, 0], edges[:, 3] - edges[:, 1]).sum() == pytest.approx(
+        geom.boundary.length)  # fmt: skip
+    pts = rng.uniform(0, 24, (3000, 2)) + 1e-7  # off the cell lines
+    ours = np.array([point_inside(float(x), float(y), edges) for x, y in pts])
+    np.testing.assert_array_equal(ours, shapely.contains_xy(geom, pts[:, 0], pts[:, 1]))
+
+
+def zoned(tmp_path, **over):
+    """The small scenario with a 8 km x 4 km zone in its middle (a .npy cell mask)."""
+    d = small_dict()
+    m = np.zeros((18, 20), dtype=bool)
+    m[7:11, 6:14] = True  # x 6..14 km, y 7..11 km
+    np.save(tmp_path / "zone.npy", m)
+    d["area"]["no_fly_file"] = str(tmp_path / "zone.npy")
+    d["drone"].update(start_jitter_m=1000.0, start_jitter_deg=30.0)  # starts >= 4 km away
+    # the slow turns of the paper cannot always avoid a zone met head on: the reachable
+    # rule (with the zones) keeps a way out (SPEC §10.7, §11.3)
+    d["planner"] = {"admissibility": "reachable"}
+    d["search"]["max_steps"] = 30
+    for k, v in over.items():
+        d.setdefault(k, {}).update(v)
+    return from_dict(d), shapely.box(6000, 7000, 14000, 11000)
+
+
+@pytest.mark.parametrize("method", ["possibilistic", "bayes-true:lookahead-2", "bayes-true:mcts",
+                                    "possibilistic:lawnmower"])  # fmt: skip
+def test_flown_polylines_avoid_the_zone(tmp_path, method):
+    """Jittered missions: no segment of any drone's flyable polyline meets the zone (GEOS)."""
+    sc, zone = zoned(tmp_path, planner={"iterations": 60})
+    assert world(sc).airspace.edges.shape == (4, 4)  # the box's four sides, runs merged
+    close = 0
+    for run in range(4):
+        res = fly(sc, method, seed=5, run=run)
+        for path in drone_paths(res, sc):
+            line = shapely.LineString(path.xy)
+            assert not line.intersects(zone), (method, run)
+            close += line.distance(zone) < 2000.0
+    if method != "possibilistic:lawnmower":
+        assert close > 0  # the zone was in the way, not far from every path
+
+
+def test_fleet_and_scan_interval_avoid_the_zone(tmp_path):
+    sc, zone = zoned(tmp_path, drone={"count": 2, "scan_interval_s": 20.0})
+    for run in range(2):
+        res = fly(sc, "bayes-true", seed=1, run=run)
+        for path in drone_paths(res, sc):
+            assert not shapely.LineString(path.xy).intersects(zone)
+
+
+def test_without_zones_nothing_changes(small, tmp_path):
+    """An empty mask is no airspace: the mission is the 0.2 one bit for bit."""
+    d = small_dict()
+    np.save(tmp_path / "none.npy", np.zeros((18, 20), dtype=bool))
+    d["area"]["no_fly_file"] = str(tmp_path / "none.npy")
+    sc = from_dict(d)
+    assert world(sc).airspace is None
+    a, b = fly(sc, "possibilistic", 0, 0, 15), fly(small, "possibilistic", 0, 0, 15)
+    np.testing.assert_array_equal(a.columns["x_m"], b.columns["x_m"])
+
+
+def test_geojson_zone_equals_its_cell_mask(tmp_path):
+    """A GeoJSON zone on a placed rectangle drawn on cell lines admits exactly the actions
+    the same zone as a cell mask admits (random poses around it)."""
+    sc_mask, zone = zoned(tmp_path)
+    frame = world(from_dict({**small_dict(), "area": {**small_dict()["area"],
+                                                      "origin_lon": 10.0, "origin_lat": 45.0}})
+                  ).placement  # fmt: skip
+    lon, lat = frame.to_lonlat(*np.asarray(zone.exterior.coords).T)
+    ring = [[float(a), float(b)] for a, b in zip(lon, lat, strict=True)]
+    (tmp_path / "zone.geojson").write_text(json.dumps(
+        {"type": "Polygon", "coordinates": [ring]}), encoding="utf-8")  # fmt: skip
+    d = small_dict()
+    d["area"].update(origin_lon=10.0, origin_lat=45.0, no_fly_file=str(tmp_path / "zone.geojson"))
+    sc_geo = from_dict(d)
+    a, b = world(sc_mask).airspace, world(sc_geo).airspace
+    geo_zone = shapely.from_wkb(b.zones_wkb)
+    # GeoJSON sides are straight in lon/lat (densified to 0.01 degree): an 8 km side
+    # bows by under 2 m against the straight side in UTM metres
+    assert shapely.hausdorff_distance(geo_zone, zone) < 2.0
+    rng = np.random.default_rng(7)
+    same = 0
+    for x, y, th in zip(rng.uniform(2000, 18000, 300), rng.uniform(2000, 16000, 300),
+                        rng.uniform(-np.pi, np.pi, 300), strict=True):  # fmt: skip
+        ca, cb = a.clear(x, y, th), b.clear(x, y, th)
+        same += int(np.array_equal(ca, cb))
+    assert same >= 290  # a polyline grazing a side within 2 m may differ
+
+
+def test_lake_stays_over_water(tmp_path):
+    """On the lake with planner.stay_over_active, no path point is over land (inactive
+    cells), and no leg crosses land either."""
+    from possearch.config.load import load_config
+
+    sc = load_config(None, ROOT / "examples/lake/config.toml",
+                     ["planner.stay_over_active=true", "planner.admissibility='reachable'",
+                      "search.max_steps=60"])  # fmt: skip
+    g = world(sc).grid
+    land = cells_geometry(~g.active.reshape(g.ny, g.nx), g.cell_m)
+    for run in range(2):
+        res = fly(sc, "possibilistic", seed=0, run=run)
+        (path,) = drone_paths(res, sc)
+        assert not shapely.LineString(path.xy).intersects(land)
+
+
+def test_zone_errors(tmp_path):
+    d = small_dict()
+    np.save(tmp_path / "bad.npy", np.zeros((3, 3), dtype=bool))
+    d["area"]["no_fly_file"] = str(tmp_path / "bad.npy")
+    with pytest.raises(Exception, match=r"area.no_fly_file: shape \(3, 3\) does not match"):
+        from_dict(d)
+    (tmp_path / "z.geojson").write_text('{"type": "Polygon", "coordinates": []}')
+    d["area"]["no_fly_file"] = str(tmp_path / "z.geojson")
+    with pytest.raises(Exception, match="area.no_fly_file: GeoJSON zones need the area"):
+        from_dict(d)
+
+
+def test_start_inside_a_zone_is_refused(tmp_path):
+    d = small_dict()
+    m = np.zeros((18, 20), dtype=bool)
+    m[0:2, 9:11] = True  # the start (10 km, 0) lies on this zone's south side
+    np.save(tmp_path / "z.npy", m)
+    d["area"]["no_fly_file"] = str(tmp_path / "z.npy")
+    d["drone"]["start_y_m"] = 500.0
+    with pytest.raises(Exception, match=r"drone.start_x_m: start inside a no-fly zone"):
+        from_dict(d)
+
+
+def test_plan_exports_the_zones(tmp_path):
+    """The zone is an exclusion polygon of the QGroundControl fence and a KML polygon."""
+    from possearch.mission.batch import fly_open_loop
+    from possearch.outputs.flightplan import flight_plans, qgc_plan
+
+    sc, zone = zoned(tmp_path, area={"origin_lon": 10.0, "origin_lat": 45.0})
+    res = fly_open_loop(sc, "possibilistic", steps=5)
+    (p,) = flight_plans(res, sc)
+    fence = qgc_plan(p)["geoFence"]["polygons"]
+    assert [f["inclusion"] for f in fence] == [True, False]
+    frame = world(sc).placement
+    lat, lon = np.asarray(fence[1]["polygon"]).T
+    x, y = frame.to_local(lon, lat)
+    got = shapely.Polygon(np.column_stack([x, y]))
+    assert shapely.hausdorff_distance(got, zone) < 1e-3
