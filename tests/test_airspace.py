@@ -208,3 +208,85 @@ def test_plan_exports_the_zones(tmp_path):
     x, y = frame.to_local(lon, lat)
     got = shapely.Polygon(np.column_stack([x, y]))
     assert shapely.hausdorff_distance(got, zone) < 1e-3
+
+
+def test_lookahead_sequences_avoid_the_zone(tmp_path):
+    """lookahead-2 near the zone: every first action's best score, compiled and NumPy,
+    equals a brute force over the sequences whose every polyline (flight.action_points)
+    stays out of the zone by GEOS and ends inside S."""
+    from possearch.mission.stepper import Mission
+    from possearch.planning.base import end_poses
+    from possearch.planning.lookahead import LookaheadPlanner
+    from possearch.world.flight import action_points
+
+    sc, zone = zoned(tmp_path)
+    m = Mission(sc, "bayes-true:lookahead-2", np.zeros((0, 2)),
+                np.array([[10_000.0, 5_200.0, np.pi / 2]]))  # fmt: skip
+    view = m.view(0)
+    acts, v, g = view.actions, view.speed, view.grid
+    e = sc.plan.max_chord_error_m
+    b = view.belief
+
+    def step(x, y, th, a):
+        om, du = float(acts.omega[a]), float(acts.duration[a])
+        xy, ths, _, _ = action_points(x, y, th, v, om, du, acts.scan_times(du), e)
+        poly = np.vstack([[x, y], xy])
+        ok = not shapely.LineString(poly).intersects(zone)
+        ok = ok and 0 <= xy[-1, 0] <= g.width_m and 0 <= xy[-1, 1] <= g.height_m
+        return ok, float(xy[-1, 0]), float(xy[-1, 1]), float(ths[-1])
+
+    want = np.full(len(acts), -np.inf)
+    blocked_inner = 0
+    for a0 in range(len(acts)):
+        ok0, x1, y1, t1 = step(view.x, view.y, view.theta, a0)
+        if not ok0:
+            continue
+        for a1 in range(len(acts)):
+            ok1, x2, y2, _ = step(x1, y1, t1, a1)
+            if not ok1:
+                blocked_inner += 1
+                continue
+            scans = [g.disk(x1, y1, b.max_range_m, b.altitude_m),
+                     g.disk(x2, y2, b.max_range_m, b.altitude_m)]  # fmt: skip
+            want[a0] = max(want[a0], b.reward_of_scans(scans))
+    assert blocked_inner > 0  # the zone cut some second actions
+    planner = LookaheadPlanner(2)
+    ex, ey, eth, admissible = end_poses(view)
+    assert np.array_equal(np.isfinite(want), admissible)
+    got = planner.compiled_best(view, ex, ey, eth, admissible, prune=False)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+    numpy = dict.fromkeys(range(len(acts)), -np.inf)
+    for seq, score in planner.scores(view, ex, ey, eth, admissible, prune=False):
+        numpy[seq[0]] = max(numpy[seq[0]], score)
+    np.testing.assert_allclose([numpy[a] for a in range(len(acts))], want, rtol=1e-9, atol=1e-12)
+
+
+def test_lanes_are_cut_around_the_zone_by_hand():
+    """A lane along x at y = 9 km through the 6..14 km x 7..11 km box, margin 1 km: pieces
+    x in [1, 5] and [15, 19] km (the box grown by 1 km spans 5..15 km there)."""
+    from possearch.planning.lawnmower import _piece_pattern, cut_lanes
+
+    zone = shapely.to_wkb(shapely.box(6000, 7000, 14000, 11000))
+    lanes = [((1000.0, 9000.0), (19000.0, 9000.0)), ((19000.0, 3000.0), (1000.0, 3000.0))]
+    cut = cut_lanes(lanes, zone, 1000.0)
+    p0, p1 = cut[0]
+    assert p0 == ((1000.0, 9000.0), (5000.0, 9000.0))
+    assert p1 == ((15000.0, 9000.0), (19000.0, 9000.0))
+    assert cut[1] == [lanes[1]]  # a lane clear of the zone is one piece
+    # flown from the west: the first lane's pieces west to east, then the next lane back
+    route = _piece_pattern(cut, 0.0, 9000.0)
+    assert route[:4] == [(1000.0, 9000.0), (5000.0, 9000.0), (15000.0, 9000.0), (19000.0, 9000.0)]
+    assert route[4:] == [(19000.0, 3000.0), (1000.0, 3000.0)]
+
+
+def test_lawnmower_covers_both_sides_of_the_zone(tmp_path):
+    """With the zone across the middle lanes, the lawnmower still flies their pieces on
+    both sides (scan poses west and east of the zone within its y band) and never enters."""
+    still = {"start_jitter_m": 0.0, "start_jitter_deg": 0.0}
+    sc, zone = zoned(tmp_path, search={"max_steps": 400}, drone=still)
+    res = fly(sc, "possibilistic:lawnmower", seed=0, run=0)
+    (path,) = drone_paths(res, sc)
+    assert not shapely.LineString(path.xy).intersects(zone)
+    xy = path.xy[path.scan]
+    band = (xy[:, 1] > 7000) & (xy[:, 1] < 11000)
+    assert np.any(band & (xy[:, 0] < 6000)) and np.any(band & (xy[:, 0] > 14000))

@@ -287,7 +287,10 @@ def _lawnmower(sc: Scenario, name: str) -> Planner:
             )
     heading = None if pl.lane_heading_deg is None else math.radians(pl.lane_heading_deg)
     radius = min(world(sc).actions.orbit_radii(speed))
-    return LawnmowerPlanner(world(sc).grid, speed, radius, spacing, heading)
+    w = world(sc)
+    air = w.airspace
+    zones = None if air is None else air.zones_wkb
+    return LawnmowerPlanner(w.grid, speed, radius, spacing, heading, zones)
 
 
 register_planner("lawnmower", _lawnmower, "boustrophedon lanes, as search crews fly (SPEC §10.6)")

@@ -25,6 +25,7 @@ from possearch.belief.compiled import (
     tree_scan,
 )
 from possearch.world._geometry import buffers, gather
+from possearch.world.airspace import action_clear
 
 
 @njit(cache=True)
@@ -60,12 +61,15 @@ def box_bound(g, w, depth_applied, u_root, integral, x, y, reach):
 
 @njit(cache=True)
 def sequence_scores(form, ta, tb, tt, state, g, radius, alt, ex, ey, eth, order, half, chord,
-                    width, height, depth, discount, prune, tol, u_root, integral):  # fmt: skip
+                    width, height, depth, discount, prune, tol, u_root, integral, sub_half,
+                    sub_chord, n_sub, edges):  # fmt: skip
     """Best score of the sequences of ``depth`` actions under each first action (SPEC §10.7).
 
     ``ex, ey, eth``: the end poses of the first actions; ``order``: the admissible first
     actions, in the order to explore them (best single scan first: a good incumbent early).
-    Later actions need their end pose inside the ``width x height`` rectangle. ``prune``: 0
+    Later actions need their end pose inside the ``width x height`` rectangle and their
+    flyable polyline clear of the no-fly zones' ``edges`` (SPEC §11.3; ``sub_half``,
+    ``sub_chord``, ``n_sub``: :attr:`possearch.world.airspace.Airspace.offsets`). ``prune``: 0
     none, 1 :func:`exact_bound` (Bayes, exact reward), 2 :func:`box_bound`. A subtree is cut
     only when its bound is below the best score so far less the tie band, so each first
     action's best survives whenever it is within the band of the optimum. Returns (best per
@@ -93,6 +97,7 @@ def sequence_scores(form, ta, tb, tt, state, g, radius, alt, ex, ey, eth, order,
         np.zeros(state.shape[1], dtype=np.bool_),
     )
     best = np.full(n_act, -math.inf)
+    zones = edges.shape[0] > 0
     cmax = 0.0
     for a in range(n_act):
         cmax = max(cmax, chord[a])
@@ -133,6 +138,9 @@ def sequence_scores(form, ta, tb, tt, state, g, radius, alt, ex, ey, eth, order,
             x = px[lv - 1] + chord[a] * math.cos(pth[lv - 1] + half[a])
             y = py[lv - 1] + chord[a] * math.sin(pth[lv - 1] + half[a])
             if not (0.0 <= x <= width and 0.0 <= y <= height):
+                continue
+            if zones and not action_clear(px[lv - 1], py[lv - 1], pth[lv - 1], a, sub_half,
+                                          sub_chord, n_sub, edges):  # fmt: skip
                 continue
             w.size[lv] = gather(x, y, g, radius, alt, w.cells[lv], w.ranges[lv])
             nodes += 1
@@ -213,11 +221,12 @@ def sampled_returns(form, ta, tb, tt, state, g, radius, alt, xs, ys, discount, s
 @njit(cache=True)
 def tree_search(form, ta, tb, tt, state, g, radius, alt, x0, y0, th0, ex, ey, eth, admissible,
                 half, chord, width, height, depth, discount, iterations, exploration, scale,
-                seed):  # fmt: skip
+                seed, sub_half, sub_chord, n_sub, edges):  # fmt: skip
     """UCT over sequences of up to ``depth`` actions (SPEC §10.7), ``iterations`` times.
 
     Each iteration descends from the root: the first untried action of a node (in action
-    order; the root's must be ``admissible``, later ones end inside the rectangle) is
+    order; the root's must be ``admissible``, later ones end inside the rectangle with
+    their polyline clear of the no-fly zones' ``edges``, as the rollout's) is
     expanded, else the child of largest ``Q / scale + exploration sqrt(ln N / n)`` (first
     on ties); then uniform random actions to the depth; every scan scores its gain and
     advances the state (hypothesis chain, or a sampled outcome for exact Bayes) and the
@@ -243,6 +252,7 @@ def tree_search(form, ta, tb, tt, state, g, radius, alt, x0, y0, th0, ex, ey, et
     ok = np.empty(n_act, dtype=np.int64)  # the rollout's actions that stay inside
     w = tree_work(state, g, radius, depth)
     rs = np.array([np.uint64(seed)])
+    zones = edges.shape[0] > 0
     scans = 0
     for _ in range(iterations):
         node = 0
@@ -257,7 +267,9 @@ def tree_search(form, ta, tb, tt, state, g, radius, alt, x0, y0, th0, ex, ey, et
                     x = px[node] + chord[a] * math.cos(pth[node] + half[a])
                     y = py[node] + chord[a] * math.sin(pth[node] + half[a])
                     if 0.0 <= x <= width and 0.0 <= y <= height:
-                        break
+                        if not zones or action_clear(px[node], py[node], pth[node], a, sub_half,
+                                                     sub_chord, n_sub, edges):  # fmt: skip
+                            break
                 a += 1
             if a < n_act:  # expand
                 tried[node] = a + 1
@@ -302,6 +314,8 @@ def tree_search(form, ta, tb, tt, state, g, radius, alt, x0, y0, th0, ex, ey, et
                 xb = x + chord[b] * math.cos(th + half[b])
                 yb = y + chord[b] * math.sin(th + half[b])
                 if 0.0 <= xb <= width and 0.0 <= yb <= height:
+                    if zones and not action_clear(x, y, th, b, sub_half, sub_chord, n_sub, edges):
+                        continue
                     ok[n_ok] = b
                     n_ok += 1
             if n_ok == 0:

@@ -115,16 +115,25 @@ def end_poses(
     if view.reach_steps > 0:
         half, chord = view.actions.turn_constants(view.speed)
         r_left, r_right = view.actions.orbit_radii(view.speed)
-        if view.airspace is not None:
-            sub_half, sub_chord, n_sub = view.airspace.offsets
-            edges = view.airspace.edges
-        else:
-            sub_half = sub_chord = np.zeros((1, 1))
-            n_sub, edges = np.zeros(1, dtype=np.int64), np.zeros((0, 4))
         admissible = reachable_mask(ex, ey, eth, admissible, half, chord, view.reach_steps,
-                                    g.width_m, g.height_m, r_left, r_right, sub_half,
-                                    sub_chord, n_sub, edges)  # fmt: skip
+                                    g.width_m, g.height_m, r_left, r_right,
+                                    *zone_args(view))  # fmt: skip
     return ex, ey, eth, admissible
+
+
+#: the zone-free arguments of the compiled kernels that honour no-fly zones
+_NO_ZONES = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)))
+
+
+def zone_args(view: PlanView) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                        NDArray[np.int64], NDArray[np.float64]]:  # fmt: skip
+    """``(sub_half, sub_chord, n_sub, edges)`` of the view's no-fly zones for the compiled
+    kernels (:attr:`possearch.world.airspace.Airspace.offsets` and the zones' edges; no
+    edge without zones)."""
+    if view.airspace is None:
+        return _NO_ZONES
+    sub_half, sub_chord, n_sub = view.airspace.offsets
+    return sub_half, sub_chord, n_sub, view.airspace.edges
 
 
 def pick(view: PlanView, rewards: NDArray[np.float64], ex, ey, admissible) -> int:

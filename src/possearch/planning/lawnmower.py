@@ -10,6 +10,17 @@ set: at each step the admissible action whose end pose is nearest the current wa
 at the lane nearest the start pose, entered at its nearer end, and goes lane by lane;
 after its last lane the pattern starts again in reverse, offset by half a spacing, and so
 on, alternating. The belief model only estimates; it does not steer.
+
+**No-fly zones** (SPEC §11.3). Each lane is cut into the pieces that lie outside the zones
+grown by one turn radius (so that a piece's ends, and the turn onto the next, are flyable
+clear of the zone), and a lane's pieces are flown one after the other in the lane's
+direction of flight, as separate lanes. Between pieces, and wherever the zone stands between
+the drone and its waypoint, the control is the same (the admissible action whose end pose is
+nearest the waypoint): the admissibility rule keeps every polyline out of the zone, so the
+drone slides along the zone's edge toward the waypoint. A waypoint the drone has not reached
+within :data:`DETOUR_STEPS` steps (a zone it cannot slide around: a concave pocket) is
+skipped, and the pattern goes on from the next one; the pieces need shapely (without it the
+lanes are not cut, and the control alone keeps the drone out of the zones).
 """
 
 from __future__ import annotations
@@ -24,6 +35,8 @@ from possearch.world.grid import Grid
 from possearch.world.sensor import Curve, range_grid
 
 Waypoints = list[tuple[float, float]]
+#: steps after which a waypoint not yet reached is skipped (only with no-fly zones)
+DETOUR_STEPS = 60
 
 
 def half_range(curve: Curve, max_range_m: float) -> float:
@@ -77,12 +90,44 @@ def lanes(
     return out
 
 
+def cut_lanes(lane_list, zones_wkb: bytes | None, margin: float):
+    """Each lane as the list of its pieces outside the zones grown by ``margin``, in the
+    lane's own direction (from its first waypoint to its second); a lane without a piece
+    left is dropped. Without zones, each lane is its single piece."""
+    if zones_wkb is None:
+        return [[lane] for lane in lane_list]
+    import shapely
+
+    grown = shapely.from_wkb(zones_wkb).buffer(margin)
+    out = []
+    for a, b in lane_list:
+        if a == b:
+            if not shapely.intersects_xy(grown, *a):
+                out.append([(a, b)])
+            continue
+        rest = shapely.LineString([a, b]).difference(grown)
+        pieces = []
+        for part in getattr(rest, "geoms", [rest]):
+            if part.is_empty or part.length <= 0.0:
+                continue
+            c = np.asarray(part.coords)
+            p, q = (float(c[0, 0]), float(c[0, 1])), (float(c[-1, 0]), float(c[-1, 1]))
+            if math.dist(a, q) < math.dist(a, p):
+                p, q = q, p
+            pieces.append((math.dist(a, p), (p, q)))
+        if pieces:
+            out.append([piece for _, piece in sorted(pieces)])
+    return out
+
+
 def pattern(lane_list, x: float, y: float) -> Waypoints:
     """Waypoints of one pass over ``lane_list`` from position (x, y): from the lane nearest
     the position (its nearer end first) lane by lane to the far side, then any lanes left
     on the near side, alternating the direction of flight (boustrophedon)."""
     if not lane_list:
         return []
+    if isinstance(lane_list[0], list):
+        return _piece_pattern(lane_list, x, y)
     dist = [_segment_distance(x, y, a, b) for a, b in lane_list]
     i0 = int(np.argmin(dist))
     n = len(lane_list)
@@ -99,6 +144,28 @@ def pattern(lane_list, x: float, y: float) -> Waypoints:
             first = a if math.dist(out[-1], a) <= math.dist(out[-1], b) else b
         second = b if first is a else a
         out += [first, second]
+    return out
+
+
+def _piece_pattern(cut, x: float, y: float) -> Waypoints:
+    """:func:`pattern` over lanes cut into pieces: the same lane order and alternation,
+    each lane's pieces flown in order along its direction of flight."""
+    dist = [min(_segment_distance(x, y, a, b) for a, b in pieces) for pieces in cut]
+    i0 = int(np.argmin(dist))
+    n = len(cut)
+    up = list(range(i0, n)) + list(range(i0 - 1, -1, -1))
+    down = list(range(i0, -1, -1)) + list(range(i0 + 1, n))
+    order = up if (n - 1 - i0) >= i0 else down
+    out: Waypoints = []
+    here = (x, y)
+    for lane in order:
+        pieces = cut[lane]
+        start, end = pieces[0][0], pieces[-1][1]
+        ref = out[-1] if out else here
+        forward = math.dist(ref, start) <= math.dist(ref, end)
+        seq = pieces if forward else [(b, a) for a, b in reversed(pieces)]
+        for a, b in seq:
+            out += [a, b]
     return out
 
 
@@ -122,6 +189,7 @@ class LawnmowerPlanner:
         turn_radius: float,
         spacing: float,
         heading: float | None = None,
+        zones_wkb: bytes | None = None,
     ) -> None:
         self.grid = grid
         self.speed = speed
@@ -130,11 +198,16 @@ class LawnmowerPlanner:
         self.spacing = float(spacing)
         self.radius = float(turn_radius) if math.isfinite(turn_radius) else self.spacing / 2
         inset = self.radius if math.isfinite(turn_radius) else 0.0
-        self.passes = (
+        passes = (
             lanes(grid, self.heading, self.spacing, self.spacing / 2, inset),
             lanes(grid, self.heading, self.spacing, self.spacing, inset),
         )
+        self.zoned = zones_wkb is not None
+        self.passes = (
+            tuple(cut_lanes(p, zones_wkb, self.radius) for p in passes) if self.zoned else passes
+        )
         self.route: dict[int, tuple[Waypoints, int, int]] = {}  # drone -> (waypoints, next, pass)
+        self.waiting: dict[int, int] = {}  # drone -> steps spent on its current waypoint
 
     def waypoint(self, drone: int, x: float, y: float) -> tuple[float, float]:
         """The drone's current waypoint, advancing past those within one turn radius."""
@@ -149,8 +222,11 @@ class LawnmowerPlanner:
                     points, i = [(x, y)], 0
                     break
             if math.hypot(points[i][0] - x, points[i][1] - y) > self.radius:
-                break
+                if not self.zoned or self.waiting.get(drone, 0) < DETOUR_STEPS:
+                    break
             i += 1
+            self.waiting[drone] = 0
+        self.waiting[drone] = self.waiting.get(drone, 0) + 1
         self.route[drone] = (points, i, p)
         return points[min(i, len(points) - 1)]
 

@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from possearch.belief.base import Capabilities
 from possearch.planning._search import sequence_scores
-from possearch.planning.base import Plan, PlanView, end_poses
+from possearch.planning.base import Plan, PlanView, end_poses, zone_args
 from possearch.planning.greedy import GreedyPlanner
 
 
@@ -116,7 +116,7 @@ class LookaheadPlanner:
             np.asarray(ex, dtype=np.float64), np.asarray(ey, dtype=np.float64),
             np.asarray(eth, dtype=np.float64), order, np.ascontiguousarray(half),
             np.ascontiguousarray(chord), g.width_m, g.height_m, self.depth, self.discount,
-            mode, view.tie_tolerance, u, integral,
+            mode, view.tie_tolerance, u, integral, *zone_args(view),
         )  # fmt: skip
         self.last = Search(float(np.max(best)) / b.n_active, int(nodes), int(leaves), int(cut))
         return best / b.n_active
@@ -210,6 +210,8 @@ class LookaheadPlanner:
             ny_ = y + chord * np.sin(th + half)
             nth = th + 2.0 * half
             ok = (nx_ >= 0) & (nx_ <= g.width_m) & (ny_ >= 0) & (ny_ <= g.height_m)
+            if view.airspace is not None:
+                ok &= view.airspace.clear(x, y, th)
             for a in range(len(actions)):
                 if not ok[a]:
                     continue

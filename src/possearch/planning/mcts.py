@@ -36,9 +36,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from possearch.planning._search import tree_search
-from possearch.planning.base import Plan, PlanView, end_poses
+from possearch.planning.base import Plan, PlanView, end_poses, zone_args
 from possearch.planning.greedy import GreedyPlanner
 
 
@@ -92,7 +93,7 @@ class TreeSearchPlanner:
             np.asarray(ey, dtype=np.float64), np.asarray(eth, dtype=np.float64),
             np.asarray(admissible, dtype=np.bool_), np.ascontiguousarray(half),
             np.ascontiguousarray(chord), g.width_m, g.height_m, self.depth, self.discount,
-            self.iterations, self.exploration, scale, seed,
+            self.iterations, self.exploration, scale, seed, *zone_args(view),
         )  # fmt: skip
         self.last = TreeStats(int(scans), int(nodes), visits, mean / b.n_active)
         if choice < 0:  # pragma: no cover - the root has an admissible child here
@@ -130,8 +131,20 @@ def numpy_tree_search(view: PlanView, ex, ey, eth, admissible, depth: int, disco
             disks[(x, y)] = g.disk(x, y, b.max_range_m, b.altitude_m)
         return disks[(x, y)]
 
+    air = view.airspace
+
     def inside(x: float, y: float) -> bool:
         return 0.0 <= x <= g.width_m and 0.0 <= y <= g.height_m
+
+    def admissible_from(x: float, y: float, th: float) -> NDArray[np.bool_]:
+        """Later actions: the end pose inside S, the polyline clear of the zones."""
+        ok = np.array(
+            [
+                inside(x + chord[c] * math.cos(th + half[c]), y + chord[c] * math.sin(th + half[c]))
+                for c in range(n_act)
+            ]
+        )
+        return ok if air is None else ok & air.clear(x, y, th)
 
     # node: [pose (x, y, th), children {action: node index}, tried, visits, value]
     poses = [(view.x, view.y, view.theta)]
@@ -147,13 +160,8 @@ def numpy_tree_search(view: PlanView, ex, ey, eth, admissible, depth: int, disco
         while len(seq) < depth and not expanded:
             x, y, th = poses[node]
             a = tried[node]
-            while a < n_act:
-                if node == 0:
-                    if admissible[a]:
-                        break
-                elif inside(x + chord[a] * math.cos(th + half[a]),
-                            y + chord[a] * math.sin(th + half[a])):  # fmt: skip
-                    break
+            allowed = admissible if node == 0 else admissible_from(x, y, th)
+            while a < n_act and not allowed[a]:
                 a += 1
             if a < n_act:
                 tried[node] = a + 1
@@ -187,13 +195,7 @@ def numpy_tree_search(view: PlanView, ex, ey, eth, admissible, depth: int, disco
         if seq:
             x, y, th = seq[-1]
             while len(seq) < depth:  # rollout
-                ok = [
-                    c
-                    for c in range(n_act)
-                    if inside(
-                        x + chord[c] * math.cos(th + half[c]), y + chord[c] * math.sin(th + half[c])
-                    )
-                ]
+                ok = np.flatnonzero(admissible_from(x, y, th)).tolist()
                 if not ok:
                     break
                 c = ok[min(int(rng.random() * len(ok)), len(ok) - 1)]
