@@ -290,3 +290,21 @@ def test_lawnmower_covers_both_sides_of_the_zone(tmp_path):
     xy = path.xy[path.scan]
     band = (xy[:, 1] > 7000) & (xy[:, 1] < 11000)
     assert np.any(band & (xy[:, 0] < 6000)) and np.any(band & (xy[:, 0] > 14000))
+
+
+def test_viewer_history_holds_the_zones(tmp_path):
+    """A run with a zone writes its rings into history.npz; the viewer's payload has them
+    (grid metres), and a damaged zones member is refused in one line."""
+    from possearch.outputs import fly_and_write
+    from possearch.report.viewer import payload
+
+    sc, zone = zoned(tmp_path, search={"max_steps": 3})
+    fly_and_write(sc, "possibilistic", 0, tmp_path / "run", figures=False)
+    (ring,) = payload(tmp_path / "run")["zones"]
+    assert shapely.equals(shapely.Polygon(ring), zone)
+    with np.load(tmp_path / "run" / "history.npz") as h:
+        members = {k: h[k] for k in h.files}
+    members["zones"] = np.array("[[1, 2, 3]]")
+    np.savez_compressed(tmp_path / "run" / "history.npz", **members)
+    with pytest.raises(Exception, match="member 'zones' is not a list of rings"):
+        payload(tmp_path / "run")

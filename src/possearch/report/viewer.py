@@ -99,6 +99,15 @@ class MissionHistory:
                 for ring in (part.exterior, *part.interiors):
                     rings.append(np.round(np.asarray(ring.coords), 1).tolist())
             lonlat = lonlat_lattice(geo, g.nx * g.cell_m, g.ny * g.cell_m)
+        zones: list[list[list[float]]] = []
+        air = world(sc).airspace
+        if air is not None and air.zones_wkb is not None:
+            import shapely
+
+            z = shapely.from_wkb(air.zones_wkb)
+            for part in getattr(z, "geoms", [z]):
+                for ring in (part.exterior, *part.interiors):
+                    zones.append(np.round(np.asarray(ring.coords)[:, :2], 1).tolist())
         pos = np.asarray(res.columns["pos"], dtype=np.float64)[first]
         with open(path, "wb") as fh:
             np.savez_compressed(
@@ -115,6 +124,7 @@ class MissionHistory:
                 ospa_m=np.asarray(res.columns["ospa_m"])[first],
                 n_estimates=np.asarray(res.columns["n_estimates"])[first],
                 rings=np.array(json.dumps(rings)),
+                zones=np.array(json.dumps(zones)),
                 epsg=np.array(epsg),
                 lonlat=lonlat,
                 pos=pos,
@@ -160,8 +170,9 @@ MEMBERS: dict[str, tuple[str, int]] = {
     "title": ("U", 0),
     "lonlat": ("f", 3),  # since 0.3
     "pos": ("f", 1),  # since 0.3
+    "zones": ("U", 0),  # since 0.3: the no-fly zones' rings, grid metres
 }
-OPTIONAL = frozenset({"lonlat", "pos"})
+OPTIONAL = frozenset({"lonlat", "pos", "zones"})
 #: the most bytes a history's members may inflate to (a run keeps at most BUDGET of layers)
 INFLATED_BYTES = 4 * BUDGET
 
@@ -241,21 +252,25 @@ def _check_shapes(h: dict[str, NDArray], bad: Any) -> None:
     for ok, name in checks:
         if not ok:
             raise bad(f"member {name!r} does not fit the others")
-    rings = str(h["rings"])
-    try:
-        check_nesting(rings)
-        parsed = json.loads(rings)
-    except (InputFileError, ValueError, RecursionError):
-        raise bad("member 'rings' is not the area's rings") from None
-    ok = isinstance(parsed, list) and all(
-        isinstance(r, list)
-        and all(isinstance(p, list) and len(p) == 2 and all(isinstance(v, int | float) for v in p)
-                for p in r)
-        for r in parsed
-    )  # fmt: skip
-    if not ok:
-        raise bad("member 'rings' is not the area's rings")
-    h["rings_parsed"] = parsed  # type: ignore[assignment]
+    for name in ("rings", "zones"):
+        if name not in h:
+            h[f"{name}_parsed"] = []  # type: ignore[assignment]
+            continue
+        text = str(h[name])
+        try:
+            check_nesting(text)
+            parsed = json.loads(text)
+        except (InputFileError, ValueError, RecursionError):
+            raise bad(f"member {name!r} is not a list of rings") from None
+        ok = isinstance(parsed, list) and all(
+            isinstance(r, list)
+            and all(isinstance(p, list) and len(p) == 2
+                    and all(isinstance(v, int | float) for v in p) for p in r)
+            for r in parsed
+        )  # fmt: skip
+        if not ok:
+            raise bad(f"member {name!r} is not a list of rings")
+        h[f"{name}_parsed"] = parsed  # type: ignore[assignment]
 
 
 def payload(run_dir: Path) -> dict[str, Any]:
@@ -290,6 +305,7 @@ def payload(run_dir: Path) -> dict[str, Any]:
         "ospa": np.round(h["ospa_m"], 1).tolist(),
         "nEstimates": h["n_estimates"].astype(int).tolist(),
         "rings": h["rings_parsed"],
+        "zones": h["zones_parsed"],
         "epsg": int(h["epsg"]),
         "lonlat": h["lonlat"].tolist() if "lonlat" in h else [],
         "pos": [None if v != v else round(float(v), 6) for v in h["pos"]] if "pos" in h else [],
@@ -475,6 +491,13 @@ function draw() {
   ctx.imageSmoothingEnabled = false;
   ctx.clearRect(0, 0, cssW, cssH);
   ctx.drawImage(cells, 0, 0, cssW, cssH);
+  if (D.zones.length) {  // no-fly zones: translucent red, even-odd over their rings
+    ctx.beginPath();
+    for (const ring of D.zones)
+      ring.forEach((p, i) => i ? ctx.lineTo(px(p[0]), py(p[1])) : ctx.moveTo(px(p[0]), py(p[1])));
+    ctx.fillStyle = "rgba(213, 94, 0, 0.35)"; ctx.fill("evenodd");
+    ctx.lineWidth = 1.5; ctx.strokeStyle = "#d55e00"; ctx.stroke();
+  }
   ctx.lineWidth = 1.5; ctx.strokeStyle = "#333";
   for (const ring of D.rings) {
     ctx.beginPath();
