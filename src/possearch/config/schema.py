@@ -99,6 +99,22 @@ class PriorConfig:
     raster_hi: str | None = field(
         default=None, metadata=rule(help="GeoTIFF upper prior: [raster, raster_hi] intervals")
     )
+    searched_file: str | None = field(
+        default=None,
+        metadata=rule(help="earlier searches: GPX tracks or GeoJSON lines / points (WGS84)"),
+    )
+    searched_spacing_m: float | None = field(
+        default=None, metadata=rule(gt=0, help="an earlier track scanned every this many metres")
+    )
+    searched_spacing_s: float | None = field(
+        default=None, metadata=rule(gt=0, help="... or every this many seconds at searched_speed")
+    )
+    searched_speed_mps: float | None = field(
+        default=None, metadata=rule(gt=0, help="the earlier search's speed (default: drone's)")
+    )
+    searched_altitude_m: float | None = field(
+        default=None, metadata=rule(ge=0, help="its altitude (default: sensor.altitude_m)")
+    )
 
 
 @dataclass(frozen=True)

@@ -316,6 +316,7 @@ def validate(sc: Scenario) -> Scenario:
         )
     _check_starts(sc, g, d)
     _check_targets(g, t)
+    w.searched_scans  # noqa: B018 - reads and checks the searches already flown
     air = w.airspace  # reads and checks the no-fly zones
     if air is not None:
         from possearch.world.airspace import point_inside

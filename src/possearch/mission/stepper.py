@@ -67,6 +67,27 @@ class Observation(Protocol):
     def detected(self) -> NDArray[np.bool_] | None: ...
 
 
+def apply_searched(w, beliefs: Sequence[GridBelief]) -> int:
+    """Update each belief with the report-free scans of the searches already flown
+    (:attr:`possearch.world.build.World.searched_scans`), in file order; the number of
+    scans that saw at least one active cell."""
+    scans = w.searched_scans
+    if not scans.size:
+        return 0
+    g = w.grid
+    nothing = np.zeros(0, dtype=np.int64)
+    n = 0
+    for x, y, alt in scans.tolist():
+        b0 = beliefs[0]
+        cells, ranges = g.disk(x, y, b0.max_range_m, alt)
+        if not cells.size:
+            continue
+        n += 1
+        for b in beliefs:
+            b.update_reports(cells, ranges, nothing)
+    return n
+
+
 class Mission:
     """The state of one mission and the events that change it (see the module's docstring).
 
@@ -122,6 +143,8 @@ class Mission:
             if fleet.coordination == "independent" and n > 1
             else None
         )
+        # the searches already flown: their report-free scans, before the mission (§11.3)
+        self.searched = apply_searched(w, [self.belief, *(self.own or [])])
         self.max_steps = steps if steps is not None else scenario.search.max_steps
         self.stop_epsilon = scenario.search.stop_epsilon if stop_epsilon is None else stop_epsilon
         self.on_step = on_step

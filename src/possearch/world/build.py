@@ -151,6 +151,35 @@ class World:
                         float(sc.plan.max_chord_error_m))  # fmt: skip
 
     @cached_property
+    def searched_scans(self) -> NDArray[np.float64]:
+        """The report-free scans of the searches already flown (``prior.searched_file``),
+        ``(n, 3)`` of ``(x_m, y_m, altitude_m)`` in grid metres, in file order; empty
+        without the file (SPEC §11.3; :mod:`possearch.geo.searched`)."""
+        p, sc = self.scenario.prior, self.scenario
+        if p.searched_file is None:
+            return np.zeros((0, 3))
+        frame = self.placement
+        if frame is None:
+            raise ConfigError(
+                "prior.searched_file", "earlier searches need the area on the Earth",
+                p.searched_file, "area.origin_lon / origin_lat or area.polygon_file",
+            )  # fmt: skip
+        from possearch.geo.searched import read_tracks, scan_positions  # the [geo] extra
+
+        speed = p.searched_speed_mps or sc.drone.speed_mps
+        alt = sc.sensor.altitude_m if p.searched_altitude_m is None else p.searched_altitude_m
+        out = []
+        for t in read_tracks(p.searched_file, p.searched_spacing_m, p.searched_spacing_s,
+                             float(speed), float(alt)):  # fmt: skip
+            x, y = frame.to_local(t.lonlat[:, 0], t.lonlat[:, 1])
+            xy = np.column_stack([np.atleast_1d(x), np.atleast_1d(y)])
+            if not t.points:
+                assert t.spacing_m is not None
+                xy = scan_positions(xy, t.spacing_m)
+            out.append(np.column_stack([xy, np.full(xy.shape[0], t.altitude_m)]))
+        return np.concatenate(out)
+
+    @cached_property
     def raster_prior(self) -> Prior | None:
         """``(lo, hi)`` of a raster prior on the grid, ``(ny, nx)``, NaN where no data."""
         p = self.scenario.prior
