@@ -103,6 +103,10 @@ class MissionResult:
     #: per true target: the step of its first detection (0: never) and its clock time (NaN)
     detected_k: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
     detected_s: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    #: per row: the drone's phase (0 search, 1 return, 2 home; SPEC §11.3); per drone: the
+    #: flight time at which it was home (None: not home, or no endurance)
+    phase: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    time_home_s: list[float | None] = field(default_factory=list)
 
     @property
     def n_drones(self) -> int:

@@ -228,6 +228,20 @@ class DroneConfig:
     starts: tuple[tuple[float, ...], ...] = field(
         default=(), metadata=rule(help="explicit start poses [[x_m, y_m, heading_deg], ...]")
     )
+    endurance_s: float | None = field(
+        default=None, metadata=rule(gt=0, help="flight time available (default: unlimited)")
+    )
+    reserve_s: float = field(
+        default=0.0, metadata=rule(ge=0, help="flight time kept in reserve at the return home")
+    )
+    home_x_m: float | None = field(default=None, metadata=rule(help="home, east (default: start)"))
+    home_y_m: float | None = field(default=None, metadata=rule(help="home, north"))
+    home_lon: float | None = field(
+        default=None, metadata=rule(ge=-180.0, le=180.0, help="home longitude (area on Earth)")
+    )
+    home_lat: float | None = field(
+        default=None, metadata=rule(ge=-90.0, le=90.0, help="home latitude")
+    )
 
     @property
     def n_drones(self) -> int:

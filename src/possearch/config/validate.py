@@ -317,6 +317,18 @@ def validate(sc: Scenario) -> Scenario:
     _check_starts(sc, g, d)
     _check_targets(g, t)
     w.searched_scans  # noqa: B018 - reads and checks the searches already flown
+    for k1, k2 in (("home_x_m", "home_y_m"), ("home_lon", "home_lat")):
+        if (getattr(d, k1) is None) != (getattr(d, k2) is None):
+            key = f"drone.{k2}" if getattr(d, k2) is None else f"drone.{k1}"
+            raise ConfigError(key, "missing", None, f"both drone.{k1} and drone.{k2}")
+    if d.home_x_m is not None and d.home_lon is not None:
+        raise ConfigError("drone.home_lon", "given with drone.home_x_m", d.home_lon, "one of them")
+    if d.endurance_s is not None and d.reserve_s >= d.endurance_s:
+        raise ConfigError("drone.reserve_s", "not below drone.endurance_s", d.reserve_s,
+                          f"< {d.endurance_s:g}")  # fmt: skip
+    home = w.home_xy
+    if home is not None and not all(math.isfinite(v) for v in home):
+        raise ConfigError("drone.home_lon", "cannot be projected", home, "a home near the area")
     air = w.airspace  # reads and checks the no-fly zones
     if air is not None:
         from possearch.world.airspace import point_inside

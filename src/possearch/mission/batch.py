@@ -96,6 +96,9 @@ def run_mission(
     while not mission.done:
         mission.begin_step()
         for i in range(n_drones):
+            if mission.at_home(i):
+                mission.hold(i)
+                continue
             plan = mission.plan(i)
             scans = [simulator.scan(rngs[i], x, y, mission.targets)
                      for x, y, _ in mission.scan_poses(i, plan)]  # fmt: skip
@@ -137,6 +140,9 @@ def fly_open_loop(
     while not mission.done:
         mission.begin_step()
         for i in range(mission.n_drones):
+            if mission.at_home(i):
+                mission.hold(i)
+                continue
             plan = mission.plan(i)
             scans = []
             for x, y, _ in mission.scan_poses(i, plan):

@@ -43,8 +43,10 @@ from possearch.config.schema import Scenario
 from possearch.methods import Method, check_tau_keys, make_belief, make_planner, parse_method
 from possearch.mission.tracker import EstimateTracker
 from possearch.planning.base import Plan, Planner, PlanView
+from possearch.planning.homing import return_action
 from possearch.records import INT_COLUMNS, STEP_COLUMNS, MissionResult
 from possearch.world.build import world
+from possearch.world.endurance import HOME, RETURN, SEARCH, Homing
 from possearch.world.motion import coordinated_turn
 
 #: called after each step with ``(k, belief, poses)`` (figures, animation, history)
@@ -170,6 +172,22 @@ class Mission:
         self._info_before = self.belief.information
         pl = scenario.planner
         self._reach = pl.reach_steps if pl.admissibility == "reachable" else 0
+        # endurance and the return home (SPEC §11.3): each drone's phase, home and homing
+        d = scenario.drone
+        self.phase = [SEARCH] * n
+        self.phase_records: list[int] = []  # the phase of each record row
+        self._row_phases: list[int] = []
+        self.time_home: list[float | None] = [None] * n
+        self.endurance = d.endurance_s
+        self.homing: list[Homing] | None = None
+        if d.endurance_s is not None:
+            home = w.home_xy
+            self.homing = [
+                Homing(self.grid, home if home is not None else (float(x), float(y)),
+                       self.actions, self.speed, self.airspace)
+                for x, y, _ in self.starts
+            ]  # fmt: skip
+            self.budget = float(d.endurance_s) - float(d.reserve_s)
 
     # -- the state ------------------------------------------------------------------------------
     @property
@@ -207,13 +225,20 @@ class Mission:
             s.fleet.min_separation_m,
             self._reach,
             self.airspace,
+            None if self.homing is None else self.homing[drone].bound_s,
+            math.inf if self.homing is None else self.budget - self.clock[drone],
         )
 
     # -- the events -----------------------------------------------------------------------------
+    def at_home(self, drone: int) -> bool:
+        """The drone has flown home (SPEC §11.3): it takes no more actions."""
+        return self.phase[drone] == HOME
+
     def begin_step(self) -> int:
         """Start decision step ``k + 1``; returns it."""
         self.k += 1
         self._rows = []
+        self._row_phases = []
         self._info_before = self.belief.information
         return self.k
 
@@ -221,6 +246,19 @@ class Mission:
         """Drone ``drone``'s planner on the belief as it is now (the planner's stream
         advances), after predicting to the drone's clock."""
         self.predict(self.clock[drone])
+        if self.homing is not None:
+            homing = self.homing[drone]
+            x, y, th = self.poses[drone].tolist()
+            if self.phase[drone] == SEARCH:
+                ex, ey, _ = self.actions.end_poses(x, y, th, self.speed)
+                left = self.budget - self.clock[drone]
+                fits = self.actions.duration + homing.bound_s(ex, ey) <= left
+                if self.airspace is not None:
+                    fits &= self.airspace.clear(x, y, th)
+                if not fits.any():  # no search action leaves time to fly home: go home
+                    self.phase[drone] = RETURN
+            if self.phase[drone] == RETURN:
+                return Plan(return_action(homing, self.grid, x, y, th), 0)
         return self.planner.plan(self.view(drone), self.planner_rng)
 
     def scan_poses(self, drone: int, plan: Plan | int) -> list[tuple[float, float, float]]:
@@ -285,6 +323,18 @@ class Mission:
         row = (self.k, drone, self.clock[drone], end_x, end_y, heading, omega, duration,
                n_reports, evaluations)  # fmt: skip
         self._rows.append(row)
+        self._row_phases.append(self.phase[drone])
+        if self.phase[drone] == RETURN and self.homing is not None:
+            if self.homing[drone].arrived(end_x, end_y):
+                self.phase[drone] = HOME
+                self.time_home[drone] = self.clock[drone]
+
+    def hold(self, drone: int) -> None:
+        """A step of a drone that is home already: its row repeats its pose, no action."""
+        x, y, th = self.poses[drone].tolist()
+        heading = (th + math.pi) % (2.0 * math.pi) - math.pi
+        self._rows.append((self.k, drone, self.clock[drone], x, y, heading, 0.0, 0.0, 0, 0))
+        self._row_phases.append(HOME)
 
     def end_step(self) -> bool:
         """Finish the step: the fleet's estimates, counts, information, OSPA and the
@@ -305,7 +355,11 @@ class Mission:
             *self.accountant.row(),
         )
         self.records.extend(row + fleet_row for row in self._rows)
+        self.phase_records.extend(self._row_phases)
         self._rows = []
+        self._row_phases = []
+        if self.homing is not None and all(p == HOME for p in self.phase):
+            self.stopped = True  # every drone is home: the mission is over
         if self.on_step is not None:
             self.on_step(self.k, self.belief, self.poses.copy())
         eps = self.stop_epsilon
@@ -324,4 +378,6 @@ class Mission:
         }
         return MissionResult(self.method.name, columns, self.targets, self.starts, self.belief,
                              self.grid, [np.asarray(p) for p in self.paths],
-                             self.detected_k.copy(), self.detected_s.copy())  # fmt: skip
+                             self.detected_k.copy(), self.detected_s.copy(),
+                             np.asarray(self.phase_records, dtype=np.int64),
+                             list(self.time_home))  # fmt: skip

@@ -129,7 +129,8 @@ def flight_plans(result: MissionResult, scenario: Scenario) -> list[FlightPlan]:
     plans = []
     for path, start in zip(drone_paths(result, scenario), result.starts, strict=True):
         lon, lat = frame.to_lonlat(path.xy[1:, 0], path.xy[1:, 1])
-        hlon, hlat = frame.to_lonlat(start[0], start[1])
+        home = world(scenario).home_xy or (float(start[0]), float(start[1]))
+        hlon, hlat = frame.to_lonlat(home[0], home[1])
         plans.append(FlightPlan(np.atleast_1d(lon), np.atleast_1d(lat), path.scan[1:],
                                 (float(hlon), float(hlat)), alt, scenario.drone.speed_mps,
                                 area, no_fly, scenario.name, scenario.plan.firmware,

@@ -48,6 +48,7 @@ from possearch.records import STEP_COLUMNS, MissionResult, estimate_cells, prese
 from possearch.report.viewer import MissionHistory
 from possearch.version import __version__
 from possearch.world.build import world
+from possearch.world.endurance import PHASES, RETURN
 
 
 class MissionRecorder:
@@ -164,6 +165,10 @@ def _steps(ctx: MissionOutput) -> list[str]:
         at = header.index("y_m") + 1
         header[at:at] = ["lon", "lat"]
         cols[at:at] = [lon.tolist(), lat.tolist()]
+    if ctx.scenario.drone.endurance_s is not None:  # the phase of each row (SPEC §11.3)
+        at = header.index("duration_s") + 1
+        header.insert(at, "phase")
+        cols.insert(at, [PHASES[p] for p in res.phase.tolist()])
     write_csv(ctx.out / "steps.csv", header, zip(*cols, strict=True))
     return ["steps.csv"]
 
@@ -252,6 +257,7 @@ def summary(ctx: MissionOutput) -> dict[str, Any]:
             "elapsed_s": float(res.fleet("elapsed_s")[-1]) if res.n_steps else 0.0,
             "planner_evaluations": int(res.columns["planner_evaluations"].sum()),
         },
+        "endurance": _endurance(res, sc),
         "impossible_observations": res.belief.impossible,
         "search_theory": search_theory(res, sc),
         "config": sc.to_dict(),
@@ -260,11 +266,46 @@ def summary(ctx: MissionOutput) -> dict[str, Any]:
 
 def _drone_summary(res: MissionResult, i: int) -> dict[str, Any]:
     rows = res.columns["drone"] == i
-    return {
+    out: dict[str, Any] = {
         "drone": i,
         "reports": int(res.columns["n_reports"][rows].sum()),
         "flight_time_s": float(res.columns["time_s"][rows][-1]) if rows.any() else 0.0,
         "planner_evaluations": int(res.columns["planner_evaluations"][rows].sum()),
+    }
+    if res.time_home_s:  # with endurance (SPEC §11.3)
+        phase = res.phase[rows]
+        time_s = res.columns["time_s"][rows]
+        ret = np.flatnonzero(phase == RETURN)
+        out["return_started_s"] = (
+            float(time_s[ret[0]] - res.columns["duration_s"][rows][ret[0]]) if ret.size else None
+        )
+        out["time_home_s"] = res.time_home_s[i]
+    return out
+
+
+def _endurance(res: MissionResult, sc: Scenario) -> dict[str, Any] | None:
+    """Flight time, distance and the time home of each drone, against the endurance
+    (SPEC §11.3): ``endurance_exceeded`` when a drone's flight time passed
+    ``endurance_s - reserve_s`` (its return overran, or it was not home by the end)."""
+    d = sc.drone
+    if d.endurance_s is None:
+        return None
+    budget = float(d.endurance_s) - float(d.reserve_s)
+    drones: list[dict[str, Any]] = []
+    exceeded = False
+    for i in range(res.n_drones):
+        rows = res.columns["drone"] == i
+        t = float(res.columns["time_s"][rows][-1]) if rows.any() else 0.0
+        exceeded |= t > budget + 1e-9
+        home = res.time_home_s[i]
+        drones.append({"drone": i, "flight_time_s": t, "distance_m": t * d.speed_mps,
+                       "time_home_s": home, "home": home is not None})  # fmt: skip
+    return {
+        "endurance_s": float(d.endurance_s),
+        "reserve_s": float(d.reserve_s),
+        "drones": drones,
+        "endurance_exceeded": exceeded,
+        "all_home": all(x["home"] for x in drones),
     }
 
 

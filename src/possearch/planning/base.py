@@ -9,6 +9,8 @@ stream; budgets are counts, never seconds.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
@@ -43,6 +45,13 @@ class PlanView(NamedTuple):
     #: the no-fly zones (SPEC §11.3): an action whose flyable polyline meets one is not
     #: admissible; None without zones
     airspace: Airspace | None = None
+    #: endurance (SPEC §11.3): the planning drone's flight time left (s) and the bound on its
+    #: time home from a point; an action fits if its duration plus the bound from its end
+    #: pose is within the time left. None without endurance
+    return_bound: (
+        Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]] | None
+    ) = None
+    time_left_s: float = math.inf
 
     @property
     def x(self) -> float:
@@ -110,6 +119,8 @@ def end_poses(
     admissible = inside(ex, ey, g.width_m, g.height_m)
     if view.airspace is not None:
         admissible &= view.airspace.clear(view.x, view.y, view.theta)
+    if view.return_bound is not None:
+        admissible &= view.actions.duration + view.return_bound(ex, ey) <= view.time_left_s
     if view.min_separation_m > 0.0:
         admissible &= separated(view, ex, ey)
     if view.reach_steps > 0:

@@ -281,6 +281,22 @@ class World:
             return float(x), float(y)
         return float(d.start_x_m or 0.0), float(d.start_y_m or 0.0)
 
+    @property
+    def home_xy(self) -> tuple[float, float] | None:
+        """The configured home in grid metres (``home_lon`` / ``home_lat`` through the
+        placement), or None: each drone's home is then its start (SPEC §11.3)."""
+        d = self.scenario.drone
+        if d.home_lon is not None and d.home_lat is not None:
+            frame = self.placement
+            if frame is None:
+                raise ConfigError("drone.home_lon", "needs the area on the Earth", d.home_lon,
+                                  "area.origin_lon / origin_lat or area.polygon_file")  # fmt: skip
+            x, y = frame.to_local(d.home_lon, d.home_lat)
+            return float(x), float(y)
+        if d.home_x_m is not None and d.home_y_m is not None:
+            return float(d.home_x_m), float(d.home_y_m)
+        return None
+
     def start_poses(self) -> NDArray[np.float64]:
         """Every drone's configured start ``(x_m, y_m, heading_rad)``, shape ``(N, 3)``."""
         d = self.scenario.drone
