@@ -237,7 +237,13 @@ def test_lake_plan_fence_is_the_lake(tmp_path):
             "--out", str(tmp_path / "lake"), "--quiet")  # fmt: skip
     assert r.returncode == 0, r.stderr
     doc = json.loads((tmp_path / "lake" / "mission.plan").read_text())
-    (poly,) = doc["geoFence"]["polygons"]
+    poly, *exclusions = doc["geoFence"]["polygons"]
+    assert poly["inclusion"] is True and exclusions and not any(e["inclusion"] for e in exclusions)
+    # the no-fly zone (and the land, with stay_over_active) lies in the exclusions
+    zone = json.loads((ROOT / "examples/lake/no_fly.geojson").read_text())["geometry"]
+    out = shapely.union_all([shapely.Polygon([(v[1], v[0]) for v in e["polygon"]])
+                             for e in exclusions])  # fmt: skip
+    assert out.buffer(1e-6).contains(shapely.geometry.shape(zone))
     lake = json.loads((ROOT / "examples/lake/area.geojson").read_text())
     shape = shapely.geometry.shape(lake["features"][0]["geometry"] if "features" in lake
                                    else lake)  # fmt: skip

@@ -49,6 +49,16 @@ def main() -> None:
         "geometry": {"type": "Polygon", "coordinates": [shore, island]},
     }
     (HERE / "area.geojson").write_text(json.dumps(area, indent=1) + "\n")
+    # an illustrative restricted area (made up): a 3 km band from the north shore to just
+    # north of the lake's middle, 12-15 km east of its centre; the south passage stays open
+    corners = [(12.0, 1.0), (15.0, 1.0), (15.0, 12.0), (12.0, 12.0), (12.0, 1.0)]
+    zone = [[round(LON0 + x / KM_LON, 6), round(LAT0 + y / KM_LAT, 6)] for x, y in corners]
+    no_fly = {
+        "type": "Feature",
+        "properties": {"name": "an illustrative restricted area (made up)"},
+        "geometry": {"type": "Polygon", "coordinates": [zone]},
+    }
+    (HERE / "no_fly.geojson").write_text(json.dumps(no_fly, indent=1) + "\n")
     step = 0.004
     west, north = LON0 - 0.35, LAT0 + 0.14
     nx, ny = round(0.70 / step), round(0.28 / step)
@@ -66,7 +76,7 @@ def main() -> None:
                    "nodata": -1.0, "compress": "deflate"}  # fmt: skip
         with rasterio.open(HERE / name, "w", **profile) as dst:
             dst.write(values.astype(np.float32), 1)
-    print(f"wrote area.geojson, prior_lo.tif, prior_hi.tif to {HERE}")
+    print(f"wrote area.geojson, no_fly.geojson, prior_lo.tif, prior_hi.tif to {HERE}")
 
 
 if __name__ == "__main__":

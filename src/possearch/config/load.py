@@ -109,6 +109,8 @@ _FILE_KEYS = (
     ("prior", "file"),
     ("prior", "raster"),
     ("prior", "raster_hi"),
+    ("prior", "searched_file"),
+    ("area", "no_fly_file"),
 )
 
 

@@ -62,14 +62,17 @@ def safe_task(points: Points, task: Task) -> RunRecord | TaskFailure:
 
 
 def input_digest(*scenarios: Scenario) -> str:
-    """SHA-256 of the files the scenarios read (mask, polygon, priors), so a resume sees
-    them change."""
+    """SHA-256 of the files the scenarios read (mask, polygon, priors, no-fly zones,
+    earlier searches), so a resume sees them change."""
     h = hashlib.sha256()
     for scenario in scenarios:
         a, p = scenario.area, scenario.prior
+        zones = a.no_fly_file
+        zone_limit = ARRAY_BYTES if zones and zones.lower().endswith(".npy") else GEOJSON_BYTES
         for path, limit in ((a.mask_file, ARRAY_BYTES), (a.polygon_file, GEOJSON_BYTES),
                             (p.file, ARRAY_BYTES), (p.raster, RASTER_BYTES),
-                            (p.raster_hi, RASTER_BYTES)):  # fmt: skip
+                            (p.raster_hi, RASTER_BYTES), (zones, zone_limit),
+                            (p.searched_file, GEOJSON_BYTES)):  # fmt: skip
             if path is not None:
                 try:
                     hash_input(h, path, limit)
