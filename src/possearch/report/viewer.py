@@ -385,6 +385,8 @@ PAGE = """<!DOCTYPE html>
    <div><span style="background:#fff;border:1px solid #000"></span>drone path, drone now
     <span style="background:#ff8c00;margin-left:6px"></span></div>
    <div><span style="background:#bbb"></span>not searched (outside the area)</div>
+   <div id="zoneKey" hidden><span style="background:rgba(213,94,0,0.35);border:1px solid
+    #d55e00"></span>no-fly zones</div>
    <div>chart: <b style="color:#0072B2">OSPA (km)</b>, <b style="color:#D55E00">POS</b>;
     the line marks this step. Keys: arrows step, space plays.</div>
   </div>
@@ -622,6 +624,7 @@ window.addEventListener("resize", () => { if (V.ready) { layout(); draw(); } });
   }
   slider.min = "0";
   slider.max = String(D.frames - 1);
+  document.getElementById("zoneKey").hidden = !D.zones.length;
   document.getElementById("note").textContent = `${D.nx} x ${D.ny} cells of ${D.cell} m` +
     (D.epsg ? `, EPSG:${D.epsg}` : "") + `; layer values in 256 levels` +
     (D.frames < D.steps ? `; maps of ${D.frames} of the ${D.steps} steps.` : ".");
