@@ -61,7 +61,10 @@ def one(args: tuple[str, str, int]) -> tuple[str, int, bool, bool, bool, int, fl
     home = math.dist(end, res.starts[0, :2]) <= r
     t = res.time_home_s[0]
     in_time = t is not None and t <= ENDURANCE - RESERVE
-    return method, run, clear, home, in_time, res.n_steps, float(t or math.nan)
+    from possearch.world.endurance import HOME
+
+    flown = int(np.count_nonzero(res.phase != HOME))  # steps before it was home
+    return method, run, clear, home, in_time, flown, float(t or math.nan)
 
 
 def main() -> int:

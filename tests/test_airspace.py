@@ -308,3 +308,17 @@ def test_viewer_history_holds_the_zones(tmp_path):
     np.savez_compressed(tmp_path / "run" / "history.npz", **members)
     with pytest.raises(Exception, match="member 'zones' is not a list of rings"):
         payload(tmp_path / "run")
+
+
+def test_mission_geojson_holds_the_zones(tmp_path):
+    from possearch.outputs import fly_and_write
+
+    sc, zone = zoned(tmp_path, area={"origin_lon": 10.0, "origin_lat": 45.0},
+                     search={"max_steps": 3})  # fmt: skip
+    fly_and_write(sc, "possibilistic", 0, tmp_path / "run", figures=False)
+    fc = json.loads((tmp_path / "run" / "mission.geojson").read_text())
+    (f,) = [f for f in fc["features"] if f["properties"]["kind"] == "no-fly"]
+    frame = world(sc).placement
+    ring = np.asarray(f["geometry"]["coordinates"][0])
+    x, y = frame.to_local(ring[:, 0], ring[:, 1])
+    assert shapely.hausdorff_distance(shapely.Polygon(np.column_stack([x, y])), zone) < 0.05

@@ -84,9 +84,14 @@ def test_a_mission_ends_home_within_its_endurance(tmp_path):
     sc = from_dict(endurance_dict())
     res = fly(sc, "possibilistic", seed=0, run=0)
     ph = res.phase
-    assert ph[0] == SEARCH and ph[-1] == RETURN and set(ph.tolist()) == {SEARCH, RETURN}
-    assert np.all(np.diff(ph) >= 0)  # search, then return, never back
-    assert res.n_steps < 200  # the endurance ended the search early
+    assert ph[0] == SEARCH and ph[-1] == HOME and set(ph.tolist()) == {SEARCH, RETURN, HOME}
+    assert np.all(np.diff(ph) >= 0)  # search, then return, then home, never back
+    assert res.n_steps == 200  # held rows to the last step, for experiments
+    home = ph == HOME
+    assert home.sum() > 100  # the endurance ended the search early
+    # home: no time passes, no action, the pose held
+    assert np.all(res.columns["duration_s"][home] == 0.0)
+    assert np.unique(res.columns["time_s"][home]).size == 1
     h = Homing(world(sc).grid, tuple(res.starts[0, :2]), world(sc).actions, 20.0)
     end = (res.columns["x_m"][-1], res.columns["y_m"][-1])
     assert math.dist(end, res.starts[0, :2]) <= h.radius
@@ -94,7 +99,7 @@ def test_a_mission_ends_home_within_its_endurance(tmp_path):
     fly_and_write(sc, "possibilistic", 0, tmp_path / "run", figures=False)
     head = (tmp_path / "run" / "steps.csv").read_text().splitlines()
     col = head[0].split(",").index("phase")
-    assert {line.split(",")[col] for line in head[1:]} == {"search", "return"}
+    assert {line.split(",")[col] for line in head[1:]} == {"search", "return", "home"}
     s = json.loads((tmp_path / "run" / "summary.json").read_text())["endurance"]
     assert s["endurance_exceeded"] is False and s["all_home"] is True
     assert s["drones"][0]["time_home_s"] == res.time_home_s[0]
@@ -116,8 +121,7 @@ def test_a_configured_home_and_a_fleet():
             assert np.array_equal(xy[j], xy[home_rows[0] - 1])
             assert res.columns["time_s"][rows][j] == res.time_home_s[i]
         held += home_rows.size
-    assert held > 0  # seed 2: drone 0 is home one step before drone 1
-    assert res.n_steps < 200
+    assert held > 0
 
 
 @pytest.mark.parametrize("method", ["bayes-true", "bayes-true:lookahead-2", "bayes-true:mcts",
@@ -140,7 +144,7 @@ def test_zone_endurance_and_reachable_every_planner(tmp_path, method):
         h = Homing(world(sc).grid, tuple(res.starts[0, :2]), world(sc).actions, 30.0)
         assert h.arrived(res.columns["x_m"][-1], res.columns["y_m"][-1]), run
         assert res.time_home_s[0] is not None and res.time_home_s[0] <= 9000.0 - 300.0
-        assert res.n_steps < sc.search.max_steps
+        assert res.phase[-1] == HOME  # home before the last step
 
 
 def test_endurance_errors():
@@ -153,3 +157,26 @@ def test_endurance_errors():
     d = endurance_dict(home_lon=10.0, home_lat=45.0)
     with pytest.raises(Exception, match="drone.home_lon: needs the area on the Earth"):
         from_dict(d)
+
+
+def test_an_experiment_with_endurance_reports_it(tmp_path):
+    """Missions that end home early still have every step (held), so an experiment runs
+    and its report gives the flight time, the share home and the runs over the budget."""
+    from tests.helpers import cli, write_small
+
+    cfg = write_small(tmp_path / "c.toml", drone={"endurance_s": 1500.0, "reserve_s": 60.0},
+                      search={"max_steps": 60})  # fmt: skip
+    r = cli("experiment", "--config", str(cfg), "--methods", "possibilistic,bayes-true",
+            "--runs", "3", "--workers", "1", "--out", str(tmp_path / "e"), "--no-figures",
+            "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    report = (tmp_path / "e" / "report.md").read_text()
+    assert "## Endurance and the return home" in report
+    rows = [ln for ln in report.splitlines() if ln.startswith("| possibilistic |")
+            or ln.startswith("| bayes-true |")]  # fmt: skip
+    endurance_rows = [ln for ln in rows if ln.endswith(" of 3 |")]
+    assert len(endurance_rows) == 2
+    for ln in endurance_rows:
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        assert cells[3] == "100%" and cells[4] == "0 of 3"
+        assert float(cells[1].split()[0]) * 3600 <= 1440.0 + 36.0  # 0.01 h rounding

@@ -5,7 +5,8 @@
   name the layers.
 - ``mission.geojson``: a FeatureCollection with the area polygon (``kind = "area"``), one
   LineString per drone (``"trajectory"``, start then every step's pose), one Point per final
-  estimate (``"estimate"``, the cell centre, its layers) and per true target (``"target"``).
+  estimate (``"estimate"``, the cell centre, its layers) and per true target (``"target"``),
+  and the no-fly zones as one (Multi)Polygon (``"no-fly"``) when there are any.
 """
 
 from __future__ import annotations
@@ -87,3 +88,16 @@ def mission_features(frame: GeoFrame, paths: list[NDArray[np.float64]],
 
 def write_mission_geojson(path: Path, collection: dict[str, Any]) -> None:
     atomic_write_text(path, json.dumps(collection, indent=1) + "\n")
+
+
+def no_fly_feature(frame: GeoFrame, zones_wkb: bytes) -> dict[str, Any]:
+    """The no-fly zones (grid metres) as a WGS84 GeoJSON Feature of ``kind = "no-fly"``."""
+    shapely = require(KEY, "shapely")
+
+    def to_lonlat(c: NDArray[np.float64]) -> NDArray[np.float64]:
+        lon, lat = frame.to_lonlat(c[:, 0], c[:, 1])
+        return np.column_stack([np.round(lon, 7), np.round(lat, 7)])
+
+    zones = shapely.transform(shapely.from_wkb(zones_wkb), to_lonlat)
+    return {"type": "Feature", "geometry": json.loads(shapely.to_geojson(zones)),
+            "properties": {"kind": "no-fly"}}  # fmt: skip

@@ -231,7 +231,9 @@ class Mission:
 
     # -- the events -----------------------------------------------------------------------------
     def at_home(self, drone: int) -> bool:
-        """The drone has flown home (SPEC §11.3): it takes no more actions."""
+        """The drone has flown home (SPEC §11.3): it takes no more actions. Its mission is
+        over; its rows go on to the last step as :meth:`hold` rows (phase ``home``, no time
+        passing), so that every run of an experiment has the same steps."""
         return self.phase[drone] == HOME
 
     def begin_step(self) -> int:
@@ -358,8 +360,6 @@ class Mission:
         self.phase_records.extend(self._row_phases)
         self._rows = []
         self._row_phases = []
-        if self.homing is not None and all(p == HOME for p in self.phase):
-            self.stopped = True  # every drone is home: the mission is over
         if self.on_step is not None:
             self.on_step(self.k, self.belief, self.poses.copy())
         eps = self.stop_epsilon

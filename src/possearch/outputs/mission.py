@@ -329,6 +329,7 @@ def _geo(ctx: MissionOutput) -> list[str]:
         return []
     from possearch.geo.export import (  # the optional [geo] extra
         mission_features,
+        no_fly_feature,
         write_maps_tif,
         write_mission_geojson,
     )
@@ -340,6 +341,9 @@ def _geo(ctx: MissionOutput) -> list[str]:
     props = {"scenario": sc.name, "method": res.method, "seed": ctx.seed, "steps": res.n_steps}
     collection = mission_features(geo, res.paths, res.targets, estimates, layers,
                                   g.centres, props)  # fmt: skip
+    air = w.airspace
+    if air is not None and air.zones_wkb is not None:  # the no-fly zones (SPEC §11.3)
+        collection["features"].append(no_fly_feature(geo, air.zones_wkb))
     write_mission_geojson(ctx.out / "mission.geojson", collection)
     return ["maps.tif", "mission.geojson"]
 

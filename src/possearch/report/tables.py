@@ -58,6 +58,7 @@ class ExperimentData:
     metric: dict[str, dict[str, NDArray[np.float64]]]
     run_rows: list[dict]
     store: Store
+    point: int = 0
 
     @property
     def k(self) -> NDArray[np.int64]:
@@ -112,7 +113,7 @@ def load(
                 f"the experiment {steps}"
             )
     metric = {m: store.metrics(m, runs, steps, REPORTED, point) for m in methods}
-    return ExperimentData(scenario, meta, methods, runs, steps, metric, rows, store)
+    return ExperimentData(scenario, meta, methods, runs, steps, metric, rows, store, point)
 
 
 def time_curves(
@@ -271,10 +272,43 @@ def write_report(data: ExperimentData, path: Path) -> None:
             )
     add("")
     lines.extend(accounting.section(data, ks))
+    lines.extend(endurance_section(data))
     lines.extend(decision_cost(data))
     lines.extend(paper_claims(data))
     lines.extend(scenario_table(sc))
     atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def endurance_section(data: ExperimentData) -> list[str]:
+    """With ``drone.endurance_s`` (SPEC §11.3): drone 0's flight time, distance and when it
+    was home, per method. A drone home holds (steps of zero duration) to the last step, so
+    "home" is a run whose last step has zero duration; its time home is its final flight
+    time."""
+    d = data.scenario.drone
+    if d.endurance_s is None:
+        return []
+    budget = float(d.endurance_s) - float(d.reserve_s)
+    out = ["## Endurance and the return home\n"]
+    out.append(
+        f"Endurance {d.endurance_s:g} s, reserve {d.reserve_s:g} s (drone 0 of each run): "
+        "its flight time at the end (the time home for a run that is home), the distance "
+        f"flown at {d.speed_mps:g} m/s, the share of runs home by the last step, and those "
+        f"over the endurance less the reserve ({budget:g} s).\n"
+    )
+    out.append("| method | flight time (h) [95 %] | distance (km) | home | over |")
+    out.append("|---|---|---|---|---|")
+    for m in data.methods:
+        cols = data.store.metrics(m, data.runs, data.steps, ("time_s", "duration_s"), data.point)
+        t = cols["time_s"][:, -1]
+        home = cols["duration_s"][:, -1] == 0.0
+        mean, lo, hi = mean_band(t[:, None])
+        out.append(
+            f"| {m} | {mean[0] / 3600:.2f} [{lo[0] / 3600:.2f}, {hi[0] / 3600:.2f}] | "
+            f"{t.mean() * d.speed_mps / 1e3:.1f} | {home.mean():.0%} | "
+            f"{np.count_nonzero(t > budget + 1e-9)} of {t.size} |"
+        )
+    out.append("")
+    return out
 
 
 def decision_cost(data: ExperimentData) -> list[str]:
