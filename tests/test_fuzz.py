@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import copy
 import itertools
+import json
 import math
 import os
 
+import numpy as np
 import pytest
 import tomli_w
 from hypothesis import HealthCheck, given, settings
@@ -297,7 +299,8 @@ def _mutate_bytes(data: bytes, ops) -> bytes:
     for kind, where, value in ops:
         i = where % max(1, len(b))
         if kind == 0:
-            b[i] = value
+            if b:  # (a short file may be all deleted by then)
+                b[i] = value
         elif kind == 1:
             del b[i : i + value]
         else:
@@ -371,3 +374,57 @@ def test_random_grid_files_are_planned_or_refused_in_one_line(tmp_path, text, op
         plan_sweep(grid=path)
     except ConfigError as exc:
         assert "\n" not in str(exc)
+
+
+@pytest.fixture(scope="module")
+def good_raster(tmp_path_factory):
+    """A valid 20 x 18 GeoTIFF prior over the square of tests/test_geo.py, and its frame."""
+    from tests.test_hardening03 import _raster
+
+    d = tmp_path_factory.mktemp("r")
+    path, frame = _raster(d, np.full((18, 20), 0.2))
+    return path.read_bytes(), frame
+
+
+@settings(max_examples=FUZZ * 2, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(_ops)
+def test_mutated_rasters_are_read_or_refused_in_one_line(good_raster, tmp_path, ops):
+    """Scribbled, truncated and grown GeoTIFFs (issue 25): a prior on the grid, or one
+    ConfigError line naming prior.raster; never a traceback from GDAL or NumPy."""
+    from possearch import ConfigError
+    from possearch.geo.raster import resample
+
+    data, frame = good_raster
+    path = tmp_path / f"r{next(_counter)}.tif"
+    path.write_bytes(_mutate_bytes(data, ops))
+    try:
+        out = resample("prior.raster", str(path), frame)
+    except ConfigError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith("prior.raster: ")
+    else:
+        assert out.shape == (frame.ny, frame.nx)
+
+
+@settings(max_examples=FUZZ * 2, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(_ops, st.booleans())
+def test_mutated_searched_tracks_are_read_or_refused_in_one_line(tmp_path, ops, gpx):
+    """Earlier searches (issue 22) as mutated GPX or GeoJSON: tracks, or one error line."""
+    from possearch import ConfigError
+    from possearch.geo.searched import read_tracks
+
+    pts = "".join(f'<trkpt lat="{46 + i / 100}" lon="{9 + i / 50}"/>' for i in range(5))
+    good = (f'<?xml version="1.0"?><gpx version="1.1" xmlns="http://www.topografix.com/GPX/1/1">'
+            f"<trk><trkseg>{pts}</trkseg></trk></gpx>").encode() if gpx else json.dumps(
+        {"type": "FeatureCollection", "features": [{"type": "Feature", "properties":
+         {"spacing_m": 500}, "geometry": {"type": "LineString", "coordinates":
+         [[9.0, 46.0], [9.1, 46.05]]}}]}).encode()  # fmt: skip
+    path = tmp_path / f"t{next(_counter)}.{'gpx' if gpx else 'geojson'}"
+    path.write_bytes(_mutate_bytes(good, ops))
+    try:
+        tracks = read_tracks(str(path), 500.0, None, 30.0, 0.0)
+    except ConfigError as exc:
+        assert "\n" not in str(exc)
+    else:
+        assert all(t.lonlat.ndim == 2 and t.lonlat.shape[1] == 2 for t in tracks)

@@ -30,7 +30,12 @@ def resample(key: str, path: str, frame: GeoFrame) -> NDArray[np.float64]:
         expected = "an existing GeoTIFF" if exc.problem == "file not found" else "a GeoTIFF"
         raise ConfigError(key, exc.problem, path, expected) from None
     try:
-        src = rasterio.open(path)
+        with warnings.catch_warnings():  # a raster without georeferencing is refused
+            warnings.simplefilter("error", rasterio.errors.NotGeoreferencedWarning)
+            src = rasterio.open(path)
+    except rasterio.errors.NotGeoreferencedWarning:
+        raise ConfigError(key, "the raster has no georeferencing (no geotransform)", path,
+                          "a georeferenced GeoTIFF") from None  # fmt: skip
     except rasterio.errors.RasterioIOError as exc:
         reason = " ".join(str(exc).split())[:100]
         missing = "No such file" in reason or "does not exist" in reason
@@ -38,6 +43,18 @@ def resample(key: str, path: str, frame: GeoFrame) -> NDArray[np.float64]:
             key, "file not found" if missing else f"not a readable raster ({reason})", path,
             "a GeoTIFF",
         ) from None  # fmt: skip
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", rasterio.errors.NotGeoreferencedWarning)
+            return _resample_open(key, path, src, frame, warp)
+    except ConfigError:
+        raise
+    except Exception as exc:  # GDAL's, PROJ's and rasterio's errors on damaged files vary
+        reason = " ".join(str(exc).split())[:100] or type(exc).__name__
+        raise ConfigError(key, f"not a readable raster ({reason})", path, "a GeoTIFF") from None
+
+
+def _resample_open(key: str, path: str, src, frame: GeoFrame, warp) -> NDArray[np.float64]:
     with src:
         if src.crs is None:
             raise ConfigError(key, "the raster has no CRS", path, "a georeferenced raster")
