@@ -165,3 +165,23 @@ def test_unknown_method_in_tau_by_method_is_refused_before_any_mission():
         r"model; did you mean 'bayes-true'\?",
     ):
         check_tau_keys(sc)
+
+
+@pytest.mark.parametrize("sets", [
+    [], ["drone.starts=[[1000.0, 0.0, 90.0], [2000.0, 0.0, 90.0]]"],
+    ["search.tau_by_method={bayes-mid = 0.7}", "fleet.min_separation_m=10.0"],
+    ["sensor.band_position=0.3", "sensor.max_range_m=16000.0", "sensor.false_alarm_hi=0.01"],
+    ["description='x = \"y\"'", "plan.altitude_m=50.0", "area.origin_lon=10.0",
+     "area.origin_lat=45.0"],
+])  # fmt: skip
+def test_to_toml_is_tomli_w_of_the_dict(sets):
+    """Scenario.to_toml assembles cached sections: the same text as dumping the whole dict
+    (a sweep store's identity hashes it), and it loads back to the same scenario."""
+    import tomli_w
+
+    from possearch.config.load import load_config, loads_toml
+
+    sc = load_config("paper", None, sets)
+    assert sc.to_toml() == tomli_w.dumps(sc.to_dict())
+    assert sc.to_toml() == sc.to_toml()  # the cached path
+    assert loads_toml(sc.to_toml(), "t") == sc

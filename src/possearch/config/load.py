@@ -33,7 +33,17 @@ def from_dict(
     ``overrides`` (from ``--set``) come last. Relative file names (``area.mask_file``,
     ``prior.file``) are resolved against ``base_dir`` (default: the working directory).
     """
-    _check_depth(data, "config", 0)
+    check_depth(data, "config", 0)
+    return scenario_of(data, overrides, base_dir)
+
+
+def scenario_of(
+    data: dict[str, Any],
+    overrides: dict[str, Any] | None = None,
+    base_dir: str | Path | None = None,
+) -> Scenario:
+    """:func:`from_dict` of data whose nesting is already checked (a sweep checks its parsed
+    config once, not once per point)."""
     data = dict(data)
     base = data.pop("preset", None)
     own = merge(data, overrides) if overrides else data
@@ -92,15 +102,15 @@ def load_config(
     return from_dict({"preset": preset or "paper"}, over)
 
 
-def _check_depth(value: Any, key: str, depth: int) -> None:
+def check_depth(value: Any, key: str, depth: int) -> None:
     if depth > MAX_DEPTH:
         raise ConfigError(key, f"nested deeper than {MAX_DEPTH} levels", "...", "a flat config")
     if isinstance(value, dict):
         for k, v in value.items():
-            _check_depth(v, f"{key}.{k}" if depth else str(k), depth + 1)
+            check_depth(v, f"{key}.{k}" if depth else str(k), depth + 1)
     elif isinstance(value, list):
         for v in value:
-            _check_depth(v, key, depth + 1)
+            check_depth(v, key, depth + 1)
 
 
 _FILE_KEYS = (

@@ -407,7 +407,35 @@ class Scenario:
         return _to_plain(self)
 
     def to_toml(self) -> str:
-        return tomli_w.dumps(self.to_dict())
+        """``tomli_w.dumps(self.to_dict())``, assembled from each section's TOML (cached per
+        section: a sweep's 10 000 points share all but a section or two; tested equal)."""
+        scalars: dict[str, Any] = {}
+        tables: list[str] = []
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if dataclasses.is_dataclass(v):
+                tables.append(_section_toml(f.name, v))
+            else:
+                plain = _to_plain(v)
+                if plain is not None and plain != ():
+                    scalars[f.name] = plain
+        return "\n".join(([tomli_w.dumps(scalars)] if scalars else []) + tables)
+
+
+_SECTION_TOML: dict[tuple[str, Any], str] = {}
+
+
+def _section_toml(name: str, section: Any) -> str:
+    try:
+        key = (name, section)
+        hash(key)
+    except TypeError:  # a section holding a dict (per-method tables): not cached
+        return tomli_w.dumps({name: _to_plain(section)})
+    if key not in _SECTION_TOML:
+        if len(_SECTION_TOML) > 4096:
+            _SECTION_TOML.clear()
+        _SECTION_TOML[key] = tomli_w.dumps({name: _to_plain(section)})
+    return _SECTION_TOML[key]
 
 
 def _to_plain(obj: Any) -> Any:

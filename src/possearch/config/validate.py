@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
+import json
 import math
 import types
 import typing
@@ -131,22 +132,12 @@ def build(cls: type, data: Any, prefix: str) -> Any:
 _BUILT: dict[tuple[Any, ...], Any] = {}
 
 
-def _frozen(value: Any) -> Any:
-    """A hashable stand-in of plain TOML data (types kept: 1 and 1.0 and True differ)."""
-    if isinstance(value, dict):
-        return ("{", tuple((k, _frozen(v)) for k, v in value.items()))
-    if isinstance(value, list | tuple):
-        return ("[", tuple(_frozen(v) for v in value))
-    return (type(value).__name__, value if value == value else "nan")
-
-
 def _convert(key: str, value: Any, tp: Any, meta: dict[str, Any]) -> Any:
     origin = typing.get_origin(tp)
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
-        try:
-            memo = (tp, key, _frozen(value))
-            hash(memo)
-        except TypeError:  # a value of no plain type: built (and refused) as usual
+        try:  # JSON text is a hashable stand-in of plain TOML data (1, 1.0, true differ)
+            memo = (tp, key, json.dumps(value, allow_nan=True))
+        except (TypeError, ValueError):  # no plain type: built (and refused) as usual
             return build(tp, value, key)
         if memo not in _BUILT:
             if len(_BUILT) > 4096:
@@ -403,7 +394,22 @@ def _check_area(sc: Scenario) -> None:
         )
 
 
+#: (area, drone) sections whose starts were checked in this process (a sweep's points that
+#: leave both alone share the check; the area's files are read by path, as the world is)
+_STARTS_CHECKED: set[tuple[Any, Any]] = set()
+
+
 def _check_starts(sc: Scenario, g: Grid, d: DroneConfig) -> None:
+    memo = (sc.area, d)
+    if memo in _STARTS_CHECKED:
+        return
+    _check_starts_once(sc, g, d)
+    if len(_STARTS_CHECKED) > 256:
+        _STARTS_CHECKED.clear()
+    _STARTS_CHECKED.add(memo)
+
+
+def _check_starts_once(sc: Scenario, g: Grid, d: DroneConfig) -> None:
     if d.starts:
         if d.count not in (1, len(d.starts)):
             raise ConfigError(

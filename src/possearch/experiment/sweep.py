@@ -26,7 +26,6 @@ replace the file's, its axes are added after the file's.
 
 from __future__ import annotations
 
-import copy
 import itertools
 import json
 import math
@@ -37,7 +36,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from possearch.config.load import from_dict, parse_toml, read_config_text
+from possearch.config.load import (
+    check_depth,
+    parse_toml,
+    read_config_text,
+    scenario_of,
+)
 from possearch.config.overrides import merge, parse_value, split_set
 from possearch.config.presets import PRESETS, SWEEPS, sweep_dict
 from possearch.config.scenario import Scenario, load_config
@@ -289,6 +293,8 @@ def plan_sweep(
     # the config file is read and parsed once, not once per point
     text = read_config_text(config) if config is not None else None
     parsed = parse_toml(text, str(config)) if text is not None else None
+    if parsed is not None:
+        check_depth(parsed, "config", 0)
     base_dir = config.resolve().parent if config is not None else None
 
     def build(over: dict[str, Any], where: str) -> Scenario:
@@ -298,7 +304,9 @@ def plan_sweep(
                 if parsed is None:
                     sc = load_config(preset, None, (), over)
                 else:
-                    sc = from_dict(copy.deepcopy(parsed), over, base_dir)
+                    # from_dict copies what it changes: the sections' tables suffice
+                    data = {k: dict(v) if isinstance(v, dict) else v for k, v in parsed.items()}
+                    sc = scenario_of(data, over, base_dir)  # its nesting: checked once
                 check_tau_keys(sc)
             except ConfigError as exc:
                 raise ConfigError(exc.key, exc.what, exc.got, exc.expected, where) from None
