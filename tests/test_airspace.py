@@ -322,3 +322,19 @@ def test_mission_geojson_holds_the_zones(tmp_path):
     ring = np.asarray(f["geometry"]["coordinates"][0])
     x, y = frame.to_local(ring[:, 0], ring[:, 1])
     assert shapely.hausdorff_distance(shapely.Polygon(np.column_stack([x, y])), zone) < 0.05
+
+
+def test_lawnmower_skips_a_waypoint_it_cannot_reach():
+    """With zones, a waypoint not reached within DETOUR_STEPS steps is skipped (a drone
+    held away from it, as by a pocket of a zone); without zones it is kept for ever."""
+    from possearch.planning.lawnmower import DETOUR_STEPS, LawnmowerPlanner
+    from possearch.world.grid import Grid
+
+    g = Grid(20, 18, 1000.0)
+    zone = shapely.to_wkb(shapely.box(9000, 8000, 11000, 10000))
+    for zones, skips in ((zone, True), (None, False)):
+        lm = LawnmowerPlanner(g, 20.0, 2000.0, 4000.0, 0.0, zones)
+        first = lm.waypoint(0, 100.0, 100.0)
+        seen = [lm.waypoint(0, 100.0, 100.0) for _ in range(DETOUR_STEPS + 2)]
+        assert seen[DETOUR_STEPS - 2] == first  # still on it before the limit
+        assert (seen[-1] != first) is skips
