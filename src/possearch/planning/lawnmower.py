@@ -128,12 +128,7 @@ def pattern(lane_list, x: float, y: float) -> Waypoints:
         return []
     if isinstance(lane_list[0], list):
         return _piece_pattern(lane_list, x, y)
-    dist = [_segment_distance(x, y, a, b) for a, b in lane_list]
-    i0 = int(np.argmin(dist))
-    n = len(lane_list)
-    up = list(range(i0, n)) + list(range(i0 - 1, -1, -1))
-    down = list(range(i0, -1, -1)) + list(range(i0 + 1, n))
-    order = up if (n - 1 - i0) >= i0 else down
+    order = _lane_order([_segment_distance(x, y, a, b) for a, b in lane_list])
     out: Waypoints = []
     here = (x, y)
     for j, lane in enumerate(order):
@@ -150,12 +145,7 @@ def pattern(lane_list, x: float, y: float) -> Waypoints:
 def _piece_pattern(cut, x: float, y: float) -> Waypoints:
     """:func:`pattern` over lanes cut into pieces: the same lane order and alternation,
     each lane's pieces flown in order along its direction of flight."""
-    dist = [min(_segment_distance(x, y, a, b) for a, b in pieces) for pieces in cut]
-    i0 = int(np.argmin(dist))
-    n = len(cut)
-    up = list(range(i0, n)) + list(range(i0 - 1, -1, -1))
-    down = list(range(i0, -1, -1)) + list(range(i0 + 1, n))
-    order = up if (n - 1 - i0) >= i0 else down
+    order = _lane_order([min(_segment_distance(x, y, a, b) for a, b in p) for p in cut])
     out: Waypoints = []
     here = (x, y)
     for lane in order:
@@ -167,6 +157,16 @@ def _piece_pattern(cut, x: float, y: float) -> Waypoints:
         for a, b in seq:
             out += [a, b]
     return out
+
+
+def _lane_order(dist: list[float]) -> list[int]:
+    """The order of the lanes from the nearest (``dist``: each lane's distance from the
+    drone) to the far side, then those left on the near side."""
+    i0 = int(np.argmin(dist))
+    n = len(dist)
+    up = list(range(i0, n)) + list(range(i0 - 1, -1, -1))
+    down = list(range(i0, -1, -1)) + list(range(i0 + 1, n))
+    return up if (n - 1 - i0) >= i0 else down
 
 
 def _segment_distance(x, y, a, b) -> float:
