@@ -72,7 +72,7 @@ def test_gpx_and_geojson_tracks_agree(tmp_path):
     d["prior"] = {"searched_file": str(tmp_path / "t.gpx"), "searched_spacing_s": 75.0}
     gpx = from_dict(d)  # 75 s at the small drone's 20 m/s: 1 500 m
     a, b = world(line).searched_scans, world(gpx).searched_scans
-    assert a.shape == (15, 3)  # 22 km of track: floor(22 000 / 1 500) + 1 scans
+    assert a.shape == (15, 4)  # 22 km of track: floor(22 000 / 1 500) + 1 scans
     np.testing.assert_allclose(a, b, atol=1e-6)
 
 
@@ -107,3 +107,31 @@ def test_searched_errors(tmp_path):
         from_dict(d)
     with pytest.raises(Exception, match="prior.searched_file: not a track"):
         placed(tmp_path, {"type": "Polygon", "coordinates": []})
+
+
+@pytest.mark.parametrize("method", ["possibilistic", "bayes-true"])
+def test_an_earlier_sensor_scaled_in_range(tmp_path, method):
+    """An earlier scan with range_factor 2 updates the belief exactly as a report-free scan
+    of a sensor whose every curve (eq. 18: mu and sigma) and range are twice this one's
+    (oracle: that sensor's own belief, the same point)."""
+    from possearch.methods import make_belief, parse_method
+
+    base = placed(tmp_path)
+    point = np.array([[9_000.0, 8_000.0]])
+    where = {"type": "Point", "coordinates": lonlat(base, point)[0]}
+    sc = placed(tmp_path, {"type": "Feature", "properties": {"range_factor": 2.0},
+                           "geometry": where})  # fmt: skip
+    m = Mission(sc, method, np.zeros((0, 2)))
+    d = small_dict()
+    for c in ("pd_true", "pd_a", "pd_b"):
+        d["sensor"][c] = {**d["sensor"][c], "mu_m": 2 * d["sensor"][c]["mu_m"],
+                          "sigma_m": 2 * d["sensor"][c]["sigma_m"]}  # fmt: skip
+    d["sensor"]["max_range_m"] = 2 * d["sensor"]["max_range_m"]
+    wide = from_dict(d)
+    b = make_belief(wide, parse_method(method))
+    x, y = world(sc).searched_scans[0, :2]
+    cells, ranges = world(wide).grid.disk(x, y, wide.sensor.max_range_m, 0.0)
+    b.update_reports(cells, ranges, np.zeros(0, dtype=np.int64))
+    for name, layer in b.maps().items():
+        np.testing.assert_allclose(m.belief.maps()[name], layer, rtol=0, atol=1e-12)
+    assert cells.size > world(base).grid.disk(x, y, base.sensor.max_range_m, 0.0)[0].size

@@ -115,6 +115,10 @@ class PriorConfig:
     searched_altitude_m: float | None = field(
         default=None, metadata=rule(ge=0, help="its altitude (default: sensor.altitude_m)")
     )
+    searched_range_factor: float = field(
+        default=1.0,
+        metadata=rule(gt=0, le=10, help="its sensor: this one's, scaled in range by this"),
+    )
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,12 @@ MultiLineString, or MultiPoint / Point: explicit scan positions; bare, as a Feat
 FeatureCollection), in WGS84 on an area placed on the Earth. A track made a scan every
 ``spacing_m`` metres along it (``spacing_s`` seconds at ``speed_mps``), starting at its
 first point; an explicit point is one scan. Each scan was made at ``altitude_m`` above the
-ground with this config's sensor. A GeoJSON Feature's properties ``spacing_m``,
-``spacing_s``, ``speed_mps`` and ``altitude_m`` override the config's ``prior.searched_*``
+ground with this config's sensor scaled in range by ``range_factor`` (the earlier sensor's
+detection probability at range ``r`` is this one's at ``r / range_factor``, for every curve of
+the band and the true curve alike; its instrumented range is ``range_factor`` times this
+one's): 1 is this config's sensor, 0.5 one that saw half as far. A sensor whose curve has
+another shape is not modelled. A GeoJSON Feature's properties ``spacing_m``, ``spacing_s``,
+``speed_mps``, ``altitude_m`` and ``range_factor`` override the config's ``prior.searched_*``
 for its own geometry (GPX tracks take the config's).
 
 Before the mission each scan updates the belief as a scan with no report would (SPEC §11.3:
@@ -44,6 +48,7 @@ class Track:
     points: bool
     spacing_m: float | None
     altitude_m: float
+    range_factor: float = 1.0
 
 
 def _number(props: dict[str, Any], name: str, default: float | None, path: str) -> float | None:
@@ -56,7 +61,7 @@ def _number(props: dict[str, Any], name: str, default: float | None, path: str) 
 
 
 def read_tracks(path: str, spacing_m: float | None, spacing_s: float | None, speed: float,
-                altitude_m: float) -> list[Track]:  # fmt: skip
+                altitude_m: float, range_factor: float = 1.0) -> list[Track]:  # fmt: skip
     """The earlier searches of a GPX or GeoJSON file (see the module's docstring)."""
     try:
         text = read_input_text(path, GEOJSON_BYTES)
@@ -64,7 +69,7 @@ def read_tracks(path: str, spacing_m: float | None, spacing_s: float | None, spe
         expected = "an existing GPX or GeoJSON file" if exc.problem == "file not found" else ""
         raise ConfigError(KEY, exc.problem, path, expected or "a GPX or GeoJSON file") from None
     defaults = {"spacing_m": spacing_m, "spacing_s": spacing_s, "speed_mps": speed,
-                "altitude_m": altitude_m}  # fmt: skip
+                "altitude_m": altitude_m, "range_factor": range_factor}  # fmt: skip
     if text.lstrip().startswith("<"):
         return _gpx(text, path, defaults)
     try:
@@ -122,16 +127,19 @@ def _geojson(g: Any, props: dict[str, Any], defaults: dict[str, Any], path: str,
         _geojson(g.get("geometry"), p if isinstance(p, dict) else {}, defaults, path, out)
         return
     alt = _number(props, "altitude_m", defaults["altitude_m"], path) or 0.0
+    f = _number(props, "range_factor", defaults["range_factor"], path)
+    if f is None or not 0.0 < f <= 10.0:
+        raise ConfigError(KEY, "property range_factor is not in (0, 10]", f, path)
     c = g.get("coordinates") if isinstance(g, dict) else None
     if kind == "LineString":
-        out.append(Track(_coords(c, path), False, _spacing(props, defaults, path), alt))
+        out.append(Track(_coords(c, path), False, _spacing(props, defaults, path), alt, f))
     elif kind == "MultiLineString" and isinstance(c, list):
         for line in c:
-            out.append(Track(_coords(line, path), False, _spacing(props, defaults, path), alt))
+            out.append(Track(_coords(line, path), False, _spacing(props, defaults, path), alt, f))
     elif kind == "MultiPoint":
-        out.append(Track(_coords(c, path), True, None, alt))
+        out.append(Track(_coords(c, path), True, None, alt, f))
     elif kind == "Point":
-        out.append(Track(_coords([c], path), True, None, alt))
+        out.append(Track(_coords([c], path), True, None, alt, f))
     else:
         raise ConfigError(KEY, f"not a track (GeoJSON type {kind!r})", path,
                           "LineString, MultiLineString, Point or MultiPoint")  # fmt: skip
@@ -149,6 +157,7 @@ def _gpx(text: str, path: str, defaults: dict[str, Any]) -> list[Track]:
         raise ConfigError(KEY, "not a GPX document (root element)", root.tag[:60], "<gpx>")
     spacing = _spacing({}, defaults, path)
     alt = float(defaults["altitude_m"] or 0.0)
+    f = float(defaults["range_factor"])
     out = []
     for seg in root.iter(f"{{{ns}}}trkseg"):
         pts = []
@@ -158,7 +167,7 @@ def _gpx(text: str, path: str, defaults: dict[str, Any]) -> list[Track]:
             except (KeyError, ValueError):
                 raise ConfigError(KEY, "a trkpt without a numeric lat and lon", path, "") from None
         if pts:
-            out.append(Track(_coords(pts, path), False, spacing, alt))
+            out.append(Track(_coords(pts, path), False, spacing, alt, f))
     if not out:
         raise ConfigError(KEY, "holds no track (trk / trkseg / trkpt)", path, "a GPX track")
     return out

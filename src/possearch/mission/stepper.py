@@ -79,14 +79,16 @@ def apply_searched(w, beliefs: Sequence[GridBelief]) -> int:
     g = w.grid
     nothing = np.zeros(0, dtype=np.int64)
     n = 0
-    for x, y, alt in scans.tolist():
+    for x, y, alt, factor in scans.tolist():
+        # a sensor scaled in range: its Pd at r is this one's at r / factor (geo.searched)
         b0 = beliefs[0]
-        cells, ranges = g.disk(x, y, b0.max_range_m, alt)
+        cells, ranges = g.disk(x, y, b0.max_range_m * factor, alt)
         if not cells.size:
             continue
         n += 1
+        seen = ranges if factor == 1.0 else ranges / factor
         for b in beliefs:
-            b.update_reports(cells, ranges, nothing)
+            b.update_reports(cells, seen, nothing)
     return n
 
 

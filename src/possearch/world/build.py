@@ -153,11 +153,11 @@ class World:
     @cached_property
     def searched_scans(self) -> NDArray[np.float64]:
         """The report-free scans of the searches already flown (``prior.searched_file``),
-        ``(n, 3)`` of ``(x_m, y_m, altitude_m)`` in grid metres, in file order; empty
-        without the file (SPEC §11.3; :mod:`possearch.geo.searched`)."""
+        ``(n, 4)`` of ``(x_m, y_m, altitude_m, range_factor)`` in grid metres, in file
+        order; empty without the file (SPEC §11.3; :mod:`possearch.geo.searched`)."""
         p, sc = self.scenario.prior, self.scenario
         if p.searched_file is None:
-            return np.zeros((0, 3))
+            return np.zeros((0, 4))
         frame = self.placement
         if frame is None:
             raise ConfigError(
@@ -170,13 +170,14 @@ class World:
         alt = sc.sensor.altitude_m if p.searched_altitude_m is None else p.searched_altitude_m
         out = []
         for t in read_tracks(p.searched_file, p.searched_spacing_m, p.searched_spacing_s,
-                             float(speed), float(alt)):  # fmt: skip
+                             float(speed), float(alt), float(p.searched_range_factor)):  # fmt: skip
             x, y = frame.to_local(t.lonlat[:, 0], t.lonlat[:, 1])
             xy = np.column_stack([np.atleast_1d(x), np.atleast_1d(y)])
             if not t.points:
                 assert t.spacing_m is not None
                 xy = scan_positions(xy, t.spacing_m)
-            out.append(np.column_stack([xy, np.full(xy.shape[0], t.altitude_m)]))
+            n = xy.shape[0]
+            out.append(np.column_stack([xy, np.full(n, t.altitude_m), np.full(n, t.range_factor)]))
         return np.concatenate(out)
 
     @cached_property
