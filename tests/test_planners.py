@@ -11,6 +11,7 @@ import pytest
 from possearch import fly, load_config
 from possearch.planning._kernels import orbit_inside, reachable
 from possearch.planning.lawnmower import half_range, lanes, pattern
+from possearch.world.airspace import kernel_args
 from possearch.world.build import world
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet, coordinated_turn
@@ -51,7 +52,7 @@ def _brute(x, y, th, actions, speed, depth, w, h) -> bool:
 
 
 #: the zone-free arguments of the airspace-aware kernels
-NO_ZONES = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)))
+NO_ZONES = kernel_args(None)
 
 
 def test_reachable_equals_brute_force_enumeration():

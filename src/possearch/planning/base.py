@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from possearch.belief.base import GridBelief
 from possearch.planning._kernels import choose, inside, reachable_mask
-from possearch.world.airspace import Airspace
+from possearch.world.airspace import Airspace, kernel_args
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 
@@ -132,19 +132,11 @@ def end_poses(
     return ex, ey, eth, admissible
 
 
-#: the zone-free arguments of the compiled kernels that honour no-fly zones
-_NO_ZONES = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)))
-
-
 def zone_args(view: PlanView) -> tuple[NDArray[np.float64], NDArray[np.float64],
                                         NDArray[np.int64], NDArray[np.float64]]:  # fmt: skip
-    """``(sub_half, sub_chord, n_sub, edges)`` of the view's no-fly zones for the compiled
-    kernels (:attr:`possearch.world.airspace.Airspace.offsets` and the zones' edges; no
-    edge without zones)."""
-    if view.airspace is None:
-        return _NO_ZONES
-    sub_half, sub_chord, n_sub = view.airspace.offsets
-    return sub_half, sub_chord, n_sub, view.airspace.edges
+    """The view's no-fly zones as the compiled kernels take them
+    (:func:`possearch.world.airspace.kernel_args`)."""
+    return kernel_args(view.airspace)
 
 
 def pick(view: PlanView, rewards: NDArray[np.float64], ex, ey, admissible) -> int:

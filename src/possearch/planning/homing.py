@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 
 from possearch.planning._kernels import reachable_mask
+from possearch.world.airspace import kernel_args
 from possearch.world.endurance import Homing
 from possearch.world.grid import Grid
 
-_NO_ZONES = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)))
 #: the look-ahead of the reachable rule the return keeps
 REACH_STEPS = 3
 
@@ -23,16 +23,14 @@ def return_action(h: Homing, grid: Grid, x: float, y: float, th: float) -> int:
     ex, ey, eth = acts.end_poses(x, y, th, v)
     d = h.distance(ex, ey)
     clear = np.ones(len(acts), dtype=bool)
-    zones = _NO_ZONES
     if h.airspace is not None:
         clear = h.airspace.clear(x, y, th)
-        sub_half, sub_chord, n_sub = h.airspace.offsets
-        zones = (sub_half, sub_chord, n_sub, h.airspace.edges)
     if h.airspace is not None and clear.any():
         half, chord = acts.turn_constants(v)
         r_left, r_right = acts.orbit_radii(v)
         keep = reachable_mask(ex, ey, eth, clear, half, chord, REACH_STEPS, grid.width_m,
-                              grid.height_m, r_left, r_right, *zones)  # fmt: skip
+                              grid.height_m, r_left, r_right,
+                              *kernel_args(h.airspace))  # fmt: skip
         if keep.any():
             clear = keep
     if not clear.any():  # boxed in by zones: the nearest end pose anyway

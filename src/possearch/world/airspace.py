@@ -204,3 +204,18 @@ class Airspace:
             if segment_hits(ax, ay, bx, by, self.edges):
                 return False
         return True
+
+
+#: the zone-free arguments of the compiled kernels that honour no-fly zones
+NO_ZONES = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)))
+
+
+def kernel_args(
+    airspace: Airspace | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+    """``(sub_half, sub_chord, n_sub, edges)`` for the compiled kernels that honour the
+    zones (:attr:`Airspace.offsets` and the edges); :data:`NO_ZONES`, no edge, without."""
+    if airspace is None:
+        return NO_ZONES
+    sub_half, sub_chord, n_sub = airspace.offsets
+    return sub_half, sub_chord, n_sub, airspace.edges
