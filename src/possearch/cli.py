@@ -306,6 +306,63 @@ def build_parser() -> argparse.ArgumentParser:
         "--force", action="store_true", help="overwrite files possearch did not write"
     )
 
+    lv = sub.add_parser(
+        "live",
+        help="fly one mission in real time: poses, scans and plan requests as JSON lines",
+        description="Run one mission whose poses and scans come from outside (SPEC §11.4): "
+        "JSON lines on standard input (or one TCP client at a time with --listen), one "
+        "reply line each. Every accepted input is committed to DIR/journal.sqlite before "
+        "its reply; --resume replays it after a crash. The files of 'possearch run' are "
+        "kept up to date in DIR ('possearch view DIR' works at any time).",
+    )
+    _add_scenario(lv)
+    lv.add_argument("--method", default="possibilistic",
+                    help="search method BELIEF[:PLANNER] (default: %(default)s)")  # fmt: skip
+    lv.add_argument("--seed", type=_seed, default=0,
+                    help="the planner's stream (run 0 of this seed; mcts); default %(default)s")  # fmt: skip
+    lv.add_argument("--out", type=Path, required=True, help="the mission's directory")
+    lv.add_argument("--resume", action="store_true",
+                    help="continue the mission journaled in --out")  # fmt: skip
+    lv.add_argument("--listen", default=None, metavar="HOST:PORT",
+                    help="serve TCP clients (one at a time) instead of standard input; "
+                    "HOST must be loopback unless --allow-remote (PORT 0: any free port)")  # fmt: skip
+    lv.add_argument("--allow-remote", action="store_true",
+                    help="let --listen bind beyond loopback (needs --token-file)")  # fmt: skip
+    lv.add_argument("--token-file", type=Path, default=None, metavar="FILE",
+                    help="a shared secret: a TCP client's first line must be its text")  # fmt: skip
+    lv.add_argument("--mavlink", default=None, metavar="URL",
+                    help="a MAVLink vehicle (pymavlink URL, e.g. udpin:127.0.0.1:14550): "
+                    "poses from GLOBAL_POSITION_INT, planned waypoints as guided targets, "
+                    "'upload' sends the plan, fence and rally points (needs possearch[mavlink])")  # fmt: skip
+    lv.add_argument("--max-line-bytes", type=_positive_int("--max-line-bytes"), default=1 << 20,
+                    help="the longest line accepted (default %(default)s)")  # fmt: skip
+    lv.add_argument("--no-figures", action="store_true", help="skip the PNG figures at the end")
+    lv.add_argument("--quiet", action="store_true", help="no log lines on standard error")
+
+    sm = sub.add_parser(
+        "simulate",
+        help="play the truth against a live mission over the protocol",
+        description="Start 'possearch live' as a child process over pipes (or connect to one "
+        "with --connect) and drive it with the simulator: targets, truth and the sensing "
+        "streams of run 0 of --seed (SPEC §7.1). With metre coordinates the live mission's "
+        "decisions and steps.csv equal 'possearch run' with the same seed.",
+    )
+    _add_scenario(sm)
+    sm.add_argument("--method", default="possibilistic",
+                    help="search method BELIEF[:PLANNER] (default: %(default)s)")  # fmt: skip
+    sm.add_argument("--seed", type=_seed, default=0, help="the run's streams (default %(default)s)")
+    sm.add_argument("--steps", type=_positive_int("--steps"), default=None,
+                    help="stop after this many decision steps (default: search.max_steps)")  # fmt: skip
+    g = sm.add_mutually_exclusive_group(required=True)
+    g.add_argument("--out", type=Path, default=None,
+                   help="the live mission's directory (a child 'possearch live' is started)")  # fmt: skip
+    g.add_argument("--connect", default=None, metavar="HOST:PORT",
+                   help="drive a 'possearch live --listen' already running")  # fmt: skip
+    sm.add_argument("--token-file", type=Path, default=None, metavar="FILE",
+                    help="the shared secret of --connect")  # fmt: skip
+    sm.add_argument("--no-figures", action="store_true", help="the child writes no figures")
+    sm.add_argument("--quiet", action="store_true", help="print nothing on success")
+
     v = sub.add_parser(
         "view",
         help="write DIR/mission.html: the run in the browser, offline (maps at every step)",
@@ -606,6 +663,118 @@ def cmd_config(a: argparse.Namespace) -> int:
     return 0
 
 
+def _host_port(option: str, text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    host = host.strip("[]")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ExperimentError(f"{option}: not HOST:PORT (got {text!r}; e.g. 127.0.0.1:5760)")
+    return host, int(port)
+
+
+def _token(path: Path | None) -> bytes | None:
+    if path is None:
+        return None
+    from possearch.files import InputFileError, read_input
+
+    try:
+        token = read_input(path, 4096).strip()
+    except InputFileError as exc:
+        raise ExperimentError(f"--token-file: {path}: {exc.problem}") from None
+    if len(token) < 16:
+        raise ExperimentError(
+            f"--token-file: {path}: a token of {len(token)} bytes (expected at least 16)"
+        )
+    return token
+
+
+def cmd_live(a: argparse.Namespace) -> int:
+    from possearch.files import own_directory
+    from possearch.live.server import is_loopback
+    from possearch.methods import parse_method
+
+    sc = load_scenario(a.preset, a.config, a.sets)
+    method = parse_method(a.method).name
+    listen = _host_port("--listen", a.listen) if a.listen else None
+    token = _token(a.token_file)
+    if listen is not None and not is_loopback(listen[0]):
+        if not a.allow_remote:
+            raise ExperimentError(
+                f"--listen: {listen[0]} is not loopback (pass --allow-remote and --token-file "
+                "to serve other machines)"
+            )
+        if token is None:
+            raise ExperimentError("--allow-remote: needs --token-file (a shared secret)")
+    if a.resume:
+        if not a.out.is_dir():
+            raise ExperimentError(f"{a.out}: no such directory to resume")
+    else:
+        _check_out(a.out, False)
+        a.out.mkdir(parents=True, exist_ok=True)
+    with own_directory(a.out):
+        return _live_into(a, sc, method, listen, token)
+
+
+def _live_into(a: argparse.Namespace, sc, method: str, listen, token) -> int:
+    import threading
+
+    from possearch.live.server import LiveServer
+
+    def log(text: str) -> None:
+        if not a.quiet:
+            print(f"possearch live: {text}", file=sys.stderr, flush=True)
+
+    server = LiveServer(sc, method, a.out, a.seed, a.resume, not a.no_figures,
+                        a.max_line_bytes, log)  # fmt: skip
+    if a.resume:
+        log(f"resumed {a.out}: {server.replayed} journaled inputs replayed, "
+            f"step {server.live.mission.k}")  # fmt: skip
+    try:
+        if a.mavlink:
+            from possearch.live.mavlink import Bridge
+
+            server.bridge = Bridge.connect(a.mavlink, server, log)
+        if listen is not None:
+            server.listen(*listen, token, ready=lambda p: log(f"listening on {listen[0]}:{p}"))
+        else:
+            out = sys.stdout.buffer
+
+            def reply(text: str) -> None:
+                out.write(text.encode("utf-8"))
+                out.flush()
+
+            threading.Thread(target=server.read_stream, args=(sys.stdin.buffer, "stdin", reply,
+                             True), daemon=True).start()  # fmt: skip
+        server.serve(idle=raise_pending)
+    finally:
+        written = server.finish()
+    log(f"{method}: {server.live.mission.k} steps; wrote {', '.join(written)} to {a.out}")
+    return 0
+
+
+def cmd_simulate(a: argparse.Namespace) -> int:
+    from possearch.live.simulate import connect, simulate, spawn
+    from possearch.methods import parse_method
+
+    sc = load_scenario(a.preset, a.config, a.sets)
+    method = parse_method(a.method).name
+    if a.connect:
+        link = connect(*_host_port("--connect", a.connect), _token(a.token_file))
+    else:
+        _check_out(a.out, False)
+        args = ["--method", method, "--seed", str(a.seed), "--out", str(a.out), "--quiet"]
+        if a.no_figures:
+            args.append("--no-figures")
+        link = spawn(sc, args)
+    with link:
+        summary = simulate(sc, method, a.seed, link, a.steps, check=raise_pending)
+    if not a.quiet:
+        print(
+            f"{method} on {sc.name}, seed {a.seed}: {summary['steps']} steps over the protocol "
+            f"({summary['messages']} messages); OSPA {summary['ospa_m'] / 1e3:.2f} km"
+        )
+    return 0
+
+
 def cmd_view(a: argparse.Namespace) -> int:
     from possearch.report.viewer import write_viewer
 
@@ -621,6 +790,8 @@ COMMANDS = {
     "sweep": cmd_sweep,
     "report": cmd_report,
     "view": cmd_view,
+    "live": cmd_live,
+    "simulate": cmd_simulate,
     "compare": cmd_compare,
     "repair": cmd_repair,
     "presets": cmd_presets,

@@ -302,28 +302,44 @@ class Mission:
         times = self.scan_times(drone, a)
         n_reports = 0
         for (px, py, _), t, scan in zip(poses, times, scans, strict=True):
-            self.predict(t)
-            if scan.detected is not None and self.detected.size:
-                new = scan.detected & ~self.detected
-                if new.any():
-                    self.detected_k[new] = self.k
-                    self.detected_s[new] = t
-                self.detected |= scan.detected
-            self.accountant.scan(scan.fov_cells, scan.fov_ranges, px, py)
-            n_reports += scan.report_cells.size
-            flipped, now = self.belief.update_reports(
-                scan.fov_cells, scan.fov_ranges, scan.report_cells
-            )
-            self.tracker.apply(flipped, now)
-            if self.own is not None:
-                self.own[drone].update_reports(scan.fov_cells, scan.fov_ranges, scan.report_cells)
-            self.paths[drone].append((px, py))
+            n_reports += self.observe(drone, t, px, py, scan)
         end_x, end_y, end_th = poses[-1]
         self.poses[drone] = (end_x, end_y, end_th)
-        duration = float(self.actions.duration[a])
-        self.clock[drone] += duration
+        self.clock[drone] += float(self.actions.duration[a])
+        self.record(drone, a, evaluations, n_reports)
+
+    def observe(self, drone: int, t: float, x: float, y: float, scan: Observation) -> int:
+        """One scan of drone ``drone`` made at ``(x, y)`` at time ``t``: predict to ``t``,
+        the first detections, the accounting, the belief's update and the estimates, the
+        drone's own map (independent fleets), the path. The drone's pose and clock are the
+        caller's (:meth:`apply` moves it along the action; a live mission to the pose it was
+        told). Returns the number of cells that hold a report."""
+        self.predict(t)
+        if scan.detected is not None and self.detected.size:
+            new = scan.detected & ~self.detected
+            if new.any():
+                self.detected_k[new] = self.k
+                self.detected_s[new] = t
+            self.detected |= scan.detected
+        self.accountant.scan(scan.fov_cells, scan.fov_ranges, x, y)
+        flipped, now = self.belief.update_reports(
+            scan.fov_cells, scan.fov_ranges, scan.report_cells
+        )
+        self.tracker.apply(flipped, now)
+        if self.own is not None:
+            self.own[drone].update_reports(scan.fov_cells, scan.fov_ranges, scan.report_cells)
+        self.paths[drone].append((x, y))
+        return int(scan.report_cells.size)
+
+    def record(self, drone: int, action: int | None, evaluations: int, n_reports: int) -> None:
+        """The row of drone ``drone`` in this step, at its pose and clock now: the action
+        it flew (``None``: none, a live drone that scanned without a plan), how many
+        candidates its planner scored, the reports of its scans. A drone on its way home
+        is home once it ends within one turn radius of it (SPEC §11.3)."""
+        end_x, end_y, end_th = self.poses[drone].tolist()
         heading = (end_th + math.pi) % (2.0 * math.pi) - math.pi
-        omega = float(self.actions.omega[a])
+        omega = 0.0 if action is None else float(self.actions.omega[action])
+        duration = 0.0 if action is None else float(self.actions.duration[action])
         row = (self.k, drone, self.clock[drone], end_x, end_y, heading, omega, duration,
                n_reports, evaluations)  # fmt: skip
         self._rows.append(row)
@@ -358,8 +374,10 @@ class Mission:
             max(self.clock),
             *self.accountant.row(),
         )
-        self.records.extend(row + fleet_row for row in self._rows)
-        self.phase_records.extend(self._row_phases)
+        # in drone order (a live mission may record them in another; the batch loop does not)
+        order = sorted(range(len(self._rows)), key=lambda i: self._rows[i][1])
+        self.records.extend(self._rows[i] + fleet_row for i in order)
+        self.phase_records.extend(self._row_phases[i] for i in order)
         self._rows = []
         self._row_phases = []
         if self.on_step is not None:
