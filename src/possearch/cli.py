@@ -316,26 +316,52 @@ def build_parser() -> argparse.ArgumentParser:
         "kept up to date in DIR ('possearch view DIR' works at any time).",
     )
     _add_scenario(lv)
-    lv.add_argument("--method", default="possibilistic",
-                    help="search method BELIEF[:PLANNER] (default: %(default)s)")  # fmt: skip
-    lv.add_argument("--seed", type=_seed, default=0,
-                    help="the planner's stream (run 0 of this seed; mcts); default %(default)s")  # fmt: skip
+    lv.add_argument(
+        "--method",
+        default="possibilistic",
+        help="search method BELIEF[:PLANNER] (default: %(default)s)",
+    )
+    lv.add_argument(
+        "--seed",
+        type=_seed,
+        default=0,
+        help="the planner's stream (run 0 of this seed; mcts); default %(default)s",
+    )
     lv.add_argument("--out", type=Path, required=True, help="the mission's directory")
-    lv.add_argument("--resume", action="store_true",
-                    help="continue the mission journaled in --out")  # fmt: skip
-    lv.add_argument("--listen", default=None, metavar="HOST:PORT",
-                    help="serve TCP clients (one at a time) instead of standard input; "
-                    "HOST must be loopback unless --allow-remote (PORT 0: any free port)")  # fmt: skip
-    lv.add_argument("--allow-remote", action="store_true",
-                    help="let --listen bind beyond loopback (needs --token-file)")  # fmt: skip
-    lv.add_argument("--token-file", type=Path, default=None, metavar="FILE",
-                    help="a shared secret: a TCP client's first line must be its text")  # fmt: skip
-    lv.add_argument("--mavlink", default=None, metavar="URL",
-                    help="a MAVLink vehicle (pymavlink URL, e.g. udpin:127.0.0.1:14550): "
-                    "poses from GLOBAL_POSITION_INT, planned waypoints as guided targets, "
-                    "'upload' sends the plan, fence and rally points (needs possearch[mavlink])")  # fmt: skip
-    lv.add_argument("--max-line-bytes", type=_positive_int("--max-line-bytes"), default=1 << 20,
-                    help="the longest line accepted (default %(default)s)")  # fmt: skip
+    lv.add_argument("--resume", action="store_true", help="continue the mission journaled in --out")
+    lv.add_argument(
+        "--listen",
+        default=None,
+        metavar="HOST:PORT",
+        help="serve TCP clients (one at a time) instead of standard input; "
+        "HOST must be loopback unless --allow-remote (PORT 0: any free port)",
+    )
+    lv.add_argument(
+        "--allow-remote",
+        action="store_true",
+        help="let --listen bind beyond loopback (needs --token-file)",
+    )
+    lv.add_argument(
+        "--token-file",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a shared secret: a TCP client's first line must be its text",
+    )
+    lv.add_argument(
+        "--mavlink",
+        default=None,
+        metavar="URL",
+        help="a MAVLink vehicle (pymavlink URL, e.g. udpin:127.0.0.1:14550): "
+        "poses from GLOBAL_POSITION_INT, planned waypoints as guided targets, "
+        "'upload' sends the plan, fence and rally points (needs possearch[mavlink])",
+    )
+    lv.add_argument(
+        "--max-line-bytes",
+        type=_positive_int("--max-line-bytes"),
+        default=1 << 20,
+        help="the longest line accepted (default %(default)s)",
+    )
     lv.add_argument("--no-figures", action="store_true", help="skip the PNG figures at the end")
     lv.add_argument("--quiet", action="store_true", help="no log lines on standard error")
 
@@ -348,18 +374,38 @@ def build_parser() -> argparse.ArgumentParser:
         "decisions and steps.csv equal 'possearch run' with the same seed.",
     )
     _add_scenario(sm)
-    sm.add_argument("--method", default="possibilistic",
-                    help="search method BELIEF[:PLANNER] (default: %(default)s)")  # fmt: skip
+    sm.add_argument(
+        "--method",
+        default="possibilistic",
+        help="search method BELIEF[:PLANNER] (default: %(default)s)",
+    )
     sm.add_argument("--seed", type=_seed, default=0, help="the run's streams (default %(default)s)")
-    sm.add_argument("--steps", type=_positive_int("--steps"), default=None,
-                    help="stop after this many decision steps (default: search.max_steps)")  # fmt: skip
+    sm.add_argument(
+        "--steps",
+        type=_positive_int("--steps"),
+        default=None,
+        help="stop after this many decision steps (default: search.max_steps)",
+    )
     g = sm.add_mutually_exclusive_group(required=True)
-    g.add_argument("--out", type=Path, default=None,
-                   help="the live mission's directory (a child 'possearch live' is started)")  # fmt: skip
-    g.add_argument("--connect", default=None, metavar="HOST:PORT",
-                   help="drive a 'possearch live --listen' already running")  # fmt: skip
-    sm.add_argument("--token-file", type=Path, default=None, metavar="FILE",
-                    help="the shared secret of --connect")  # fmt: skip
+    g.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="the live mission's directory (a child 'possearch live' is started)",
+    )
+    g.add_argument(
+        "--connect",
+        default=None,
+        metavar="HOST:PORT",
+        help="drive a 'possearch live --listen' already running",
+    )
+    sm.add_argument(
+        "--token-file",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the shared secret of --connect",
+    )
     sm.add_argument("--no-figures", action="store_true", help="the child writes no figures")
     sm.add_argument("--quiet", action="store_true", help="print nothing on success")
 
@@ -734,7 +780,9 @@ def _live_into(a: argparse.Namespace, sc, method: str, listen, token) -> int:
 
             server.bridge = Bridge.connect(a.mavlink, server, log)
         if listen is not None:
-            server.listen(*listen, token, ready=lambda p: log(f"listening on {listen[0]}:{p}"))
+            server.listen(
+                listen[0], listen[1], token, ready=lambda p: log(f"listening on {listen[0]}:{p}")
+            )
         else:
             out = sys.stdout.buffer
 
@@ -766,7 +814,9 @@ def cmd_simulate(a: argparse.Namespace) -> int:
             args.append("--no-figures")
         link = spawn(sc, args)
     with link:
-        summary = simulate(sc, method, a.seed, link, a.steps, check=raise_pending)
+        summary = simulate(
+            sc, method, a.seed, link, a.steps, check=raise_pending, end=bool(a.connect)
+        )
     if not a.quiet:
         print(
             f"{method} on {sc.name}, seed {a.seed}: {summary['steps']} steps over the protocol "

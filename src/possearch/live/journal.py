@@ -54,23 +54,37 @@ class Journal:
 
     @classmethod
     def create(cls, directory: Path, meta: dict[str, str]) -> Journal:
-        j = cls(directory / NAME)
-        with j.db:
-            j.db.execute("BEGIN")
-            j.db.executemany(
+        """A new journal, made under a temporary name and renamed into place: a crash
+        leaves either no journal or one that knows its mission."""
+        tmp = directory / (NAME + ".new")
+        for leftover in (tmp, tmp.with_name(tmp.name + "-wal"), tmp.with_name(tmp.name + "-shm")):
+            leftover.unlink(missing_ok=True)
+        db = sqlite3.connect(tmp, isolation_level=None)
+        try:
+            db.executescript(SCHEMA)
+            db.execute("BEGIN")
+            db.executemany(
                 "INSERT INTO meta (key, value) VALUES (?, ?)",
                 [("format", FORMAT), *sorted(meta.items())],
             )
-        return j
+            db.execute("COMMIT")
+        finally:
+            db.close()
+        tmp.replace(directory / NAME)
+        return cls(directory / NAME)
 
     @classmethod
     def open(cls, directory: Path) -> Journal:
         path = directory / NAME
         if not path.is_file():
-            raise ExperimentError(f"{directory}: holds no {NAME} to resume (start without --resume)")
+            raise ExperimentError(
+                f"{directory}: holds no {NAME} to resume (start without --resume)"
+            )
         j = cls(path)
         if j.meta().get("format") != FORMAT:
-            raise ExperimentError(f"{path}: not a possearch live journal (format {j.meta().get('format')!r})")
+            raise ExperimentError(
+                f"{path}: not a possearch live journal (format {j.meta().get('format')!r})"
+            )
         return j
 
     def meta(self) -> dict[str, str]:

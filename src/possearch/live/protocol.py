@@ -23,10 +23,25 @@ MAX_REPORTS = 100_000
 #: the fields each message type takes (SPEC §11.4; ``truth`` and a scan's ``detected`` are
 #: the simulator's scoring fields, ``upload`` the MAVLink bridge's)
 FIELDS: dict[str, frozenset[str]] = {
-    "pose": frozenset({"type", "id", "t", "drone", "x_m", "y_m", "lon", "lat", "heading_deg",
-                        "heading_rad"}),
-    "scan": frozenset({"type", "id", "t", "drone", "x_m", "y_m", "lon", "lat", "heading_deg",
-                       "heading_rad", "reports", "detected"}),  # fmt: skip
+    "pose": frozenset(
+        {"type", "id", "t", "drone", "x_m", "y_m", "lon", "lat", "heading_deg", "heading_rad"}
+    ),
+    "scan": frozenset(
+        {
+            "type",
+            "id",
+            "t",
+            "drone",
+            "x_m",
+            "y_m",
+            "lon",
+            "lat",
+            "heading_deg",
+            "heading_rad",
+            "reports",
+            "detected",
+        }
+    ),
     "plan": frozenset({"type", "id", "drone"}),
     "state": frozenset({"type", "id"}),
     "truth": frozenset({"type", "id", "targets"}),

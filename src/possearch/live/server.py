@@ -140,7 +140,9 @@ class LiveServer:
                     )
                 n += 1
         except ProtocolError as exc:
-            raise ExperimentError(f"{self.journal.path}: a journaled input is refused ({exc})") from None
+            raise ExperimentError(
+                f"{self.journal.path}: a journaled input is refused ({exc})"
+            ) from None
         finally:
             self._replaying = False
         return n
@@ -156,10 +158,20 @@ class LiveServer:
         from possearch.outputs import write_mission
 
         res = self.live.mission.result()
-        recorder = self.recorder if final else copy.deepcopy(self.recorder)
-        written, notes = write_mission(self.out, res, self.scenario, self.seed, recorder,
-                                       self.figures and final,
-                                       None if final else LIVE_OUTPUTS)  # fmt: skip
+        early = not final or not self.recorder.history.ks
+        recorder = copy.deepcopy(self.recorder) if early else self.recorder
+        if not recorder.history.ks:  # no step yet: the page shows the belief at the start
+            recorder.history.add(self.live.mission.belief, 1)
+            recorder.history.ks[-1] = recorder.history.last_k = 0
+        written, notes = write_mission(
+            self.out,
+            res,
+            self.scenario,
+            self.seed,
+            recorder,
+            self.figures and final,
+            None if final else LIVE_OUTPUTS,
+        )
         self._last_write = time.monotonic()
         return written
 
@@ -167,8 +179,13 @@ class LiveServer:
     def handle_line(self, raw: bytes | None, source: str = "client") -> str:
         """The reply to one line (``None``: a line over the size limit)."""
         if raw is None:
-            return dumps({"type": "error", "id": None,
-                          "message": f"line over the limit of {self.max_line_bytes} bytes"})  # fmt: skip
+            return dumps(
+                {
+                    "type": "error",
+                    "id": None,
+                    "message": f"line over the limit of {self.max_line_bytes} bytes",
+                }
+            )
         try:
             msg = parse(raw, self.max_line_bytes)
         except ProtocolError as exc:
@@ -182,8 +199,13 @@ class LiveServer:
             return dumps({"type": "bye", "id": msg.id, "step": self.live.mission.k})
         if msg.type == "upload":
             if self.bridge is None:
-                return dumps({"type": "error", "id": msg.id,
-                              "message": "upload: no vehicle link (start with --mavlink URL)"})  # fmt: skip
+                return dumps(
+                    {
+                        "type": "error",
+                        "id": msg.id,
+                        "message": "upload: no vehicle link (start with --mavlink URL)",
+                    }
+                )
             try:
                 reply = self.bridge.upload()
             except ProtocolError as exc:
@@ -238,8 +260,9 @@ class LiveServer:
         if end:
             self.queue.put(Line(None, source, None))
 
-    def listen(self, host: str, port: int, token: bytes | None,
-               ready: Callable[[int], None] | None = None) -> threading.Thread:  # fmt: skip
+    def listen(
+        self, host: str, port: int, token: bytes | None, ready: Callable[[int], None] | None = None
+    ) -> threading.Thread:
         """Serve one TCP client at a time (a thread); with ``token`` the first line must be
         it (compared in constant time; a wrong one is refused, logged and disconnected)."""
         srv = socket.create_server((host, port), family=_family(host), backlog=4)

@@ -50,6 +50,7 @@ from possearch.world.endurance import PHASES
 from possearch.world.flight import action_points
 from possearch.world.sensor import Scan, Simulator
 
+
 @dataclass
 class OpenAction:
     """A drone's planned action whose scans are still coming."""
@@ -98,9 +99,16 @@ class LiveMission:
         self.scans = 0
 
     def _new_mission(self, targets: np.ndarray) -> Mission:
-        return Mission(self.scenario, self.method, targets, None, None,
-                       planner_rng=streams(self.seed, 0, self.method).planner,
-                       stop_epsilon=0.0, on_step=self.on_step)  # fmt: skip
+        return Mission(
+            self.scenario,
+            self.method,
+            targets,
+            None,
+            None,
+            planner_rng=streams(self.seed, 0, self.method).planner,
+            stop_epsilon=0.0,
+            on_step=self.on_step,
+        )
 
     # -- what it answers ------------------------------------------------------------------------
     @property
@@ -117,7 +125,8 @@ class LiveMission:
         """Apply ``msg``; its reply (without the id)."""
         if msg.type in ("pose", "scan", "plan") and msg.drone >= self.n_drones:
             raise ProtocolError(
-                f"drone: no drone {msg.drone} (the mission has {self.n_drones}: 0..{self.n_drones - 1})"
+                f"drone: no drone {msg.drone} (the mission has {self.n_drones}: "
+                f"0..{self.n_drones - 1})"
             )
         if msg.type == "pose":
             return self._pose(msg)
@@ -141,17 +150,22 @@ class LiveMission:
         lx, ly = geo.to_local([x], [y])
         return float(lx[0]), float(ly[0])
 
-    def _pose_of(self, msg: Message) -> tuple[float, float, float]:
+    def _pose_of(self, msg: Message, planned: tuple | None = None) -> tuple[float, float, float]:
+        """The message's pose in metres, checked: inside S (or, outside, the pose the drone's
+        open action predicts: the fallback of SPEC §5 may leave S) and not earlier than the
+        drone's last time."""
         x, y = self._local(msg.frame, float(msg.x), float(msg.y))  # type: ignore[arg-type]
         g = self.grid
-        if not bool(g.contains(np.float64(x), np.float64(y))):
+        on_plan = planned is not None and math.hypot(x - planned[0], y - planned[1]) <= 1.0
+        if not on_plan and not bool(g.contains(np.array([x]), np.array([y]))[0]):
             raise ProtocolError(
                 f"position ({x:.1f}, {y:.1f}) m: outside the area S "
                 f"(0..{g.width_m:g} x 0..{g.height_m:g} m)"
             )
         if msg.t < self.last_t[msg.drone]:  # type: ignore[operator]
             raise ProtocolError(
-                f"t: {msg.t!r} is earlier than drone {msg.drone}'s last time {self.last_t[msg.drone]!r}"
+                f"t: {msg.t!r} is earlier than drone {msg.drone}'s last time "
+                f"{self.last_t[msg.drone]!r}"
             )
         return x, y, float(msg.heading)  # type: ignore[arg-type]
 
@@ -186,9 +200,10 @@ class LiveMission:
 
     def _scan(self, msg: Message) -> dict[str, Any]:
         d = msg.drone
-        x, y, th = self._pose_of(msg)
-        t = float(msg.t)  # type: ignore[arg-type]
         op = self.open[d]
+        planned = op.poses[op.received] if op is not None and op.received < len(op.poses) else None
+        x, y, th = self._pose_of(msg, planned)
+        t = float(msg.t)  # type: ignore[arg-type]
         reports = np.asarray(msg.reports, dtype=np.float64).reshape(-1, 2)
         if msg.frame == "lonlat" and reports.size:
             geo = self.world.placement
@@ -227,12 +242,18 @@ class LiveMission:
             self._begin()
         m = self.mission
         self.moved[d] = True
-        n = m.observe(d, t, x, y, Scan(fov_cells, fov_ranges, report_cells, detected))
+        scan = Scan(fov_cells, fov_ranges, report_cells, detected)  # type: ignore[arg-type]
+        n = m.observe(d, t, x, y, scan)
         self._move(d, t, x, y, th)
         self.scans += 1
-        reply = {"type": "ok", "step": m.k, "cells": int(fov_cells.size),
-                 "report_cells": int(report_cells.size),
-                 "dropped": int(cells_all.size - kept.size), "outside_sensing_area": outside}  # fmt: skip
+        reply = {
+            "type": "ok",
+            "step": m.k,
+            "cells": int(fov_cells.size),
+            "report_cells": int(report_cells.size),
+            "dropped": int(cells_all.size - kept.size),
+            "outside_sensing_area": outside,
+        }
         if op is None:
             self.unplanned[d] += n
             return reply
@@ -319,8 +340,16 @@ class LiveMission:
         du = float(m.actions.duration[a])
         x, y, th = m.poses[d].tolist()
         t0 = m.clock[d]
-        pts, ths, times, scan = action_points(x, y, th, m.speed, om, du, m.actions.scan_times(du),
-                                              self.scenario.plan.max_chord_error_m)  # fmt: skip
+        pts, ths, times, scan = action_points(
+            x,
+            y,
+            th,
+            m.speed,
+            om,
+            du,
+            m.actions.scan_times(du),
+            self.scenario.plan.max_chord_error_m,
+        )
         times_s = m.scan_times(d, a)
         ex, ey, eth = poses[-1]
         return {
@@ -332,15 +361,17 @@ class LiveMission:
             "duration_s": du,
             "evaluations": plan.evaluations,
             "phase": PHASES[m.phase[d]],
-            "end": self._xy(ex, ey) | {"heading_deg": math.degrees(eth), "heading_rad": eth,
-                                       "t": t0 + du},
-            "scans": [self._xy(px, py) | {"heading_deg": math.degrees(pth), "heading_rad": pth,
-                                          "t": st}
-                      for (px, py, pth), st in zip(poses, times_s, strict=True)],
-            "waypoints": [self._xy(float(p[0]), float(p[1])) | {"t": t0 + float(ts),
-                                                                 "scan": bool(sc)}
-                          for p, ts, sc in zip(pts, times, scan, strict=True)],
-        }  # fmt: skip
+            "end": self._xy(ex, ey)
+            | {"heading_deg": math.degrees(eth), "heading_rad": eth, "t": t0 + du},
+            "scans": [
+                self._xy(px, py) | {"heading_deg": math.degrees(pth), "heading_rad": pth, "t": st}
+                for (px, py, pth), st in zip(poses, times_s, strict=True)
+            ],
+            "waypoints": [
+                self._xy(float(p[0]), float(p[1])) | {"t": t0 + float(ts), "scan": bool(sc)}
+                for p, ts, sc in zip(pts, times, scan, strict=True)
+            ],
+        }
 
     def state(self) -> dict[str, Any]:
         """The ``state`` reply: time, step, estimates with each layer, information, the
@@ -372,8 +403,15 @@ class LiveMission:
             "scans": self.scans,
             "estimates": estimates,
             "ospa_m": m.tracker.ospa if m.targets.size else None,
-            "drones": [self._xy(float(p[0]), float(p[1])) | {
-                "drone": i, "heading_deg": math.degrees(float(p[2])), "heading_rad": float(p[2]),
-                "t": m.clock[i],
-                "phase": PHASES[m.phase[i]]} for i, p in enumerate(m.poses)],
-        }  # fmt: skip
+            "drones": [
+                self._xy(float(p[0]), float(p[1]))
+                | {
+                    "drone": i,
+                    "heading_deg": math.degrees(float(p[2])),
+                    "heading_rad": float(p[2]),
+                    "t": m.clock[i],
+                    "phase": PHASES[m.phase[i]],
+                }
+                for i, p in enumerate(m.poses)
+            ],
+        }

@@ -47,6 +47,7 @@ class Link:
     def __init__(self, rfile, wfile, closer: Callable[[], None]) -> None:
         self.rfile, self.wfile, self._closer = rfile, wfile, closer
         self.sent = 0
+        self.process: subprocess.Popen | None = None  # the child, when spawned
 
     def ask(self, message: dict[str, Any]) -> dict[str, Any]:
         try:
@@ -77,8 +78,10 @@ def spawn(scenario: Scenario, args: Sequence[str], env: dict[str, str] | None = 
         fh.write(scenario.to_toml())
     proc = subprocess.Popen(
         [sys.executable, "-m", "possearch", "live", "--config", name, *args],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env,
-    )  # fmt: skip
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        env=env,
+    )
 
     def close() -> None:
         try:
@@ -87,11 +90,15 @@ def spawn(scenario: Scenario, args: Sequence[str], env: dict[str, str] | None = 
         except OSError:
             pass
         code = proc.wait()
+        if proc.stdout is not None:
+            proc.stdout.close()
         Path(name).unlink(missing_ok=True)
         if code != 0:
             raise LinkError(f"possearch live exited with code {code}")
 
-    return Link(proc.stdout, proc.stdin, close)
+    link = Link(proc.stdout, proc.stdin, close)
+    link.process = proc
+    return link
 
 
 def connect(host: str, port: int, token: bytes | None = None, timeout: float = 30.0) -> Link:
@@ -125,10 +132,12 @@ def simulate(
     steps: int | None = None,
     check: Callable[[], None] | None = None,
     on_reply: Callable[[dict[str, Any], dict[str, Any]], None] | None = None,
+    end: bool = False,
 ) -> dict[str, Any]:
     """Drive the live mission behind ``link`` with run 0 of ``seed``; the final state
     (``messages``: how many were sent, ``steps``, ``ospa_m``). ``on_reply(message, reply)``
-    sees every exchange (tests)."""
+    sees every exchange (tests); ``end``: send ``end`` last (the live mission writes its
+    files and exits)."""
     name = parse_method(method).name
     s = streams(seed, 0, name)
     targets = place_targets(s.targets, scenario)
@@ -170,10 +179,25 @@ def simulate(
                 scan = simulator.scan(sensing[d], x, y, targets)
                 reports = centres[scan.report_cells].tolist()
                 detected = np.flatnonzero(scan.detected).tolist()
-                ask({"type": "scan", "t": p["t"], "drone": d, "x_m": x, "y_m": y,
-                     "heading_rad": p["heading_rad"], "reports": reports,
-                     "detected": detected})  # fmt: skip
+                ask(
+                    {
+                        "type": "scan",
+                        "t": p["t"],
+                        "drone": d,
+                        "x_m": x,
+                        "y_m": y,
+                        "heading_rad": p["heading_rad"],
+                        "reports": reports,
+                        "detected": detected,
+                    }
+                )
         k += 0 if over else 1
     state = ask({"type": "state"})
-    return {"messages": link.sent, "steps": state["steps_done"], "ospa_m": state["ospa_m"],
-            "state": state}  # fmt: skip
+    if end:
+        ask({"type": "end"})
+    return {
+        "messages": link.sent,
+        "steps": state["steps_done"],
+        "ospa_m": state["ospa_m"],
+        "state": state,
+    }

@@ -241,7 +241,7 @@ def _check_shapes(h: dict[str, NDArray], bad: Any) -> None:
         (h["mask"].shape == (ny, nx), "mask"),
         (n_cells == nx * ny and n_names == h["names"].shape[0] >= 1, "layers"),
         (h["estimates"].shape == (frames, -(-n_cells // 8)), "estimates"),
-        (h["ks"].shape == (frames,) and bool(np.all((h["ks"] >= 1) & (h["ks"] <= steps))), "ks"),
+        (h["ks"].shape == (frames,) and bool(np.all((h["ks"] >= 0) & (h["ks"] <= steps))), "ks"),
         (h["poses"].shape[2] == 2 and h["poses"].shape[1] >= 1, "poses"),
         (h["targets"].shape[1] == 2, "targets"),
         (h["ospa_m"].shape == (steps,) and h["n_estimates"].shape == (steps,), "ospa_m"),
