@@ -408,3 +408,101 @@ def test_tcp_token_and_a_client_that_disconnects_mid_line(tmp_path):
     reader.join(timeout=10)
     p.stderr.close()  # type: ignore[union-attr]
     assert any("wrong token" in line for line in log)
+
+
+# -- fuzz ---------------------------------------------------------------------------------------
+def _mutations(rng: random.Random, valid: list[bytes], n: int):
+    """Random and mutated lines: byte flips, cuts, splices, dropped and replaced fields,
+    odd values (huge, negative, NaN-like, nested, wrong types), random bytes."""
+    odd = [None, True, -1, 0, 1e308, -1e308, 2**70, "", "x" * 300, [], {}, [[1, 2]] * 3,
+           [[1e9, 1e9]], [[None, 1]], {"a": [1]}, -0.0, 1e-320, "NaN", 3.5]  # fmt: skip
+    keys = ["type", "t", "drone", "x_m", "y_m", "lon", "lat", "heading_deg", "heading_rad",
+            "reports", "detected", "targets", "id", "extra"]  # fmt: skip
+    for _ in range(n):
+        base = rng.choice(valid)
+        r = rng.random()
+        if r < 0.25:
+            b = bytearray(base)
+            for _ in range(rng.randint(1, 4)):
+                b[rng.randrange(len(b))] = rng.randrange(256)
+            line = bytes(b)
+        elif r < 0.35:
+            line = base[: rng.randrange(len(base))]
+        elif r < 0.45:
+            other = rng.choice(valid)
+            line = base[: rng.randrange(len(base))] + other[rng.randrange(len(other)) :]
+        elif r < 0.85:
+            obj = json.loads(base)
+            for _ in range(rng.randint(1, 3)):
+                k = rng.choice(keys)
+                if rng.random() < 0.3 and k in obj:
+                    del obj[k]
+                else:
+                    obj[k] = rng.choice(odd)
+            line = json.dumps(obj).encode()
+        else:
+            line = bytes(rng.randrange(256) for _ in range(rng.randint(0, 80)))
+        yield line.replace(b"\n", b" ") + b"\n"
+
+
+def _valid_lines(sc) -> list[bytes]:
+    seen: list[bytes] = []
+
+    class Recorder(Link):
+        def __init__(self, inner):
+            self.inner, self.sent = inner, 0
+
+        def ask(self, message):
+            seen.append((json.dumps(message) + "\n").encode())
+            return self.inner.ask(message)
+
+        def close(self):
+            pass
+
+    return seen, Recorder
+
+
+def test_fuzz_the_protocol_1500_lines_no_crash(tmp_path):
+    sc = _scenario(search={"max_steps": 6})
+    seen, Recorder = _valid_lines(sc)
+    simulate(sc, "possibilistic", 1, Recorder(ServerLink(_live(tmp_path, sc, "possibilistic"))))
+    valid = [line for line in seen if b'"end"' not in line]
+    server = _live(tmp_path, sc, "possibilistic", name="fuzzed")
+    server.max_line_bytes = 2000
+    rng = random.Random(23)
+    kinds: dict[str, int] = {}
+    for line in _mutations(rng, valid, 1500):
+        raw = None if len(line) > server.max_line_bytes else line
+        text = server.handle_line(raw)  # never raises
+        assert text.endswith("\n") and text.count("\n") == 1
+        reply = json.loads(text)
+        kinds[reply["type"]] = kinds.get(reply["type"], 0) + 1
+        if reply["type"] == "error":
+            assert reply["message"] and reply["message"].isprintable()
+            assert "internal error" not in reply["message"], line
+    assert kinds["error"] > 1000 and len(kinds) >= 3, kinds  # most refused, some applied
+    state = server.handle_line(b'{"type": "state"}\n')
+    server.finish()
+    again = LiveServer(sc, "possibilistic", tmp_path / "fuzzed", 0, resume=True, figures=False,
+                       log=lambda _: None)  # fmt: skip
+    assert again.handle_line(b'{"type": "state"}\n') == state  # what it took replays exactly
+    again.finish()
+
+
+@pytest.mark.slow
+def test_fuzz_lines_through_the_process_keep_it_serving(tmp_path):
+    sc = _scenario(search={"max_steps": 4})
+    seen, Recorder = _valid_lines(sc)
+    simulate(sc, "possibilistic", 1, Recorder(ServerLink(_live(tmp_path, sc, "possibilistic"))))
+    lines = list(_mutations(random.Random(7), [x for x in seen if b'"end"' not in x], 300))
+    cfg = _config(tmp_path, search={"max_steps": 4})
+    p = subprocess.run(
+        [sys.executable, "-m", "possearch", "live", "--config", str(cfg), "--out",
+         str(tmp_path / "p"), "--no-figures", "--quiet", "--max-line-bytes", "2000"],
+        input=b"".join(lines) + b'{"type": "state", "id": "last"}\n',
+        capture_output=True, timeout=300, cwd=ROOT,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    replies = [json.loads(x) for x in p.stdout.splitlines()]
+    assert len(replies) == len(lines) + 1  # one reply per line, the over-long ones included
+    assert replies[-1]["type"] == "state" and replies[-1]["id"] == "last"

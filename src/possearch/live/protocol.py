@@ -195,7 +195,7 @@ def parse(line: bytes | str, max_bytes: int = MAX_LINE_BYTES) -> Message:
 
 def _message(obj: dict[str, Any], mid: Any) -> Message:
     kind = obj.get("type")
-    if kind not in FIELDS:
+    if not isinstance(kind, str) or kind not in FIELDS:
         known = ", ".join(sorted(FIELDS))
         raise ProtocolError(f"type: unknown message type (got {_show(kind)}; expected {known})")
     unknown = sorted(set(obj) - FIELDS[kind])

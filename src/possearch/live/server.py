@@ -190,6 +190,15 @@ class LiveServer:
             msg = parse(raw, self.max_line_bytes)
         except ProtocolError as exc:
             return dumps({"type": "error", "id": exc.id, "message": str(exc)})
+        except Exception as exc:  # a checker's own bug: reading changes nothing, keep serving
+            self._log(f"internal error reading a line: {type(exc).__name__}: {exc}")
+            return dumps(
+                {
+                    "type": "error",
+                    "id": None,
+                    "message": f"internal error reading the line ({type(exc).__name__})",
+                }
+            )
         if msg.type in INPUTS:
             stored = self.journal.reply_of(msg.id)
             if stored is not None:  # sent again: answered, not applied twice
