@@ -250,20 +250,30 @@ class Mission:
         """Drone ``drone``'s planner on the belief as it is now (the planner's stream
         advances), after predicting to the drone's clock."""
         self.predict(self.clock[drone])
-        if self.homing is not None:
-            homing = self.homing[drone]
-            x, y, th = self.poses[drone].tolist()
-            if self.phase[drone] == SEARCH:
-                ex, ey, _ = self.actions.end_poses(x, y, th, self.speed)
-                left = self.budget - self.clock[drone]
-                fits = self.actions.duration + homing.bound_s(ex, ey) <= left
-                if self.airspace is not None:
-                    fits &= self.airspace.clear(x, y, th)
-                if not fits.any():  # no search action leaves time to fly home: go home
-                    self.phase[drone] = RETURN
-            if self.phase[drone] == RETURN:
-                return Plan(return_action(homing, self.grid, x, y, th), 0)
+        homeward = self.return_plan(drone)
+        if homeward is not None:
+            return homeward
         return self.planner.plan(self.view(drone), self.planner_rng)
+
+    def return_plan(self, drone: int) -> Plan | None:
+        """With endurance (SPEC §11.3): the return policy's action when drone ``drone`` is on
+        its way home, or must turn home now (no search action leaves time to fly home; its
+        phase becomes ``return``); None while it searches."""
+        if self.homing is None:
+            return None
+        homing = self.homing[drone]
+        x, y, th = self.poses[drone].tolist()
+        if self.phase[drone] == SEARCH:
+            ex, ey, _ = self.actions.end_poses(x, y, th, self.speed)
+            left = self.budget - self.clock[drone]
+            fits = self.actions.duration + homing.bound_s(ex, ey) <= left
+            if self.airspace is not None:
+                fits &= self.airspace.clear(x, y, th)
+            if not fits.any():  # no search action leaves time to fly home: go home
+                self.phase[drone] = RETURN
+        if self.phase[drone] == RETURN:
+            return Plan(return_action(homing, self.grid, x, y, th), 0)
+        return None
 
     def scan_poses(self, drone: int, plan: Plan | int) -> list[tuple[float, float, float]]:
         """The poses ``(x, y, heading)`` at which the action's scans are made (SPEC §5)."""
