@@ -39,3 +39,47 @@ def test_the_readmes_name_the_commit_each_result_was_made_at():
                     checked += 1
                     assert any(c.startswith(commit) for c in made[d]), (readme.name, d, commit)
     assert checked >= 1
+
+
+def _section(title: str) -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    return text.split(f"## {title}\n")[1].split("\n## ")[0]
+
+
+def test_readme_live_walk_through_answers_as_shown(tmp_path):
+    """The three JSON lines of the live walk-through, piped into the command it shows, give
+    the replies it shows (their shown fields)."""
+    import json
+    import re
+    import subprocess
+    import sys
+
+    sec = _section("Live missions, MAVLink and a learning environment (0.3)")
+    command = sec.split("```sh\n")[1].split("```")[0].split()
+    lines = sec.split("```jsonl\n")[1].split("```")[0]
+    shown = sec.split("```text\n")[1].split("```")[0].splitlines()
+    assert command[:2] == ["possearch", "live"] and len(lines.splitlines()) == 3
+    out = tmp_path / "live"
+    args = [a if a != "out/live" else str(out) for a in command[1:]]
+    p = subprocess.run([sys.executable, "-m", "possearch", *args, "--no-figures"],
+                       input=lines, capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    replies = [json.loads(x) for x in p.stdout.splitlines()]
+    assert len(replies) == len(shown) == 3
+    for reply, text in zip(replies, shown, strict=True):
+        # every "key":number or "key":"string" pair the README shows, to its digits
+        for key, value in re.findall(r'"(\w+)":("[^"]*"|-?[\d.]+)', text):
+            got = reply if key in reply else {**reply.get("end", {}),
+                                              **(reply.get("estimates") or [{}])[0]}  # fmt: skip
+            assert key in got, key
+            if value.startswith('"'):
+                assert got[key] == value.strip('"'), key
+            else:
+                assert str(got[key]).startswith(value.rstrip(".")), (key, got[key], value)
+
+
+def test_readme_rl_example_runs():
+    sec = _section("Live missions, MAVLink and a learning environment (0.3)")
+    code = sec.split("```python\n")[1].split("```")[0]
+    assert len(code.strip().splitlines()) == 5
+    exec(compile(code, "README.md", "exec"), {})
