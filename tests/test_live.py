@@ -24,6 +24,7 @@ from possearch.live.server import LiveServer
 from possearch.live.simulate import Link, LinkError, simulate, spawn
 from possearch.mission import fly
 from possearch.records import STEP_COLUMNS
+from possearch.world.build import world
 from tests.conftest import small_dict
 from tests.helpers import ROOT, cli
 
@@ -506,3 +507,81 @@ def test_fuzz_lines_through_the_process_keep_it_serving(tmp_path):
     replies = [json.loads(x) for x in p.stdout.splitlines()]
     assert len(replies) == len(lines) + 1  # one reply per line, the over-long ones included
     assert replies[-1]["type"] == "state" and replies[-1]["id"] == "last"
+
+
+# -- frames, zones, the command line's errors ---------------------------------------------------
+def test_lon_lat_messages_on_a_placed_area_equal_the_metre_ones(tmp_path):
+    d = small_dict()
+    d["area"].update(origin_lon=8.5, origin_lat=47.3)
+    sc = from_dict(d)
+    geo = world(sc).placement
+    metres = _live(tmp_path, sc, "bayes-mid", name="m")
+    degrees = _live(tmp_path, sc, "bayes-mid", name="d")
+    x, y, rx, ry = 6_000.0, 7_000.0, 6_400.0, 8_100.0
+    (lon, rlon), (lat, rlat) = geo.to_lonlat([x, rx], [y, ry])
+    a = {"type": "scan", "t": 60.0, "x_m": x, "y_m": y, "heading_deg": 30.0, "reports": [[rx, ry]]}
+    b = {"type": "scan", "t": 60.0, "lon": float(lon), "lat": float(lat), "heading_deg": 30.0,
+         "reports": [[float(rlon), float(rlat)]]}  # fmt: skip
+    for server, msg in ((metres, a), (degrees, b)):
+        assert json.loads(server.handle_line((json.dumps(msg) + "\n").encode()))["type"] == "ok"
+    sa = json.loads(metres.handle_line(b'{"type": "state"}\n'))
+    sb = json.loads(degrees.handle_line(b'{"type": "state"}\n'))
+    assert sa["estimates"] and [e["cell"] for e in sa["estimates"]] == [
+        e["cell"] for e in sb["estimates"]
+    ]
+    assert sb["drones"][0]["x_m"] == pytest.approx(x, abs=1e-6)
+    assert sb["drones"][0]["lon"] == pytest.approx(float(lon), abs=1e-9)
+    assert sa["information"] == sb["information"]
+
+
+def test_a_simulated_mission_with_no_fly_zones_equals_the_batch_run(tmp_path):
+    mask = np.zeros((18, 20), dtype=bool)
+    mask[6:12, 6:14] = True
+    path = tmp_path / "zone.npy"
+    np.save(path, mask)
+    sc = _scenario(area={"no_fly_file": str(path)}, planner={"admissibility": "reachable"})
+    server = _live(tmp_path, sc, "possibilistic", seed=2)
+    simulate(sc, "possibilistic", 2, ServerLink(server))
+    live, batch = server.live.mission.result(), fly(sc, "possibilistic", 2)
+    for c in STEP_COLUMNS:
+        np.testing.assert_array_equal(live.columns[c], batch.columns[c], err_msg=c)
+
+
+def test_live_command_line_errors_are_one_line(tmp_path):
+    cfg = _config(tmp_path)
+    cases = [
+        (["--listen", "localhost"], "--listen: not HOST:PORT"),
+        (["--resume"], "no such directory to resume"),
+        (["--mavlink", "udpin:127.0.0.1:14999"], "area.origin_lon"),
+    ]
+    for extra, words in cases:
+        r = cli("live", "--config", str(cfg), "--out", str(tmp_path / "x"), *extra)
+        assert r.returncode == 2 and words in r.stderr, (extra, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    (tmp_path / "empty").mkdir()
+    r = cli("live", "--config", str(cfg), "--out", str(tmp_path / "empty"), "--resume")
+    assert r.returncode == 2 and "holds no journal.sqlite" in r.stderr
+
+
+@pytest.mark.slow
+def test_sigterm_ends_a_live_mission_with_its_files_and_journal(tmp_path):
+    from tests.helpers import as_foreground
+
+    cfg = _config(tmp_path)
+    out = tmp_path / "s"
+    p = subprocess.Popen(
+        [sys.executable, "-m", "possearch", "live", "--config", str(cfg), "--out", str(out),
+         "--no-figures", "--quiet"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=ROOT, preexec_fn=as_foreground,
+    )  # fmt: skip
+    p.stdin.write('{"type": "plan", "id": 1}\n')  # type: ignore[union-attr]
+    p.stdin.flush()  # type: ignore[union-attr]
+    assert json.loads(p.stdout.readline())["type"] == "action"  # type: ignore[union-attr]
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143 and "stopped by SIGTERM" in err
+    assert (out / "steps.csv").is_file()
+    j = Journal.open(out)
+    assert j.count() == 1
+    j.close()

@@ -61,8 +61,10 @@ def test_readme_live_walk_through_answers_as_shown(tmp_path):
     assert command[:2] == ["possearch", "live"] and len(lines.splitlines()) == 3
     out = tmp_path / "live"
     args = [a if a != "out/live" else str(out) for a in command[1:]]
-    p = subprocess.run([sys.executable, "-m", "possearch", *args, "--no-figures"],
-                       input=lines, capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
+    p = subprocess.run(
+        [sys.executable, "-m", "possearch", *args, "--no-figures"],
+        input=lines, capture_output=True, text=True, timeout=300, cwd=ROOT,
+    )  # fmt: skip
     assert p.returncode == 0, p.stderr
     replies = [json.loads(x) for x in p.stdout.splitlines()]
     assert len(replies) == len(shown) == 3
