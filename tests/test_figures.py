@@ -169,3 +169,25 @@ def test_planners_keep_their_line_style():
     assert look["bayes-true:mcts"].dash == look["possibilistic:mcts"].dash != "-"
     many = plotting.styles([f"m{i}" for i in range(20)])
     assert len({(s.colour, s.marker) for s in many.values()}) == 20  # colours repeat, pairs not
+
+
+def test_the_painters_processes_draw_the_same_files_as_drawing_inline(tmp_path, small):
+    """``possearch run`` draws its figures in forked processes (issue 26): the same PNG bytes
+    as drawn in the process itself, pd.png drawn before the mission ends included."""
+    from possearch.mission import fly
+    from possearch.report.plotting import Painter, figure_jobs, pd_png
+
+    res = fly(small, "bayes-mid", 1, steps=8)
+    inline, forked = tmp_path / "inline", tmp_path / "forked"
+    inline.mkdir()
+    forked.mkdir()
+    names = [f(*args) for f, args in figure_jobs(res, small, inline)]
+    painter = Painter()
+    try:
+        painter.early(pd_png, small, forked / "pd.png")
+        assert painter.draw(figure_jobs(res, small, forked)) == names
+    finally:
+        painter.close()
+    assert names == ["scenario.png", "pd.png", "maps.png"]
+    for name in names:
+        assert (forked / name).read_bytes() == (inline / name).read_bytes(), name

@@ -472,11 +472,22 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
     warm_first_run(sc, method)  # an empty numba cache: compile on both cores
     steps = a.steps if a.steps is not None else sc.search.max_steps
     recorder = MissionRecorder(sc, steps, a.animate, raise_pending)
-    t0 = time.perf_counter()
-    res = fly(sc, method, a.seed, 0, a.steps, stop_epsilon=None if a.stop else 0.0,
-              on_step=recorder)  # fmt: skip
-    wall = time.perf_counter() - t0
-    written, notes = write_mission(a.out, res, sc, a.seed, recorder, not a.no_figures)
+    painter = _painter(not a.no_figures)  # matplotlib loads in other processes meanwhile
+    if painter is not None:
+        from possearch.report.plotting import pd_png
+
+        a.out.mkdir(parents=True, exist_ok=True)
+        painter.early(pd_png, sc, a.out / "pd.png")
+    try:
+        t0 = time.perf_counter()
+        res = fly(sc, method, a.seed, 0, a.steps, stop_epsilon=None if a.stop else 0.0,
+                  on_step=recorder)  # fmt: skip
+        wall = time.perf_counter() - t0
+        written, notes = write_mission(a.out, res, sc, a.seed, recorder, not a.no_figures,
+                                       painter=painter)  # fmt: skip
+    finally:
+        if painter is not None:
+            painter.close()
     for note in notes:
         print(f"warning: {note}", file=sys.stderr)
     if not a.quiet:
@@ -492,6 +503,17 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
         )
         print(f"wrote {', '.join(written)} to {a.out}")
     return 0
+
+
+def _painter(figures: bool):
+    """Two forked processes that draw the figures (None without figures or matplotlib)."""
+    import importlib.util
+
+    if not figures or importlib.util.find_spec("matplotlib") is None:
+        return None
+    from possearch.report.plotting import Painter
+
+    return Painter()
 
 
 def cmd_plan(a: argparse.Namespace) -> int:

@@ -94,6 +94,8 @@ class MissionOutput:
     recorder: MissionRecorder
     figures: bool = True
     run: int = 0
+    #: draws the figures in other processes (:class:`possearch.report.plotting.Painter`)
+    painter: Any = None
     #: lines for the user (figures skipped, ...), filled by the writers
     notes: list[str] = field(default_factory=list)
 
@@ -120,11 +122,12 @@ def write_mission(
     figures: bool = True,
     only: Sequence[str] | None = None,
     run: int = 0,
+    painter: Any = None,
 ) -> tuple[list[str], list[str]]:
     """Every registered mission writer (or those named in ``only``) into ``out``; returns
     the files written and the notes for the user. ``out`` is created if missing."""
     out.mkdir(parents=True, exist_ok=True)
-    ctx = MissionOutput(out, result, scenario, seed, recorder, figures, run)
+    ctx = MissionOutput(out, result, scenario, seed, recorder, figures, run, painter)
     written: list[str] = []
     for w in writers("mission"):
         if only is None or w.name in only:
@@ -376,7 +379,11 @@ def _figures(ctx: MissionOutput) -> list[str]:
         ctx.notes.append("figures skipped: pip install 'possearch[plot]'")
         return []
     res, sc, rec = ctx.result, ctx.scenario, ctx.recorder
-    written = plotting.mission_figures(res, sc, ctx.out)
+    jobs = plotting.figure_jobs(res, sc, ctx.out)
+    if ctx.painter is not None:
+        written = ctx.painter.draw(jobs)
+    else:
+        written = [f(*args) for f, args in jobs]
     if rec.band:
         path = ctx.out / "band_possibility.png"
         b = res.belief

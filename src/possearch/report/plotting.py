@@ -300,31 +300,98 @@ def presence_maps(belief_maps: dict[str, NDArray[np.float64]]) -> dict[str, NDAr
 
 def mission_figures(result: Any, scenario: Scenario, out: Path) -> list[str]:
     """``scenario.png``, ``pd.png`` and ``maps.png`` of one mission."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 6.3))
+    return [f(*args) for f, args in figure_jobs(result, scenario, out)]
+
+
+def figure_jobs(result: Any, scenario: Scenario, out: Path) -> list[tuple[Any, tuple]]:
+    """The three figures of :func:`mission_figures` as ``(function, arguments)`` of plain
+    data, each drawn on its own (a :class:`Painter` draws them side by side)."""
     paths = (
         {result.method: result.path}
         if result.n_drones == 1
         else {f"{result.method} drone {i}": path for i, path in enumerate(result.paths)}
     )
-    plot_scenario(ax, scenario, result.targets, paths)
-    ax.set_title(label(f"{scenario.name}: {result.method}, {result.n_steps} steps"))
-    save(fig, out / "scenario.png", dpi=110)
+    title = label(f"{scenario.name}: {result.method}, {result.n_steps} steps")
+    maps = presence_maps(result.belief.maps())
+    return [
+        (scenario_png, (scenario, result.targets, paths, title, out / "scenario.png")),
+        (pd_png, (scenario, out / "pd.png")),
+        (maps_png, (result.grid, maps, list(result.paths), result.targets, out / "maps.png")),
+    ]
+
+
+def scenario_png(scenario: Scenario, targets, paths, title: str, path: Path) -> str:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 6.3))
+    plot_scenario(ax, scenario, targets, paths)
+    ax.set_title(title)
+    save(fig, path, dpi=110)
     plt.close(fig)
+    return path.name
+
+
+def pd_png(scenario: Scenario, path: Path) -> str:
+    plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
     plot_pd(ax, scenario)
-    save(fig, out / "pd.png", dpi=110)
+    save(fig, path, dpi=110)
     plt.close(fig)
-    maps = presence_maps(result.belief.maps())
+    return path.name
+
+
+def maps_png(grid: Any, maps: dict[str, Any], paths: list, targets, path: Path) -> str:
+    plt = _plt()
     fig, axes = plt.subplots(1, len(maps), figsize=(6.5 * len(maps), 5.5), squeeze=False)
     for ax, (title, values) in zip(axes[0], maps.items(), strict=True):
-        plot_map(ax, result.grid, values, title)
-        for path in result.paths:
-            ax.plot(path[:, 0] / 1e3, path[:, 1] / 1e3, "w-", lw=0.8)
-        ax.scatter(result.targets[:, 0] / 1e3, result.targets[:, 1] / 1e3, s=6, c="r", marker="s")
-    save(fig, out / "maps.png", dpi=100)
+        plot_map(ax, grid, values, title)
+        for p in paths:
+            ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, "w-", lw=0.8)
+        ax.scatter(targets[:, 0] / 1e3, targets[:, 1] / 1e3, s=6, c="r", marker="s")
+    save(fig, path, dpi=100)
     plt.close(fig)
-    return ["scenario.png", "pd.png", "maps.png"]
+    return path.name
+
+
+def _quiet_worker() -> None:
+    """A painter's process: signals are the parent's to handle; matplotlib loaded and its
+    first drawing (fonts, the Agg renderer) done now, while the mission flies."""
+    import io
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(1, 1))
+    ax.plot([0, 1], [0, 1])
+    ax.set_title("warm")
+    fig.savefig(io.BytesIO(), dpi=20, format="png")
+    plt.close(fig)
+
+
+class Painter:
+    """Processes that load matplotlib while the mission flies and then draw its figures side
+    by side (``possearch run``: the figures are most of a warm run's time). Forked, so that a
+    worker starts in milliseconds; a figure that needs only the scenario (``pd.png``) is drawn
+    at once (:meth:`early`); :meth:`close` ends them."""
+
+    def __init__(self, workers: int = 2) -> None:
+        import multiprocessing
+
+        self.pool = multiprocessing.get_context("fork").Pool(workers, _quiet_worker)
+        self.started: dict[Path, Any] = {}
+
+    def early(self, f: Any, *args: Any) -> None:
+        """Draw ``f(*args)`` now (its last argument is the file it writes)."""
+        self.started[Path(args[-1])] = self.pool.apply_async(f, args)
+
+    def draw(self, jobs: list[tuple[Any, tuple]]) -> list[str]:
+        pending = [self.started.pop(Path(args[-1]), None) or self.pool.apply_async(f, args)
+                   for f, args in jobs]  # fmt: skip
+        return [p.get() for p in pending]
+
+    def close(self) -> None:
+        self.pool.terminate()
+        self.pool.join()
 
 
 def animate(
