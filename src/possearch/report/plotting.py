@@ -353,13 +353,10 @@ def maps_png(grid: Any, maps: dict[str, Any], paths: list, targets, path: Path) 
 
 
 def _quiet_worker() -> None:
-    """A painter's process: signals are the parent's to handle; matplotlib loaded and its
-    first drawing (fonts, the Agg renderer) done now, while the mission flies."""
+    """A painter's process: matplotlib loaded and its first drawing (fonts, the Agg
+    renderer) done now, while the mission flies."""
     import io
-    import signal
 
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, signal.SIG_IGN)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(1, 1))
     ax.plot([0, 1], [0, 1])
@@ -376,8 +373,18 @@ class Painter:
 
     def __init__(self, workers: int = 2) -> None:
         import multiprocessing
+        import signal
 
-        self.pool = multiprocessing.get_context("fork").Pool(workers, _quiet_worker)
+        # born with these dispositions (as the experiment's figure child): Ctrl-C is the
+        # parent's, and the parent's terminate() must end a worker at any moment
+        child = {signal.SIGTERM: signal.SIG_DFL, signal.SIGHUP: signal.SIG_DFL,
+                 signal.SIGINT: signal.SIG_IGN}  # fmt: skip
+        saved = {sig: signal.signal(sig, disposition) for sig, disposition in child.items()}
+        try:
+            self.pool = multiprocessing.get_context("fork").Pool(workers, _quiet_worker)
+        finally:
+            for sig, handler in saved.items():
+                signal.signal(sig, handler)
         self.started: dict[Path, Any] = {}
 
     def early(self, f: Any, *args: Any) -> None:
