@@ -111,17 +111,21 @@ def test_simulate_over_a_pipe_and_over_tcp_writes_the_runs_steps_csv(tmp_path):
     for f in ("targets.csv", "estimates.csv"):
         assert (tmp_path / "pipe" / f).read_bytes() == (tmp_path / "run" / f).read_bytes(), f
     # over TCP: possearch live --listen on a free port, possearch simulate --connect
-    live = subprocess.Popen(
-        [sys.executable, "-m", "possearch", "live", "--config", str(cfg), "--seed", "7",
-         "--out", str(tmp_path / "tcp"), "--listen", "127.0.0.1:0", "--no-figures"],
-        stderr=subprocess.PIPE, text=True, cwd=ROOT,
-    )  # fmt: skip
+    live = _start_live(cfg, tmp_path / "tcp", "--seed", "7", "--listen", "127.0.0.1:0",
+                       stderr=subprocess.PIPE)  # fmt: skip
     port = _port_of(live)
     r = cli("simulate", "--config", str(cfg), "--seed", "7", "--connect", f"127.0.0.1:{port}")
     assert r.returncode == 0, r.stderr
     assert live.wait(timeout=60) == 0
     live.stderr.close()  # type: ignore[union-attr]
     assert (tmp_path / "tcp" / "steps.csv").read_bytes() == run_csv
+
+
+def _start_live(cfg: Path, out: Path, *args: str, **kw) -> subprocess.Popen:
+    """``possearch live --config cfg --out out --no-figures ARGS`` (text pipes as ``kw``)."""
+    cmd = [sys.executable, "-m", "possearch", "live", "--config", str(cfg), "--out", str(out),
+           "--no-figures", *args]  # fmt: skip
+    return subprocess.Popen(cmd, text=True, cwd=ROOT, **kw)
 
 
 def _port_of(proc: subprocess.Popen) -> int:
@@ -323,11 +327,7 @@ def test_parse_names_the_field():
 def test_live_over_stdin_answers_three_lines_and_view_works_while_live(tmp_path):
     cfg = _config(tmp_path)
     out = tmp_path / "m"
-    p = subprocess.Popen(
-        [sys.executable, "-m", "possearch", "live", "--config", str(cfg), "--out", str(out),
-         "--no-figures", "--quiet"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT,
-    )  # fmt: skip
+    p = _start_live(cfg, out, "--quiet", stdin=subprocess.PIPE, stdout=subprocess.PIPE)
     assert p.stdin and p.stdout
 
     def ask(line: str) -> dict:
@@ -374,12 +374,8 @@ def test_tcp_token_and_a_client_that_disconnects_mid_line(tmp_path):
     cfg = _config(tmp_path)
     token = tmp_path / "token"
     token.write_text("s3cret-s3cret-s3cret\n")
-    p = subprocess.Popen(
-        [sys.executable, "-m", "possearch", "live", "--config", str(cfg), "--out",
-         str(tmp_path / "t"), "--listen", "127.0.0.1:0", "--token-file", str(token),
-         "--no-figures"],
-        stderr=subprocess.PIPE, text=True, cwd=ROOT,
-    )  # fmt: skip
+    p = _start_live(cfg, tmp_path / "t", "--listen", "127.0.0.1:0", "--token-file", str(token),
+                    stderr=subprocess.PIPE)  # fmt: skip
     port = _port_of(p)
     log: list[str] = []
     reader = threading.Thread(target=lambda: log.extend(p.stderr), daemon=True)  # type: ignore[arg-type]
@@ -569,12 +565,8 @@ def test_sigterm_ends_a_live_mission_with_its_files_and_journal(tmp_path):
 
     cfg = _config(tmp_path)
     out = tmp_path / "s"
-    p = subprocess.Popen(
-        [sys.executable, "-m", "possearch", "live", "--config", str(cfg), "--out", str(out),
-         "--no-figures", "--quiet"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        cwd=ROOT, preexec_fn=as_foreground,
-    )  # fmt: skip
+    p = _start_live(cfg, out, "--quiet", stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE, preexec_fn=as_foreground)  # fmt: skip
     p.stdin.write('{"type": "plan", "id": 1}\n')  # type: ignore[union-attr]
     p.stdin.flush()  # type: ignore[union-attr]
     assert json.loads(p.stdout.readline())["type"] == "action"  # type: ignore[union-attr]
