@@ -47,6 +47,8 @@ bench: venv
 	$(BIN)/python benchmarks/cold_start.py
 	$(BIN)/python benchmarks/accounting.py
 	$(BIN)/python benchmarks/huge_sweep.py
+	$(BIN)/python benchmarks/warm_run.py
+	$(BIN)/python benchmarks/mcts_budget.py
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .mypy_cache .ruff_cache
