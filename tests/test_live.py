@@ -263,6 +263,20 @@ def test_bad_input_gets_one_error_and_changes_nothing(tmp_path, case):
     assert json.loads(server.handle_line(b'{"type": "plan", "id": "p2"}\n'))["type"] == "action"
 
 
+def test_after_the_last_step_a_plan_is_done_and_a_scan_refused(tmp_path):
+    sc = _scenario(search={"max_steps": 3})
+    server = _live(tmp_path, sc, "possibilistic")
+    simulate(sc, "possibilistic", 0, ServerLink(server))
+    assert server.live.done
+    reply = json.loads(server.handle_line(b'{"type": "plan", "id": 9}\n'))
+    assert reply["type"] == "done" and reply["id"] == 9
+    scan = (b'{"type": "scan", "t": 9999, "x_m": 10000, "y_m": 9000, "heading_deg": 0, '
+            b'"reports": []}\n')  # fmt: skip
+    reply = json.loads(server.handle_line(scan))
+    assert reply["type"] == "error" and "mission is over" in reply["message"]
+    assert server.live.mission.result().n_steps == 3
+
+
 def test_a_resent_id_is_answered_from_the_journal_not_applied_twice(tmp_path):
     sc = _scenario()
     server = _live(tmp_path, sc, "possibilistic")

@@ -199,6 +199,12 @@ class LiveMission:
         return {"type": "ok"}
 
     def _scan(self, msg: Message) -> dict[str, Any]:
+        if self.done:
+            m = self.mission
+            raise ProtocolError(
+                f"scan: the mission is over (its {m.max_steps} steps are flown; raise "
+                "search.max_steps for a longer one)"
+            )
         d = msg.drone
         op = self.open[d]
         planned = op.poses[op.received] if op is not None and op.received < len(op.poses) else None
