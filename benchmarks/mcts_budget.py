@@ -113,6 +113,11 @@ def main() -> int:
     ap.add_argument("--quality", type=Path, default=None, metavar="DIR")
     ap.add_argument("--runs", type=int, default=40)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--summarize",
+        action="store_true",
+        help="with --quality: only read the studies in DIR (any finished runs)",
+    )
     a = ap.parse_args()
     ms = costs()
     print("| planner | decision (ms) | ratio to greedy | iterations / s |")
@@ -122,16 +127,19 @@ def main() -> int:
         print(f"| {name} | {v:.1f} | {v / ms['greedy']:.0f} | {rate} |")
     if a.quality is None:
         return 0
-    studies(a.quality, a.runs, a.workers)
-    res = finals(a.quality / "lookahead" / "runs.sqlite") | finals(
-        a.quality / "mcts" / "runs.sqlite"
-    )
+    if not a.summarize:
+        studies(a.quality, a.runs, a.workers)
+    res: dict[str, dict[int, float]] = {}
+    for db in sorted(a.quality.glob("*/runs.sqlite")):
+        res |= finals(db)
     greedy = res["bayes-true"]
+    common = set.intersection(*(set(v) for v in res.values()))
+    print(f"\n{len(common)} runs finished by every method (paired)")
     print()
     print("| method | decision (ms) | final OSPA (km) [95 %] | minus greedy (km) [95 %] |")
     print("|---|---|---|---|")
     for name in sorted(res, key=lambda n: (not n.startswith("bayes-true:l"), n)):
-        runs = sorted(set(res[name]) & set(greedy))
+        runs = sorted(common)
         x = np.array([res[name][r] for r in runs]) / 1e3
         dx = x - np.array([greedy[r] for r in runs]) / 1e3
         key = "greedy" if name == "bayes-true" else name.split(":", 1)[1].split()[0]
