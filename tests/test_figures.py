@@ -194,7 +194,7 @@ def test_the_painters_processes_draw_the_same_files_as_drawing_inline(tmp_path, 
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT", "SIGKILL"])
 def test_a_run_stopped_while_its_painter_waits_leaves_no_process(tmp_path, sig):
     import os
     import signal
@@ -207,14 +207,17 @@ def test_a_run_stopped_while_its_painter_waits_leaves_no_process(tmp_path, sig):
     p = subprocess.Popen(
         [sys.executable, "-m", "possearch", "run", "--preset", "paper", "--steps", "5000",
          "--out", str(tmp_path / "r")],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
         start_new_session=True, preexec_fn=as_foreground,
     )  # fmt: skip
     time.sleep(1.2)  # the painter's processes exist (they are forked before the mission)
     os.kill(p.pid, getattr(signal, sig))
-    _, err = p.communicate(timeout=60)
-    assert p.returncode == 128 + getattr(signal, sig), err
-    assert len(err.strip().splitlines()) == 1, err
+    _, err = p.communicate(timeout=60)  # the painter's processes hold no pipe open
+    if sig == "SIGKILL":
+        assert p.returncode == -signal.SIGKILL
+    else:
+        assert p.returncode == 128 + getattr(signal, sig), err
+        assert len(err.strip().splitlines()) == 1, err
     deadline = time.monotonic() + 10
     while True:  # every process of the run's session is gone
         try:

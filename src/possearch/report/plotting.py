@@ -352,11 +352,15 @@ def maps_png(grid: Any, maps: dict[str, Any], paths: list, targets, path: Path) 
     return path.name
 
 
-def _quiet_worker() -> None:
-    """A painter's process: matplotlib loaded and its first drawing (fonts, the Agg
-    renderer) done now, while the mission flies."""
+def _quiet_worker(parent: int) -> None:
+    """A painter's process: it dies with its parent (a ``kill -9`` of the run leaves no
+    process holding the run's standard output); matplotlib loaded and its first drawing
+    (fonts, the Agg renderer) done now, while the mission flies."""
     import io
 
+    from possearch._process import die_with_parent
+
+    die_with_parent(parent)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(1, 1))
     ax.plot([0, 1], [0, 1])
@@ -373,6 +377,7 @@ class Painter:
 
     def __init__(self, workers: int = 2) -> None:
         import multiprocessing
+        import os
         import signal
 
         # born with these dispositions (as the experiment's figure child): Ctrl-C is the
@@ -381,7 +386,9 @@ class Painter:
                  signal.SIGINT: signal.SIG_IGN}  # fmt: skip
         saved = {sig: signal.signal(sig, disposition) for sig, disposition in child.items()}
         try:
-            self.pool = multiprocessing.get_context("fork").Pool(workers, _quiet_worker)
+            self.pool = multiprocessing.get_context("fork").Pool(
+                workers, _quiet_worker, (os.getpid(),)
+            )
         finally:
             for sig, handler in saved.items():
                 signal.signal(sig, handler)
