@@ -513,7 +513,10 @@ def _painter(figures: bool):
         return None
     from possearch.report.plotting import Painter
 
-    return Painter()
+    try:
+        return Painter()
+    except (OSError, ValueError):  # no fork or no semaphores here: the figures are drawn inline
+        return None
 
 
 def cmd_plan(a: argparse.Namespace) -> int:
