@@ -226,3 +226,18 @@ def test_a_run_stopped_while_its_painter_waits_leaves_no_process(tmp_path, sig):
             break
         assert time.monotonic() < deadline, "a painter process outlived the run"
         time.sleep(0.1)
+
+
+def test_without_a_pool_the_run_draws_its_figures_itself(tmp_path, monkeypatch):
+    from possearch.report import plotting
+    from tests.helpers import write_small
+
+    def no_pool(self, workers=2):
+        raise OSError(38, "Function not implemented")  # sem_open on a system without it
+
+    monkeypatch.setattr(plotting.Painter, "__init__", no_pool)
+    cfg = write_small(tmp_path / "s.toml")
+    out = tmp_path / "r"
+    assert main(["run", "--config", str(cfg), "--steps", "3", "--out", str(out), "--quiet"]) == 0
+    for name in ("scenario.png", "pd.png", "maps.png"):
+        assert (out / name).stat().st_size > 1000, name
