@@ -290,7 +290,6 @@ if ParallelEnv is not None:
             self.possible_agents = [f"drone_{i}" for i in range(n)]
             self.agents: list[str] = []
             self.render_mode = None
-            g = self.grid
             lo, hi = self.pose_space.low, self.pose_space.high
             self._obs_space = spaces.Dict({
                 "layers": self.layers_space,
@@ -299,7 +298,6 @@ if ParallelEnv is not None:
             })  # fmt: skip
             self._act_space = spaces.Discrete(len(self.actions))
             self._rng = np.random.default_rng()
-            del g
 
         def observation_space(self, agent: str) -> spaces.Space:
             return self._obs_space
