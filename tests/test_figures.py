@@ -210,7 +210,10 @@ def test_a_run_stopped_while_its_painter_waits_leaves_no_process(tmp_path, sig):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
         start_new_session=True, preexec_fn=as_foreground,
     )  # fmt: skip
-    time.sleep(1.2)  # the painter's processes exist (they are forked before the mission)
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "r" / "pd.png").exists():  # drawn by the painter: the mission flies
+        assert time.monotonic() < deadline and p.poll() is None, "the run never started"
+        time.sleep(0.05)
     os.kill(p.pid, getattr(signal, sig))
     _, err = p.communicate(timeout=60)  # the painter's processes hold no pipe open
     if sig == "SIGKILL":
