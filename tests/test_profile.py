@@ -260,3 +260,103 @@ def test_run_writes_the_band_possibility_of_shared(tmp_path):
     values = np.array([[float(v) for v in row.split(",")[1:]] for row in rows[1:]])
     assert values.shape[1] == 21 and np.allclose(values.max(axis=1), 1.0)
     assert (out / "band_possibility.png").stat().st_size > 5_000
+
+
+# -- the shared map's refresh visits only what it has seen (issue 26) ---------------------------
+def test_add_ones_rounds_as_the_loop_of_additions_does():
+    from possearch.belief._kernels import add_ones
+
+    rng = np.random.default_rng(11)
+    starts = [0.0, 0.3, 1.0, 2.5, 1023.75, 2047.9999999999998, 4095.123456789, 1e6 + 0.1]
+    starts += list(rng.uniform(0, 5000, 40)) + list(2.0 ** rng.integers(1, 14, 20) - rng.random(20))
+    for s in starts:
+        for n in (0, 1, 2, 3, 7, 100, 1500, int(rng.integers(0, 9000))):
+            loop = float(s)
+            for _ in range(n):
+                loop += 1.0
+            assert add_ones(float(s), n) == loop, (s, n)  # bit for bit, not approximately
+
+
+def _full_refresh(b):
+    """The refresh as a loop over every active cell, in cell order (the definition of SPEC
+    §10.8 before issue 26): S, then each cell's W, Pi1, Pi0, and the sums."""
+    nk, nf = b.nk, b.n_f
+    st = b.state.copy()
+    cells = np.flatnonzero(b.grid.active)
+    finite, n_inf = [0.0] * nk, [0] * nk
+    for c in cells:
+        for k in range(nk):
+            m = max(st[k, c], st[nk + k % nf, c])
+            if m == -math.inf:
+                n_inf[k] += 1
+            else:
+                finite[k] += m
+    u, n_est, w_all = 0.0, 0, np.zeros((nk, b.n_cells))
+    for c in cells:
+        a1 = a0 = -math.inf
+        for k in range(nk):
+            l1, l0 = st[k, c], st[nk + k % nf, c]
+            m = max(l1, l0)
+            own = 1 if m == -math.inf else 0
+            w = -math.inf if n_inf[k] - own > 0 else finite[k] - (m if not own else 0.0)
+            w_all[k, c] = w
+            a1, a0 = max(a1, w + l1), max(a0, w + l0)
+        top = max(a1, a0)
+        p1, p0 = (1.0, 1.0) if top == -math.inf else (math.exp(a1 - top), math.exp(a0 - top))
+        st[-2, c], st[-1, c] = p1, p0
+        u += 1.0 - abs(p1 - p0)
+        n_est += (p1 - p0) > b.tau
+    return st, u, n_est, w_all
+
+
+@pytest.mark.parametrize("prior", [False, True])
+@pytest.mark.parametrize("fa", [(0.01, 0.01), (0.0, 0.02), (0.0, 0.0)])
+def test_shared_refresh_equals_the_loop_over_every_cell_bit_for_bit(prior, fa):
+    """Visiting only the cells seen gives every value of the loop over every active cell,
+    bit for bit (so results stay byte-identical), with impossible positions (F = 0 and a
+    report) and with a prior, where every cell is informative from the start."""
+    active = np.ones(600, dtype=bool)
+    active[::7] = False  # inactive cells interleaved: the order runs over active cells only
+    grid = Grid(30, 20, 500.0, mask=active.reshape(20, 30))
+    p = None
+    if prior:
+        rng0 = np.random.default_rng(2)
+        lo = rng0.uniform(0.0, 0.3, grid.n_cells)
+        p = (lo, lo + rng0.uniform(0.0, 0.5, grid.n_cells))
+    know = Know(Band.from_pair(A, B), fa[0], fa[1], "combined", RANGE, 0.0)
+    b = SharedMap(grid, know, 0.3, 0.8, p, "mixture", 7, 3, (A, B))
+    rng = np.random.default_rng(4)
+    act = np.flatnonzero(grid.active)
+    for step in range(25):
+        centre = rng.integers(0, act.size - 40)
+        cells = np.sort(rng.choice(act[centre : centre + 40], 15, replace=False))
+        b.update(cells, rng.uniform(0, RANGE, 15), rng.random(15) < 0.2)
+        want, u, n_est, w = _full_refresh(b)
+        assert np.array_equal(b.state[-2:], want[-2:], equal_nan=True), step
+        assert b.u_sum == u and b.n_estimates == n_est
+        act_state = b.state[:, grid.active]
+        assert np.array_equal(b.evidence(act_state), w[:, grid.active])  # W as kernels read it
+        assert np.array_equal(b.estimate_mask, b.is_estimate(b.state) & grid.active)
+    if not prior:  # only the seen cells were visited: the rest hold the initial state
+        assert b._touched.size < act.size
+        unseen = np.setdiff1d(act, b._touched)
+        assert np.all(b.state[:, unseen][: 2 * b.nk + b.n_f] == 0.0)
+        assert np.all(b.state[-2:, unseen] == 1.0)
+
+
+def test_a_shared_copy_is_independent_of_its_original():
+    grid = Grid(12, 10, 500.0)
+    b = _profile(SharedMap, n=grid)
+    rng = np.random.default_rng(8)
+    _history(b, rng, grid.n_cells, scans=5)
+    ex, ey, adm = np.array([1000.0, 4000.0]), np.array([1000.0, 3000.0]), np.ones(2, bool)
+    before, coupling = b.rewards_at(ex, ey, adm), b.coupling.copy()
+    state = b.state.copy()
+    a = b.copy()
+    _history(a, rng, grid.n_cells, scans=5)
+    assert not np.array_equal(a.coupling, coupling)
+    assert np.array_equal(b.coupling, coupling) and np.array_equal(b.state, state)
+    assert np.array_equal(b.rewards_at(ex, ey, adm), before)
+    c = b.compiled()
+    c.form.coupling[:] = 0.0  # a driver's copy: the belief's own coupling is untouched
+    assert np.array_equal(b.coupling, coupling)

@@ -81,8 +81,13 @@ class ProfileForm(NamedTuple):
     """Profile-likelihood maps (SPEC §10.8) as the kernels take it.
 
     Band positions ``t_j`` (j < n_t) times false-alarm values ``F_f`` (f < n_f; one when F
-    is precise); state rows ``L1[j n_f + f]``, ``L0[f]``, with ``shared`` the rows ``W[j n_f +
-    f]`` (the other cells' evidence on each (t, F), SPEC §10.8), then ``Pi1``, ``Pi0``.
+    is precise); state rows ``L1[j n_f + f]``, ``L0[f]``, with ``shared`` the rows ``M[j n_f +
+    f]`` (the cell's own term ``max(L1, L0)`` of the evidence S at the last refresh, SPEC
+    §10.8), then ``Pi1``, ``Pi0``. ``coupling`` (shared only; empty otherwise) holds that
+    refresh's ``S``: the finite sums ``S[k]`` then the count of cells whose term is -inf; a
+    cell's other-cell evidence ``W = S - M`` is computed from the two (:func:`shared_evidence`)
+    exactly as the refresh would have stored it, so a cell never observed needs no row
+    written. The array is the belief's own (copied with it), the one mutable field.
     The per-scan log-likelihoods come from one of (at most one table is set; its array is
     ``tt``): ``loglik``, Hermite nodes of ``log q_j`` and ``log(1 - q_j)`` for every member
     (columns 4j, 4j + 2; precise F); ``members``, the parameters family's eq. 18 curves
@@ -101,6 +106,7 @@ class ProfileForm(NamedTuple):
     zeta: float
     checking: bool
     shared: bool
+    coupling: np.ndarray
 
 
 # -- formulas, once ----------------------------------------------------------------------
@@ -334,6 +340,21 @@ def _member_loglik(form, tt, basis, j, fa, report):
 
 
 @njit(cache=True, inline="always")  # arrays cross this call: inline it
+def shared_evidence(form, state, c, k):
+    """``W(c, k) = S(k) - M(c, k)``: the other cells' evidence on position ``k`` at the last
+    :func:`shared_refresh` (-inf where another cell's term is -inf)."""
+    nk = form.n_t * form.n_f
+    m = state[nk + form.n_f + k, c]
+    others_inf = form.coupling[nk + k]
+    if m == -math.inf:
+        others_inf -= 1.0
+        m = 0.0
+    if others_inf > 0.0:
+        return -math.inf
+    return form.coupling[k] - m
+
+
+@njit(cache=True, inline="always")  # arrays cross this call: inline it
 def profile_logs(form, ta, tb, tt, state, c, r, report, write):
     """Log-possibilities of presence and absence of cell ``c`` before and after an outcome.
 
@@ -361,7 +382,7 @@ def profile_logs(form, ta, tb, tt, state, c, r, report, write):
                 state[k, c] = new1
             w = 0.0
             if form.shared:
-                w = state[nk + form.n_f + k, c]
+                w = shared_evidence(form, state, c, k)
             a1 = max(a1, w + l1)
             a0 = max(a0, w + l0)
             n1 = max(n1, w + new1)
@@ -630,44 +651,91 @@ def apply_report_cells(form, ta, tb, tt, state, est, cells, ranges, report_cells
 
 
 @njit(cache=True)
-def shared_refresh(form, state, active, tau, est):
+def add_ones(s, n):
+    """``s + 1.0`` done ``n`` times in a row, rounded at every addition as the loop would
+    round, in O(log n): within a binade (below 2**53) adding a whole number is exact, so the
+    additions that stay in it are done at once and only the one that crosses is rounded."""
+    while n > 0:
+        if s < 1.0 or s >= 2.0**52:
+            s += 1.0
+            n -= 1
+            continue
+        _, e = math.frexp(s)  # s < 2**e, exactly: 2**e - s by Sterbenz
+        stay = math.ceil(math.ldexp(1.0, e) - s) - 1  # s + i < 2**e for i <= stay
+        step = min(n, stay)
+        s += float(step)
+        n -= step
+        if n > 0:
+            s += 1.0
+            n -= 1
+    return s
+
+
+@njit(cache=True)
+def shared_refresh(form, state, touched, rank, n_active, tau, est):
     """Recompute, after the scans of a step, what the shared band position couples (SPEC
     §10.8): ``S(k) = sum_n max(L1(n, k), L0(n, f))`` over the active cells, every cell's
-    ``W = S - M`` (its own term removed), ``Pi1``, ``Pi0``, the uncertainty sum and the
-    estimates. Returns (uncertainty sum, estimates, cells whose flag flipped, their flags,
-    ``S`` with -inf where a position is impossible)."""
-    nk = form.n_t * form.n_f
+    ``Pi1``, ``Pi0`` from ``W = S - M`` (its own term removed), the uncertainty sum and the
+    estimates; ``S`` goes to ``form.coupling``, each visited cell's ``M`` to its rows.
+    Returns (uncertainty sum, estimates, cells whose flag flipped, their flags, ``S`` with
+    -inf where a position is impossible).
+
+    Only ``touched`` (sorted active cells, a superset of those whose ``L1``, ``L0`` rows are
+    not all zero; ``rank``: each cell's index among the active cells) are visited. Every
+    other active cell has ``L1 = L0 = 0`` (the ignorance prior, never observed): it adds an
+    exact 0 to S, has ``W = S``, ``A1 = A0``, so ``Pi1 = Pi0 = 1``, ``u = 1`` and no estimate,
+    and nothing of it is stored. The sums run in cell order with those cells' ones added in
+    place (:func:`add_ones`), so every result is bit-for-bit the full loop's over every
+    active cell: a step costs what has been observed, not what the area holds.
+    """
+    nt, nfa = form.n_t, form.n_f
+    nk = nt * nfa
     rows = state.shape[0]
-    cells = np.nonzero(active)[0]
     finite = np.zeros(nk)
     n_inf = np.zeros(nk, dtype=np.int64)
-    for c in cells:
-        for k in range(nk):
-            m = max(state[k, c], state[nk + k % form.n_f, c])
-            if m == -math.inf:
-                n_inf[k] += 1
-            else:
-                finite[k] += m
+    for c in touched:  # (j, f) loops, not k % n_f: an integer division per term is slow
+        for f in range(nfa):
+            l0 = state[nk + f, c]
+            for j in range(nt):
+                k = j * nfa + f
+                m = max(state[k, c], l0)
+                if m == -math.inf:
+                    n_inf[k] += 1
+                else:
+                    finite[k] += m
+    any_inf = False
+    for k in range(nk):
+        form.coupling[k] = finite[k]
+        form.coupling[nk + k] = float(n_inf[k])
+        any_inf = any_inf or n_inf[k] > 0
+    quiet_estimate = 0.0 > tau  # Pi1 - Pi0 = 0 of a cell never observed
     u = 0.0
     n_est = 0
-    flipped = np.empty(cells.shape[0], dtype=np.int64)
-    now = np.empty(cells.shape[0], dtype=np.bool_)
+    flipped = np.empty(touched.shape[0], dtype=np.int64)
+    now = np.empty(touched.shape[0], dtype=np.bool_)
     nf = 0
-    for c in cells:
+    last = -1
+    for c in touched:
+        gap = rank[c] - last - 1
+        last = rank[c]
+        u = add_ones(u, gap)
+        if quiet_estimate:
+            n_est += gap
         a1 = -math.inf
         a0 = -math.inf
-        for k in range(nk):
-            l1 = state[k, c]
-            l0 = state[nk + k % form.n_f, c]
-            m = max(l1, l0)
-            own_inf = 1 if m == -math.inf else 0
-            if n_inf[k] - own_inf > 0:
-                w = -math.inf
-            else:
-                w = finite[k] - (m if own_inf == 0 else 0.0)
-            state[nk + form.n_f + k, c] = w
-            a1 = max(a1, w + l1)
-            a0 = max(a0, w + l0)
+        for f in range(nfa):
+            l0 = state[nk + f, c]
+            for j in range(nt):
+                k = j * nfa + f
+                l1 = state[k, c]
+                m = max(l1, l0)
+                state[nk + nfa + k, c] = m
+                if any_inf:
+                    w = shared_evidence(form, state, c, k)
+                else:  # no term is -inf: W = S - M (what shared_evidence gives then)
+                    w = finite[k] - m
+                a1 = max(a1, w + l1)
+                a0 = max(a0, w + l0)
         p1, p0 = possibilities_of_logs(a1, a0)
         state[rows - 2, c] = p1
         state[rows - 1, c] = p0
@@ -680,6 +748,10 @@ def shared_refresh(form, state, active, tau, est):
             flipped[nf] = c
             now[nf] = e
             nf += 1
+    gap = n_active - last - 1
+    u = add_ones(u, gap)
+    if quiet_estimate:
+        n_est += gap
     s = np.where(n_inf > 0, -math.inf, finite)
     return u, n_est, flipped[:nf], now[:nf], s
 

@@ -23,9 +23,15 @@ max S``, ``log Pi0_n = max_k [S(k) - M(n, k) + L0(n, f)] - max S``; ``exp(S - ma
 the possibility of each band position, reported per step. Its reward looks at one cell at
 a time: the cell's own term of S changes, the other cells' evidence ``W = S - M`` is held.
 
-State rows: ``L1`` (n_t x n_f, k = j n_f + f), ``L0`` (n_f), for the shared map ``W``
-(n_t x n_f), then ``Pi1`` and ``Pi0``; the array is Fortran-ordered so that a cell's rows
-are contiguous for the kernels.
+State rows: ``L1`` (n_t x n_f, k = j n_f + f), ``L0`` (n_f), for the shared map ``M``
+(n_t x n_f, each cell's own term at the last refresh; ``W`` is computed from it and the
+map's ``coupling``, the refresh's S), then ``Pi1`` and ``Pi0``; the array is
+Fortran-ordered so that a cell's rows are contiguous for the kernels.
+
+The shared map's refresh visits only the cells it has seen (or that a prior made
+informative): a cell of the ignorance prior never observed adds an exact zero to S and has
+``Pi1 = Pi0 = 1``, so the refresh costs what has been observed and not what the area holds,
+and gives bit-for-bit the values of a loop over every cell (see ``shared_refresh``).
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ from numpy.typing import NDArray
 from scipy.special import ndtr
 
 from possearch.belief._kernels import ProfileForm, shared_refresh
-from possearch.belief.base import GridBelief, Params
+from possearch.belief.base import CompiledBelief, GridBelief, Params
 from possearch.belief.possibilistic import band_form, interval_possibilities, pair_table
 from possearch.world._tables import (
     HERMITE_NODES_PER_SIGMA,
@@ -151,6 +157,8 @@ class ProfileMap(GridBelief):
             p1, p0 = interval_possibilities(*prior)
             l1, l0 = log_or_minus_inf(p1), log_or_minus_inf(p0)
         rows = [np.repeat(l1[None], self.nk, 0), np.repeat(l0[None], self.n_f, 0)]
+        #: the shared map's S at its last refresh: finite sums, then -inf counts (SPEC §10.8)
+        self.coupling = np.zeros(2 * self.nk if self.shared else 0)
         if self.shared:
             rows.append(np.zeros((self.nk, n)))
         p1, p0 = logs_to_possibilities(l1, l0)
@@ -195,6 +203,7 @@ class ProfileMap(GridBelief):
             self.zeta,
             self.reward == "checking",
             self.shared,
+            self.coupling,
         )
         return form, band.ta, band.tb, tt
 
@@ -271,7 +280,7 @@ class ProfileMap(GridBelief):
         fa = np.broadcast_to(self.fas[:, None], l0.shape)
         new1 = l1 + self._loglik(q, report[None])
         new0 = l0 + self._loglik(fa, report[None])
-        w = state[nk + nf : 2 * nk + nf] if self.shared else np.zeros_like(l1)
+        w = self.evidence(state) if self.shared else np.zeros_like(l1)
         l0k = np.tile(l0, (self.n_t, 1))  # L0 of F_f at every k = j n_f + f
         n0k = np.tile(new0, (self.n_t, 1))
         return (
@@ -333,6 +342,16 @@ class ProfileMap(GridBelief):
             "necessity": 1.0 - self.state[-1],
         }
 
+    def evidence(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``W = S - M`` (nk, K) of the cells of ``state`` at the last refresh (shared)."""
+        nk, nf = self.nk, self.n_f
+        m = state[nk + nf : 2 * nk + nf]
+        total, n_inf = self.coupling[:nk, None], self.coupling[nk:, None]
+        own = m == -np.inf
+        others = n_inf - own
+        with np.errstate(invalid="ignore"):
+            return np.where(others > 0, -np.inf, total - np.where(own, 0.0, m))
+
 
 class SharedMap(ProfileMap):
     """One band position (and F) for the whole map (``possibilistic-shared``, SPEC §10.8)."""
@@ -342,7 +361,39 @@ class SharedMap(ProfileMap):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.band_log_possibility = np.zeros(self.nk)
+        act = self.grid.active
+        #: each cell's index among the active cells (the refresh's sums run in that order)
+        self._rank = (np.cumsum(act) - 1).astype(np.int64)
+        logs = self.state[: self.nk + self.n_f]
+        #: active cells whose L1, L0 rows may not all be zero (seen, or a prior's): a mask
+        #: and the sorted array the refresh visits
+        self._seen = act & np.any(logs != 0.0, axis=0)
+        self._touched = np.flatnonzero(self._seen).astype(np.int64)
         self._refresh()
+
+    def _touch(self, cells: NDArray[np.int64]) -> None:
+        cells = np.asarray(cells, dtype=np.int64)
+        new = np.unique(cells[~self._seen[cells]])
+        if new.size:
+            self._seen = self._seen.copy()  # a copy of the belief may share the old mask
+            self._seen[new] = True
+            self._touched = np.insert(self._touched, np.searchsorted(self._touched, new), new)
+
+    def copy(self) -> GridBelief:
+        other = super().copy()
+        assert isinstance(other, SharedMap)
+        other.coupling = self.coupling.copy()
+        if self._formed and self._form is not None:
+            form, ta, tb, tt = self._form
+            other._form = (form._replace(coupling=other.coupling), ta, tb, tt)
+        return other
+
+    def compiled(self) -> CompiledBelief | None:
+        """As for every belief, with a copy of the coupling too (the driver owns both)."""
+        c = super().compiled()
+        if c is None:
+            return None
+        return c._replace(form=c.form._replace(coupling=self.coupling.copy()))
 
     def _refresh(
         self, before: NDArray[np.bool_] | None = None
@@ -350,9 +401,8 @@ class SharedMap(ProfileMap):
         """Recompute the coupling; returns the cells whose estimate flag differs from
         ``before`` (the flags before the scan) and their new flags."""
         form = self.form[0]
-        u, n_est, _, _, s = shared_refresh(
-            form, self.state, self.grid.active, self.tau, self.estimate_mask
-        )
+        u, n_est, _, _, s = shared_refresh(form, self.state, self._touched, self._rank,
+                                           self.n_active, self.tau, self.estimate_mask)  # fmt: skip
         self.u_sum = float(u)
         self.n_estimates = int(n_est)
         top = s.max()
@@ -365,11 +415,13 @@ class SharedMap(ProfileMap):
     def update_reports(self, cells, ranges, report_cells):
         before = self.estimate_mask.copy()
         super().update_reports(cells, ranges, report_cells)
+        self._touch(cells)
         return self._refresh(before)
 
     def update(self, cells, ranges, report):
         before = self.estimate_mask.copy()
         super().update(cells, ranges, report)
+        self._touch(cells)
         return self._refresh(before)
 
     def band_possibility(self) -> NDArray[np.float64]:
@@ -385,6 +437,7 @@ class SharedMap(ProfileMap):
         new, impossible = self.posterior(old, report, self.params(ranges))
         self.impossible += int(np.count_nonzero(impossible))
         self.state[:, cells] = new
+        self._touch(cells)
         self.numpy_refresh()
         changed = np.nonzero(before != self.estimate_mask)[0].astype(np.int64)
         return changed, self.estimate_mask[changed]
@@ -399,9 +452,11 @@ class SharedMap(ProfileMap):
         inf = m == -np.inf
         finite = np.where(inf, 0.0, m).sum(1)
         n_inf = inf.sum(1)
-        own = np.where(inf, 0.0, m)
-        w = np.where((n_inf[:, None] - inf) > 0, -np.inf, finite[:, None] - own)
-        st[nk + nf : 2 * nk + nf][:, act] = w
+        self.coupling[:nk], self.coupling[nk:] = finite, n_inf
+        full_m = st[nk + nf : 2 * nk + nf].copy()
+        full_m[:, act] = m
+        st[nk + nf : 2 * nk + nf] = full_m
+        w = self.evidence(st[:, act])
         p1, p0 = logs_to_possibilities((w + l1).max(0), (w + l0k).max(0))
         full1, full0 = st[-2].copy(), st[-1].copy()
         full1[act], full0[act] = p1, p0
