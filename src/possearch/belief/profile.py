@@ -36,6 +36,8 @@ and gives bit-for-bit the values of a loop over every cell (see ``shared_refresh
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
@@ -65,10 +67,19 @@ FAMILIES = ("mixture", "parameters")
 def member_curves(band: Band, a: GaussianCurve | None, b: GaussianCurve | None, ts, family: str,
                   max_range_m: float) -> list:  # fmt: skip
     """The family's curves at band positions ``ts`` (SPEC §10.4)."""
+    return list(_members(band, a, b, tuple(float(t) for t in ts), family, float(max_range_m)))
+
+
+# Every mission of a Monte Carlo run builds the same members and tables (10-20 ms a belief on
+# the paper grid, against a 1-2 ms step): they are kept per sensor knowledge. The curves are
+# frozen dataclasses; the tables are read, never written, by the kernels.
+@functools.lru_cache(maxsize=16)
+def _members(band: Band, a: GaussianCurve | None, b: GaussianCurve | None, ts: tuple,
+             family: str, max_range_m: float) -> tuple:  # fmt: skip
     if family == "parameters":
         assert a is not None and b is not None
-        return [band_member(a, b, float(t), "parameters", max_range_m) for t in ts]
-    return [band.member(float(t)) for t in ts]
+        return tuple(band_member(a, b, t, "parameters", max_range_m) for t in ts)
+    return tuple(band.member(t) for t in ts)
 
 
 #: nodes per sigma of the log-likelihood tables (error below 1e-10, see loglik_table)
@@ -99,6 +110,42 @@ def logs_to_possibilities(
         p1 = np.where(ok, np.exp(a1 - safe), 1.0)
         p0 = np.where(ok, np.exp(a0 - safe), 1.0)
     return p1, p0
+
+
+@functools.lru_cache(maxsize=16)
+def _loglik_table(family: str, a: GaussianCurve, b: GaussianCurve, members: tuple, ts: tuple,
+                  fa: float, combined: bool,
+                  max_range_m: float) -> tuple[Hermite, NDArray[np.float64]] | None:  # fmt: skip
+    """:meth:`ProfileMap.loglik_table` of the given knowledge (cached: see ``_members``)."""
+    sigma = min(a.sigma_m, b.sigma_m)
+    h = sigma / LOGLIK_NODES_PER_SIGMA
+    n = int(np.ceil(max_range_m / h)) + 2
+    n_t = len(ts)
+    if n * 4 * n_t > MAX_TABLE * 4:
+        return None
+    r = np.arange(n, dtype=np.float64) * h
+    if family == "parameters":
+        parts = [gaussian_parts(c, r) for c in members]
+    else:
+        pa, pb = gaussian_parts(a, r), gaussian_parts(b, r)
+        if np.any(pa[0] > pb[0]) and np.any(pb[0] > pa[0]):
+            return None  # crossing curves: lo and hi have kinks
+        if np.any(pa[0] > pb[0]):
+            pa, pb = pb, pa
+        parts = [tuple((1.0 - t) * x + t * y for x, y in zip(pa, pb, strict=True)) for t in ts]
+    table = np.empty((n, 4 * n_t))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for j, (d, dc, slope) in enumerate(parts):
+            q = d + fa * dc if combined else d  # D + F (1 - D)
+            qc = dc * (1.0 - fa) if combined else dc  # 1 - q
+            qs = slope * (1.0 - fa) if combined else slope
+            table[:, 4 * j] = np.log(q)
+            table[:, 4 * j + 1] = qs / q * h
+            table[:, 4 * j + 2] = np.log(qc)
+            table[:, 4 * j + 3] = -qs / qc * h
+    if not np.all(np.isfinite(table)):
+        return None
+    return Hermite(h), table
 
 
 class ProfileMap(GridBelief):
@@ -219,38 +266,9 @@ class ProfileMap(GridBelief):
         """
         if self.n_f != 1 or self.curves is None:
             return None
-        a, b = self.curves
-        sigma = min(a.sigma_m, b.sigma_m)
-        h = sigma / LOGLIK_NODES_PER_SIGMA
-        n = int(np.ceil(self.max_range_m / h)) + 2
-        if n * 4 * self.n_t > MAX_TABLE * 4:
-            return None
-        r = np.arange(n, dtype=np.float64) * h
-        if self.family == "parameters":
-            parts = [gaussian_parts(c, r) for c in self.members]  # type: ignore[arg-type]
-        else:
-            pa, pb = gaussian_parts(a, r), gaussian_parts(b, r)
-            if np.any(pa[0] > pb[0]) and np.any(pb[0] > pa[0]):
-                return None  # crossing curves: lo and hi have kinks
-            if np.any(pa[0] > pb[0]):
-                pa, pb = pb, pa
-            parts = [tuple((1.0 - t) * x + t * y for x, y in zip(pa, pb, strict=True))
-                     for t in self.ts]  # fmt: skip
-        fa = self.fa_lo
-        combined = self.detection_model == "combined"
-        table = np.empty((n, 4 * self.n_t))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for j, (d, dc, slope) in enumerate(parts):
-                q = d + fa * dc if combined else d  # D + F (1 - D)
-                qc = dc * (1.0 - fa) if combined else dc  # 1 - q
-                qs = slope * (1.0 - fa) if combined else slope
-                table[:, 4 * j] = np.log(q)
-                table[:, 4 * j + 1] = qs / q * h
-                table[:, 4 * j + 2] = np.log(qc)
-                table[:, 4 * j + 3] = -qs / qc * h
-        if not np.all(np.isfinite(table)):
-            return None
-        return Hermite(h), table
+        return _loglik_table(self.family, *self.curves, tuple(self.members), tuple(self.ts),
+                             self.fa_lo, self.detection_model == "combined",
+                             self.max_range_m)  # fmt: skip
 
     def copy(self) -> GridBelief:
         other = super().copy()
