@@ -332,3 +332,34 @@ def test_ctrl_c_stops_cleanly_and_resume_completes(tmp_path):
     rc, err = _finish(_start(cfg, out, runs, ("--resume",)))
     assert rc == 0, err
     assert dump(out / "runs.sqlite") == dump(tmp_path / "ref" / "runs.sqlite")
+
+
+def test_steps_csv_of_the_forked_writer_equals_the_inline_one(tmp_path, monkeypatch):
+    """steps.csv is written by a forked process with its own connection (issue 26) when the
+    database is known whole; without fork it is written here, in turn: the same bytes, and
+    the other tables too."""
+    import possearch.report.tables as tables
+
+    sc = from_dict(small_dict())
+    out = tmp_path / "e"
+    run_experiment(sc, out, METHODS, runs=3, steps=12, seed=2)
+    names = ("mean_ospa.csv", "diff_ospa.csv", "mean_pos.csv", "steps.csv", "report.md")
+    write_outputs(out, figures=False, checked=True)
+    forked = {n: (out / n).read_bytes() for n in names}
+    for n in names:
+        (out / n).unlink()
+    monkeypatch.setattr(tables.multiprocessing, "get_all_start_methods", lambda: ["spawn"])
+    assert "steps.csv" in write_outputs(out, figures=False, checked=True)
+    for n in names:
+        assert (out / n).read_bytes() == forked[n], n
+    assert forked["steps.csv"].count(b"\n") == 1 + 3 * len(METHODS) * 12
+
+
+def test_a_failing_steps_writer_is_one_line_and_leaves_no_temporary_file(tmp_path):
+    sc = from_dict(small_dict())
+    out = tmp_path / "e"
+    run_experiment(sc, out, METHODS, runs=2, steps=5, seed=2)
+    (out / "steps.csv").mkdir()  # the rename onto it fails in the writer's process
+    with pytest.raises(ExperimentError, match=r"steps.csv: cannot write \(Is a directory\)$"):
+        write_outputs(out, figures=False, checked=True)  # the writer's error, in one line
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]

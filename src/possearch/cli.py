@@ -505,8 +505,8 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
     return 0
 
 
-def _painter(figures: bool):
-    """Two forked processes that draw the figures (None without figures or matplotlib)."""
+def _painter(figures: bool, workers: int = 2):
+    """Forked processes that draw the figures (None without figures or matplotlib)."""
     import importlib.util
 
     if not figures or importlib.util.find_spec("matplotlib") is None:
@@ -514,7 +514,7 @@ def _painter(figures: bool):
     from possearch.report.plotting import Painter
 
     try:
-        return Painter()
+        return Painter(workers)
     except (OSError, ValueError):  # no fork or no semaphores here: the figures are drawn inline
         return None
 
@@ -617,8 +617,15 @@ def cmd_experiment(a: argparse.Namespace) -> int:
         return run_experiment(sc, a.out, methods, a.runs, steps, a.seed, a.workers, a.resume,
                               a.scheduler, progress, on_failure)  # fmt: skip
 
-    outcome, wall = _execute(a, call)
-    written = write_outputs(a.out, figures=not a.no_figures)
+    # one process loads matplotlib while this one starts the runs (a core is idle then)
+    painter = _painter(not a.no_figures, workers=1)
+    try:
+        outcome, wall = _execute(a, call)
+        # every run in the store was committed by this process or checked when it resumed
+        written = write_outputs(a.out, figures=not a.no_figures, checked=True, painter=painter)
+    finally:
+        if painter is not None:
+            painter.close()
     print(
         f"experiment {sc.name}: {outcome.computed} runs computed, {outcome.skipped} "
         f"resumed, {len(outcome.failures)} failed, {wall:.1f} s; wrote "
@@ -647,7 +654,7 @@ def cmd_sweep(a: argparse.Namespace) -> int:
 
     outcome, wall = _execute(a, call)
     t0 = time.perf_counter()
-    written = write_sweep_outputs(a.out, figures=not a.no_figures)
+    written = write_sweep_outputs(a.out, figures=not a.no_figures, checked=True)
     print(
         f"sweep: {len(plan.points)} points, {outcome.computed} runs computed, "
         f"{outcome.skipped} resumed, {len(outcome.failures)} failed, {wall:.1f} s "
@@ -660,12 +667,13 @@ def cmd_report(a: argparse.Namespace) -> int:
     from possearch.report.sweep import write_sweep_outputs
     from possearch.report.tables import open_store, write_outputs
 
-    store, meta = open_store(a.dir)
+    store, meta = open_store(a.dir)  # checked here, once
     store.close()
     if meta["kind"] == "sweep":
-        written = write_sweep_outputs(a.dir, figures=not a.no_figures)
+        written = write_sweep_outputs(a.dir, figures=not a.no_figures, checked=True)
     else:
-        written = write_outputs(a.dir, figures=not a.no_figures, time_axis=a.time_axis)
+        written = write_outputs(a.dir, figures=not a.no_figures, time_axis=a.time_axis,
+                                checked=True)  # fmt: skip
     print(f"wrote {', '.join(written)} to {a.dir}")
     return 0
 

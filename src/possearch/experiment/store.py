@@ -97,7 +97,10 @@ class Store:
 
     # -- opening -----------------------------------------------------------------------
     @classmethod
-    def open_readonly(cls, path: Path) -> Store:
+    def open_readonly(cls, path: Path, check: bool = True) -> Store:
+        """Open for reading; ``check``: refuse a damaged database (:meth:`check_integrity`,
+        a scan of every row). Skipped only by a caller that has just written or checked
+        every run itself (the report at the end of ``possearch experiment``)."""
         if path.is_symlink():
             raise ExperimentError(f"{path}: is a symbolic link; an experiment owns its database")
         if not path.is_file():
@@ -109,7 +112,8 @@ class Store:
             raise ExperimentError(f"{path}: not a possearch database ({exc})") from None
         store = cls(path, conn)
         store.check_schema()
-        store.check_integrity()
+        if check:
+            store.check_integrity()
         return store
 
     # -- integrity -----------------------------------------------------------------------
@@ -415,14 +419,21 @@ class Store:
 
     def steps(self, method: str | None = None, point: int = 0) -> Iterable[tuple]:
         """The step rows ``(method, run, *STEP_COLUMNS)`` of one point (NULL read as NaN)."""
+        nan = float("nan")
+        return (
+            tuple(nan if v == "nan" else v for v in row) for row in self.step_text(method, point)
+        )
+
+    def step_text(self, method: str | None = None, point: int = 0) -> sqlite3.Cursor:
+        """:meth:`steps` with NULL as the text ``'nan'`` (what ``str(nan)`` writes): rows a
+        CSV writer takes as they come, without a pass over every value in Python."""
         cols = ", ".join(f"IFNULL({c}, 'nan')" if c in NULLABLE else c for c in STEP_COLUMNS)
         sql = f"SELECT method, run, {cols} FROM steps WHERE point = ?"
         if method is not None:
-            cur = self.conn.execute(sql + " AND method = ? ORDER BY run, k, drone", (point, method))
-        else:
-            cur = self.conn.execute(sql + " ORDER BY method, run, k, drone", (point,))
-        nan = float("nan")
-        return (tuple(nan if v == "nan" else v for v in row) for row in cur)
+            return self.conn.execute(
+                sql + " AND method = ? ORDER BY run, k, drone", (point, method)
+            )
+        return self.conn.execute(sql + " ORDER BY method, run, k, drone", (point,))
 
     def positions(self, method: str, run: int, point: int = 0) -> dict[int, np.ndarray]:
         """Each drone's end-of-step positions ``(steps, 2)`` in one run."""

@@ -398,6 +398,11 @@ class Painter:
         """Draw ``f(*args)`` now (its last argument is the file it writes)."""
         self.started[Path(args[-1])] = self.pool.apply_async(f, args)
 
+    def submit(self, f: Any, *args: Any) -> Any:
+        """Run ``f(*args)`` in a painter's process; ``.get()`` of the result waits for it
+        (and raises what it raised)."""
+        return self.pool.apply_async(f, args)
+
     def draw(self, jobs: list[tuple[Any, tuple]]) -> list[str]:
         pending = [self.started.pop(Path(args[-1]), None) or self.pool.apply_async(f, args)
                    for f, args in jobs]  # fmt: skip

@@ -308,10 +308,11 @@ def figure_inputs(data: SweepData) -> tuple[Any, Any, Any, Any, Any, Any]:
     return data.axes, data.levels, data.methods, final, reg, winners
 
 
-def write_sweep_outputs(out: Path, figures: bool = True) -> list[str]:
-    """Write sweep.csv, regret.csv, report.md and the figures of the sweep in ``out``."""
+def write_sweep_outputs(out: Path, figures: bool = True, checked: bool = False) -> list[str]:
+    """Write sweep.csv, regret.csv, report.md and the figures of the sweep in ``out``
+    (``checked``: as for :func:`possearch.report.tables.write_outputs`)."""
     with own_directory(out):
-        store, _ = open_store(out)
+        store, _ = open_store(out, check=not checked)
         try:
             data = load_sweep(out, store)
             write_sweep_csv(data, out / "sweep.csv")

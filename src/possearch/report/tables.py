@@ -12,8 +12,7 @@ import itertools
 import multiprocessing
 import os
 import signal
-import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -65,9 +64,10 @@ class ExperimentData:
         return np.arange(1, self.steps + 1)
 
 
-def open_store(out: Path) -> tuple[Store, dict[str, str]]:
-    """The store of an experiment or sweep directory, with its provenance checked."""
-    store = Store.open_readonly(out / DB_NAME)
+def open_store(out: Path, check: bool = True) -> tuple[Store, dict[str, str]]:
+    """The store of an experiment or sweep directory, with its provenance checked (and,
+    unless ``check`` is False, every run: :meth:`Store.open_readonly`)."""
+    store = Store.open_readonly(out / DB_NAME, check)
     meta = store.meta()
     missing = [k for k in IDENTITY_KEYS if k not in meta]
     if missing:
@@ -82,11 +82,12 @@ def load(
     point: int = 0,
     points: list[tuple[str, str]] | None = None,
     done: set[tuple[int, str, int]] | None = None,
+    check: bool = True,
 ) -> ExperimentData:
     """One point of a store as arrays (an experiment's only point by default); a sweep's
     report passes the store's ``points`` and ``done`` read once for all its points."""
     if store is None:
-        store, meta = open_store(out)
+        store, meta = open_store(out, check)
         if meta["kind"] != "experiment":
             store.conn.close()
             raise ExperimentError(
@@ -173,20 +174,25 @@ def write_diff_ospa(data: ExperimentData, path: Path) -> None:
 
 
 def write_steps(data: ExperimentData, path: Path) -> None:
+    write_steps_of(data.store, data.scenario, path)
+
+
+def write_steps_of(store: Store, scenario: Scenario, path: Path) -> None:
+    """``steps.csv``: every step row of the store's point 0, by method, run, k, drone."""
     # the csv module writes a float as str(), its shortest round-trip repr: the values read
     # back exactly (and it does so in C, 3x faster than joining in Python)
     header = ["method", "run", *STEP_COLUMNS]
-    geo = world(data.scenario).geo
+    geo = world(scenario).geo
     with atomic_target(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         if geo is None:
             w.writerow(header)
-            w.writerows(data.store.steps())
+            w.writerows(store.step_text())
             return
         # a geographic area: longitude and latitude beside the metres (SPEC §10.9)
         at = header.index("y_m") + 1
         w.writerow([*header[:at], "lon", "lat", *header[at:]])
-        rows = list(data.store.steps())
+        rows = list(store.steps())
         if rows:
             xy = np.array([(r[at - 2], r[at - 1]) for r in rows], dtype=np.float64)
             lon, lat = geo.to_lonlat(xy[:, 0], xy[:, 1])
@@ -449,48 +455,85 @@ def scenario_table(sc: Scenario) -> list[str]:
     return out
 
 
-def write_outputs(out: Path, figures: bool = True, time_axis: bool = False) -> list[str]:
+def write_outputs(
+    out: Path,
+    figures: bool = True,
+    time_axis: bool = False,
+    checked: bool = False,
+    painter: Any = None,
+) -> list[str]:
     """Write every table, figure and the report of the experiment in ``out``.
 
     ``time_axis``: Fig. 3 puts mean OSPA against the fleet's elapsed time, not the step.
-    Returns the names of the files written, and a note when figures were skipped.
+    ``checked``: the caller has just written (or checked) every run of the store, so the
+    integrity scan is not repeated. ``painter``: a :class:`possearch.report.plotting.Painter`
+    whose process has loaded matplotlib already (``possearch experiment`` makes it before
+    the runs), else the figures are drawn by a process forked now. Returns the names of the
+    files written, and a note when figures were skipped.
     """
     with own_directory(out):
-        return _write_outputs(out, figures, time_axis)
+        return _write_outputs(out, figures, time_axis, checked, painter)
 
 
-def _write_outputs(out: Path, figures: bool, time_axis: bool) -> list[str]:
-    data = load(out)
+def _write_outputs(out: Path, figures: bool, time_axis: bool, checked: bool,
+                   painter: Any) -> list[str]:  # fmt: skip
+    # steps.csv is most of the report's time (an experiment's 66 000 rows formatted): once
+    # the database is known whole, a forked process writes it from its own connection while
+    # this one reads the rest and writes the other tables (and another draws the figures)
+    stepping = _fork_beside(_steps_child, (out,), "writing steps.csv") if checked else None
+    helpers = [p for p in (stepping,) if p is not None]
     try:
-        drawing = None
+        data = load(out, check=not checked)
+    except BaseException:
+        _stop(helpers)
+        raise
+    try:
         figure_names = ["fig1_scenario.png", "fig2_pd.png", "fig3_ospa.png", "fig4_pos.png",
                         "fig5_efficiency.png"]  # fmt: skip
         skipped = figures and data.runs and not plotting.available()
-        if figures and data.runs and not skipped:
+        drawing = painted = None
+        if figures and data.runs and not skipped and painter is not None:
+            painted = _paint(painter, data, out, time_axis)
+        elif figures and data.runs and not skipped:
             drawing = _draw_beside(data, out, time_axis)
-        try:
-            write_mean_ospa(data, out / "mean_ospa.csv")
-            write_diff_ospa(data, out / "diff_ospa.csv")
-            accounting.write_mean_pos(data, out / "mean_pos.csv")
-            accounting.write_diff_pos(data, out / "diff_pos.csv")
+            if drawing is not None:
+                helpers.append(drawing)
+        if stepping is None and "fork" in multiprocessing.get_all_start_methods():
+            # now that the database is checked
+            stepping = _fork_beside(_steps_child, (out,), "writing steps.csv")
+            if stepping is not None:
+                helpers.append(stepping)
+        write_mean_ospa(data, out / "mean_ospa.csv")
+        write_diff_ospa(data, out / "diff_ospa.csv")
+        accounting.write_mean_pos(data, out / "mean_pos.csv")
+        accounting.write_diff_pos(data, out / "diff_pos.csv")
+        if stepping is None:
             write_steps(data, out / "steps.csv")
-            write_report(data, out / "report.md")
-        except BaseException:
-            if drawing is not None:  # the tables failed: stop the figures, quietly
-                drawing.terminate()
-                drawing.join()
-            raise
+        write_report(data, out / "report.md")
         written = ["mean_ospa.csv", "diff_ospa.csv", "mean_pos.csv", "diff_pos.csv", "steps.csv",
                    "report.md"]  # fmt: skip
         written += write_mean_maps(data, out)
         written += write_extra("experiment", out, data)
-        if drawing is not None:
-            _wait(drawing)
+        if stepping is not None:
+            helpers.remove(stepping)
+            stepping.wait()
+        if painted is not None:
+            try:
+                painted.get()
+            except Exception as exc:  # noqa: BLE001 - in one line, as the forked child's
+                raise ExperimentError(f"drawing the figures failed ({exc})") from None
             written += figure_names
+        elif drawing is not None:
+            helpers.remove(drawing)
+            drawing.wait()
+            written += figure_names
+        elif figures and data.runs and not skipped:
+            written += figure_names  # drawn here, in turn (no fork)
         if skipped:
             written.append("(figures skipped: pip install 'possearch[plot]')")
         return written
     finally:
+        _stop(helpers)  # those not waited for (something failed): stopped, quietly
         data.store.close()
 
 
@@ -531,33 +574,97 @@ def _draw_beside(data: ExperimentData, out: Path, time_axis: bool) -> Any:
     if "fork" not in multiprocessing.get_all_start_methods():
         plotting.experiment_figures(data, paths, out, over_time)
         return None
-    proc = multiprocessing.get_context("fork").Process(
-        target=_figures_child, args=(data, paths, out, over_time), daemon=True
-    )
-    # the child must be born with these dispositions: the parent may terminate it at once
-    # (the tables failed), before any code of the child could reset the inherited handlers
-    child = {signal.SIGTERM: signal.SIG_DFL, signal.SIGHUP: signal.SIG_DFL,
-             signal.SIGINT: signal.SIG_IGN}  # fmt: skip
-    saved = {sig: signal.signal(sig, disposition) for sig, disposition in child.items()}
-    try:
-        proc.start()
-    finally:
-        for sig, handler in saved.items():
-            signal.signal(sig, handler)
-    return proc
+    return _fork_beside(plotting.experiment_figures, (data, paths, out, over_time),
+                        "drawing the figures")  # fmt: skip
 
 
-def _figures_child(data: ExperimentData, paths: dict, out: Path, over_time: Any) -> None:
-    # born with SIGTERM / SIGHUP default and SIGINT ignored (Ctrl-C is the parent's)
+def _paint(painter: Any, data: ExperimentData, out: Path, time_axis: bool) -> Any:
+    """The figures sent to a painter's process (the arrays, without the database)."""
+    paths = plotting.experiment_paths(data)
+    over_time = time_bands(data) if time_axis else None
+    bare = replace(data, store=None)  # type: ignore[arg-type]  # the figures read no database
+    return painter.submit(plotting.experiment_figures, bare, paths, out,
+                          over_time)  # fmt: skip
+
+
+class _Beside:
+    """A forked process running ``target(*args)`` beside this one. It prints nothing: its
+    error comes back through a pipe as one line, raised here by :meth:`wait` (so a report
+    fails in one line, whichever process failed); :meth:`stop` ends it quietly, its
+    temporary files removed."""
+
+    def __init__(self, target: Any, args: tuple, what: str) -> None:
+        self.what = what
+        self.read, write = os.pipe()
+        self.proc = multiprocessing.get_context("fork").Process(
+            target=_beside_main, args=(target, args, write), daemon=True
+        )
+        # the child must be born with these dispositions: the parent may terminate it at
+        # once (the tables failed), before any code of the child could set its own
+        child = {signal.SIGTERM: signal.SIG_DFL, signal.SIGHUP: signal.SIG_DFL,
+                 signal.SIGINT: signal.SIG_IGN}  # fmt: skip
+        saved = {sig: signal.signal(sig, disposition) for sig, disposition in child.items()}
+        try:
+            self.proc.start()
+        finally:
+            for sig, handler in saved.items():
+                signal.signal(sig, handler)
+            os.close(write)
+
+    def wait(self) -> None:
+        self.proc.join()
+        try:
+            message = os.read(self.read, 4096).decode("utf-8", "replace").strip()
+        finally:
+            os.close(self.read)
+        if self.proc.exitcode != 0:
+            raise ExperimentError(message or f"{self.what} failed (exit {self.proc.exitcode})")
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        self.proc.join()
+        os.close(self.read)
+
+
+def _fork_beside(target: Any, args: tuple, what: str) -> _Beside | None:
+    """:class:`_Beside`, or None where there is no fork."""
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    return _Beside(target, args, what)
+
+
+def _stop(helpers: list[_Beside]) -> None:
+    for h in helpers:
+        h.stop()
+
+
+def _beside_main(target: Any, args: tuple, write: int) -> None:
+    signal.signal(signal.SIGTERM, _leave)  # stopped: unwind, removing temporary files
     try:
-        plotting.experiment_figures(data, paths, out, over_time)
-    except BaseException as exc:  # noqa: BLE001 - reported by the parent, in one line
-        sys.stderr.write(f"error: figures: {' '.join(str(exc).split())}\n")
+        target(*args)
+    except _Stopped:
+        os._exit(1)
+    except BaseException as exc:  # noqa: BLE001 - raised by the parent, in one line
+        text = str(exc) if isinstance(exc, ExperimentError) else f"{type(exc).__name__}: {exc}"
+        os.write(write, " ".join(text.split()).encode("utf-8")[:4000])
         os._exit(1)
     os._exit(0)
 
 
-def _wait(proc: Any) -> None:
-    proc.join()
-    if proc.exitcode != 0:
-        raise ExperimentError(f"drawing the figures failed (exit {proc.exitcode})")
+class _Stopped(BaseException):
+    pass
+
+
+def _leave(signum: int, frame: Any) -> None:
+    raise _Stopped
+
+
+def _steps_child(out: Path) -> None:
+    # its own connection (the parent's is never used across the fork); the database was
+    # checked by the parent, or written by this very command
+    store = Store.open_readonly(out / DB_NAME, check=False)
+    try:
+        _, toml = store.points()[0]
+        write_steps_of(store, loads_toml(toml, f"{out}/{DB_NAME}:points[0]"), out / "steps.csv")
+    finally:
+        store.conn.close()
