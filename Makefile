@@ -48,6 +48,7 @@ bench: venv
 	$(BIN)/python benchmarks/accounting.py
 	$(BIN)/python benchmarks/huge_sweep.py
 	$(BIN)/python benchmarks/warm_run.py
+	$(BIN)/python benchmarks/experiment_wall.py
 	$(BIN)/python benchmarks/mcts_budget.py
 
 clean:

@@ -84,8 +84,9 @@ class ProfileForm(NamedTuple):
     is precise); state rows ``L1[j n_f + f]``, ``L0[f]``, with ``shared`` the rows ``M[j n_f +
     f]`` (the cell's own term ``max(L1, L0)`` of the evidence S at the last refresh, SPEC
     §10.8), then ``Pi1``, ``Pi0``. ``coupling`` (shared only; empty otherwise) holds that
-    refresh's ``S``: the finite sums ``S[k]`` then the count of cells whose term is -inf; a
-    cell's other-cell evidence ``W = S - M`` is computed from the two (:func:`shared_evidence`)
+    refresh's ``S``: the finite sums ``S[k]``, the count of cells whose term is -inf at each k,
+    then the total of those counts (0: no term is -inf, the common case); a cell's other-cell
+    evidence ``W = S - M`` is computed from the two (:func:`shared_evidence`)
     exactly as the refresh would have stored it, so a cell never observed needs no row
     written. The array is the belief's own (copied with it), the one mutable field.
     The per-scan log-likelihoods come from one of (at most one table is set; its array is
@@ -345,6 +346,8 @@ def shared_evidence(form, state, c, k):
     :func:`shared_refresh` (-inf where another cell's term is -inf)."""
     nk = form.n_t * form.n_f
     m = state[nk + form.n_f + k, c]
+    if form.coupling[2 * nk] == 0.0:  # no term is -inf: m neither
+        return form.coupling[k] - m
     others_inf = form.coupling[nk + k]
     if m == -math.inf:
         others_inf -= 1.0
@@ -703,11 +706,13 @@ def shared_refresh(form, state, touched, rank, n_active, tau, est):
                     n_inf[k] += 1
                 else:
                     finite[k] += m
-    any_inf = False
+    total_inf = 0
     for k in range(nk):
         form.coupling[k] = finite[k]
         form.coupling[nk + k] = float(n_inf[k])
-        any_inf = any_inf or n_inf[k] > 0
+        total_inf += n_inf[k]
+    form.coupling[2 * nk] = float(total_inf)
+    any_inf = total_inf > 0
     quiet_estimate = 0.0 > tau  # Pi1 - Pi0 = 0 of a cell never observed
     u = 0.0
     n_est = 0

@@ -204,8 +204,8 @@ class ProfileMap(GridBelief):
             p1, p0 = interval_possibilities(*prior)
             l1, l0 = log_or_minus_inf(p1), log_or_minus_inf(p0)
         rows = [np.repeat(l1[None], self.nk, 0), np.repeat(l0[None], self.n_f, 0)]
-        #: the shared map's S at its last refresh: finite sums, then -inf counts (SPEC §10.8)
-        self.coupling = np.zeros(2 * self.nk if self.shared else 0)
+        #: the shared map's S at its last refresh: finite sums, -inf counts, their total (§10.8)
+        self.coupling = np.zeros(2 * self.nk + 1 if self.shared else 0)
         if self.shared:
             rows.append(np.zeros((self.nk, n)))
         p1, p0 = logs_to_possibilities(l1, l0)
@@ -364,7 +364,7 @@ class ProfileMap(GridBelief):
         """``W = S - M`` (nk, K) of the cells of ``state`` at the last refresh (shared)."""
         nk, nf = self.nk, self.n_f
         m = state[nk + nf : 2 * nk + nf]
-        total, n_inf = self.coupling[:nk, None], self.coupling[nk:, None]
+        total, n_inf = self.coupling[:nk, None], self.coupling[nk : 2 * nk, None]
         own = m == -np.inf
         others = n_inf - own
         with np.errstate(invalid="ignore"):
@@ -470,7 +470,8 @@ class SharedMap(ProfileMap):
         inf = m == -np.inf
         finite = np.where(inf, 0.0, m).sum(1)
         n_inf = inf.sum(1)
-        self.coupling[:nk], self.coupling[nk:] = finite, n_inf
+        self.coupling[:nk], self.coupling[nk : 2 * nk] = finite, n_inf
+        self.coupling[2 * nk] = n_inf.sum()
         full_m = st[nk + nf : 2 * nk + nf].copy()
         full_m[:, act] = m
         st[nk + nf : 2 * nk + nf] = full_m
