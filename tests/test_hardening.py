@@ -356,3 +356,45 @@ def test_a_database_damaged_beyond_its_runs_is_one_line(tmp_path, sql, says):
         r = cli(*args)
         assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
         assert "damaged database" in r.stderr and says in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("sig, code", [("SIGTERM", 143), ("SIGHUP", 129), ("SIGINT", 130)])
+def test_a_signal_raised_inside_a_c_callback_still_ends_in_one_line(monkeypatch, capsys, sig,
+                                                                    code):  # fmt: skip
+    """The handler's exception raised inside a C callback (numba unpickling a cached kernel
+    when SIGTERM came, seen in a fresh-clone run) reaches the command as a SystemError; the
+    signal is pending, so it ends as the signal does: one line, 128 + the signal."""
+    import signal
+
+    import possearch.cli as c
+
+    signum = getattr(signal, sig)
+
+    def command(args):
+        c._PENDING.append(signum)  # what the handler records before raising
+        cause = KeyboardInterrupt() if sig == "SIGINT" else c.Terminated(signum)
+        raise SystemError(
+            "<function _numba_unpickle> returned a result with an exception set"
+        ) from cause
+
+    monkeypatch.setitem(c.COMMANDS, "presets", command)
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    try:
+        assert c.main(["presets"]) == code
+    finally:
+        for s, handler in saved.items():
+            signal.signal(s, handler)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and "Traceback" not in err
+    assert ("interrupted" if sig == "SIGINT" else f"stopped by {sig}") in err
+
+
+def test_a_system_error_without_a_signal_is_not_taken_for_one(monkeypatch):
+    import possearch.cli as c
+
+    def command(args):
+        raise SystemError("a real bug")
+
+    monkeypatch.setitem(c.COMMANDS, "presets", command)
+    with pytest.raises(SystemError, match="a real bug"):
+        c.main(["presets"])

@@ -953,13 +953,15 @@ def _main(argv: Sequence[str] | None) -> int:
         print("error: " + " ".join(str(exc).split()), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        _ignore_signals()
-        print(f"error: interrupted; {INTERRUPTED}", file=sys.stderr)
-        return 130
+        return _stopped(signal.SIGINT)
     except Terminated as exc:
-        _ignore_signals()
-        print(f"error: stopped by {exc}; {INTERRUPTED}", file=sys.stderr)
-        return 128 + exc.signum
+        return _stopped(exc.signum)
+    except SystemError:
+        # a signal's exception raised inside a C callback (numba unpickling a cached kernel)
+        # comes back as "returned a result with an exception set": the signal is pending
+        if not _PENDING:
+            raise
+        return _stopped(_PENDING[0])
     except OSError as exc:  # a path or device the checks above did not foresee: one line
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
@@ -969,6 +971,16 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"error: the database: {' '.join(str(exc).split())}{full}; {INTERRUPTED}",
               file=sys.stderr)  # fmt: skip
         return 2
+
+
+def _stopped(signum: int) -> int:
+    """One line and 128 + the signal, after Ctrl-C (130), SIGTERM (143) or SIGHUP (129)."""
+    _ignore_signals()
+    if signum == signal.SIGINT:
+        print(f"error: interrupted; {INTERRUPTED}", file=sys.stderr)
+    else:
+        print(f"error: stopped by {signal.Signals(signum).name}; {INTERRUPTED}", file=sys.stderr)
+    return 128 + signum
 
 
 def _ignore_signals() -> None:
