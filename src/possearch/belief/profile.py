@@ -393,7 +393,6 @@ class SharedMap(ProfileMap):
         cells = np.asarray(cells, dtype=np.int64)
         new = np.unique(cells[~self._seen[cells]])
         if new.size:
-            self._seen = self._seen.copy()  # a copy of the belief may share the old mask
             self._seen[new] = True
             self._touched = np.insert(self._touched, np.searchsorted(self._touched, new), new)
 
@@ -401,6 +400,7 @@ class SharedMap(ProfileMap):
         other = super().copy()
         assert isinstance(other, SharedMap)
         other.coupling = self.coupling.copy()
+        other._seen = self._seen.copy()  # _touch marks it in place (_touched is replaced)
         if self._formed and self._form is not None:
             form, ta, tb, tt = self._form
             other._form = (form._replace(coupling=other.coupling), ta, tb, tt)
