@@ -1,22 +1,41 @@
 # Everyday tasks. Each target creates the virtual environment it needs.
+#
+# The README's two commands install from the locks in requirements/ (exact versions with
+# their hashes, resolved by uv for Python 3.11 to 3.13), so a fresh clone installs the same
+# tools on any day. `make lock` resolves them again; `make test-latest` runs the suite on the
+# newest versions the ranges in pyproject.toml allow (what `pip install possearch` gets).
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= results/paper
+LOCKS := requirements
+UV_VERSION := 0.13.15
+# the Pythons `make test-pythons` runs the fast tests on (each that the machine has)
+PYTHON_VERSIONS ?= 3.11 3.12 3.13
+PYTEST_WORKERS ?= auto
 
-.PHONY: reproduce test lint bench venv clean browser
+.PHONY: reproduce test lint bench venv clean browser lock test-latest test-pythons
 
 $(BIN)/python:
 	$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "possearch needs Python 3.11 or newer")'
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
 
-venv: $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+# the locked tools: installed once per change of the lock (a stamp in the venv)
+$(VENV)/.test-lock: $(LOCKS)/test.lock pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r $(LOCKS)/test.lock
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(BIN)/python -m pip check
+	touch $@
+
+$(VENV)/.reproduce-lock: $(LOCKS)/reproduce.lock pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r $(LOCKS)/reproduce.lock
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $@
+
+venv: $(VENV)/.test-lock
 
 ## reproduce: the paper's Monte Carlo comparison (100 runs x 3 methods x 220 steps) into $(OUT)
-reproduce: $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[plot]'
+reproduce: $(VENV)/.reproduce-lock
 	$(BIN)/possearch experiment --preset paper --out $(OUT) --resume
 	@echo "figures and report.md are in $(OUT)"
 
@@ -24,17 +43,58 @@ reproduce: $(BIN)/python
 browser:
 	bash .ci/chromium.sh
 
-## test: lint, type-check and the whole test suite (slow end-to-end tests included)
+## test: lint, type-check and the whole test suite (slow end-to-end tests included), in
+## parallel on every core
 test: venv browser
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/mypy src
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS)
 
 lint: venv
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/mypy src
+
+## lock: resolve requirements/*.lock again from pyproject.toml (uv, pinned; needs the index)
+.venv-uv/bin/uv:
+	$(PYTHON) -m venv .venv-uv
+	.venv-uv/bin/python -m pip install --quiet uv==$(UV_VERSION)
+
+lock: .venv-uv/bin/uv
+	cd $(LOCKS) && ../.venv-uv/bin/uv pip compile ../pyproject.toml build.in --extra dev \
+	    --universal --python-version 3.11 --generate-hashes --upgrade --quiet -o test.lock
+	cd $(LOCKS) && ../.venv-uv/bin/uv pip compile ../pyproject.toml build.in --extra plot \
+	    --universal --python-version 3.11 --generate-hashes --upgrade --quiet -c test.lock -o reproduce.lock
+	@echo "requirements/*.lock resolved again: run make test before committing them"
+
+## test-latest: the whole suite on the newest versions pyproject.toml's ranges allow
+## (its own venv, .venv-latest): what a `make lock` would bring, before it is committed
+test-latest: browser
+	rm -rf .venv-latest
+	$(PYTHON) -m venv .venv-latest
+	.venv-latest/bin/python -m pip install --quiet --upgrade pip
+	.venv-latest/bin/python -m pip install --quiet --upgrade -e '.[dev]'
+	.venv-latest/bin/python -m pip list --format=freeze > .venv-latest/versions.txt
+	@echo "versions: .venv-latest/versions.txt"
+	.venv-latest/bin/ruff check src tests benchmarks
+	.venv-latest/bin/ruff format --check src tests benchmarks
+	.venv-latest/bin/mypy src
+	.venv-latest/bin/python -m pytest -q -n $(PYTEST_WORKERS)
+
+## test-pythons: the fast tests (not marked slow) on each Python of $(PYTHON_VERSIONS) the
+## machine has (.ci/find-python.sh), each in its own venv (.venv-3.X) installed from the lock
+test-pythons:
+	@set -e; ran=""; for v in $(PYTHON_VERSIONS); do \
+	    py="$$(bash .ci/find-python.sh $$v)"; \
+	    if [ -z "$$py" ]; then echo "== Python $$v: not on this machine"; continue; fi; \
+	    echo "== Python $$v: $$py ($$($$py --version))"; \
+	    $(MAKE) --no-print-directory VENV=.venv-$$v PYTHON=$$py .venv-$$v/.test-lock; \
+	    .venv-$$v/bin/python -m pytest -q -n $(PYTEST_WORKERS) -m "not slow" -p no:cacheprovider; \
+	    ran="$$ran $$v"; \
+	done; \
+	if [ -z "$$ran" ]; then echo "none of Python $(PYTHON_VERSIONS) is on this machine"; exit 1; fi; \
+	echo "fast tests passed on Python$$ran"
 
 ## bench: the benchmark table (see README), then 0.1 and HEAD side by side
 bench: venv
@@ -52,4 +112,5 @@ bench: venv
 	$(BIN)/python benchmarks/mcts_budget.py
 
 clean:
-	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) .venv-latest .venv-uv .venv-3.* build dist src/*.egg-info \
+	    .pytest_cache .mypy_cache .ruff_cache

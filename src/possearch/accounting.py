@@ -130,8 +130,9 @@ def lateral_range_curve(
         offsets_m = np.linspace(0.0, max_range_m, 801)
     x = np.asarray(offsets_m, dtype=np.float64)
     n = int(math.ceil(max_range_m / spacing_m)) + 1
-    along = np.arange(-n, n + 1)[None, :] + (np.arange(phases)[:, None] + 0.5) / phases
-    along = along * spacing_m  # (phases, scans)
+    scans = np.arange(-n, n + 1, dtype=np.float64)
+    phase = (np.arange(phases, dtype=np.float64) + 0.5) / phases
+    along: NDArray[np.float64] = (scans[None, :] + phase[:, None]) * spacing_m  # (phases, scans)
     horiz = np.hypot(x[:, None, None], along[None, :, :])
     slant = np.sqrt(horiz * horiz + altitude_m * altitude_m)
     inside = slant <= max_range_m

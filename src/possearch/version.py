@@ -1,8 +1,8 @@
-"""The installed version of possearch (a leaf module)."""
+"""The version of possearch: the one place it is written (a leaf module).
 
-from importlib.metadata import PackageNotFoundError, version
+``pyproject.toml`` reads it (``[tool.setuptools.dynamic]``); ``possearch --version``, the
+flight plans' ``creator``, the summaries and the experiment database take it from here, and
+the tests check that the installed metadata and the CHANGELOG's newest section agree.
+"""
 
-try:
-    __version__ = version("possearch")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
+__version__ = "0.3.0"
