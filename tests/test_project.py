@@ -24,9 +24,8 @@ def test_one_version_everywhere():
     assert out.strip() == f"possearch {__version__}"
     newest = re.search(r"^## (\S+)", (ROOT / "CHANGELOG.md").read_text(), re.M)
     assert newest is not None and newest.group(1) == __version__
-    assert "version = " not in (ROOT / "pyproject.toml").read_text().split("[project]")[1].split(
-        "\n[", 1
-    )[0]  # no second copy in pyproject.toml
+    project = (ROOT / "pyproject.toml").read_text().split("[project]\n")[1].split("\n[")[0]
+    assert "\nversion = " not in project  # no second copy in pyproject.toml
 
 
 def test_docs_spec_is_the_shared_specification():
