@@ -112,3 +112,33 @@ def test_an_episode_ends_when_the_drone_is_home():
             break
     assert terminated and not truncated
     assert env.episode.mission.time_home[0] is not None
+
+
+def test_a_fleets_step_checks_every_action_before_any_drone_flies():
+    """Issue 34: drone 1's bad action used to raise after drone 0 had flown (k advanced,
+    clocks 240 and 120)."""
+    env = SearchParallelEnv(_d(drone={"count": 2}), "bayes-mid")
+    env.reset(seed=1)
+    m = env.episode.mission
+    for bad in ({"drone_0": 1, "drone_1": -3}, {"drone_0": 1, "drone_1": True},
+                {"drone_0": 1, "drone_1": 2.0}, {"drone_0": 1}, [1, 2], None,
+                {"drone_0": 1, "drone_1": 2, "drone_7": 0}):  # fmt: skip
+        with pytest.raises(ConfigError, match="action"):
+            env.step(bad)
+        assert m.k == 0 and m.clock == [0.0, 0.0] and len(m.records) == 0, bad
+    env.step({"drone_0": np.int64(1), "drone_1": 2})  # numpy integers are actions
+    assert m.k == 1 and m.clock == [120.0, 60.0]  # action 1: 120 s, action 2: 60 s
+
+
+def test_booleans_are_neither_actions_nor_seeds():
+    env = SearchEnv(_d(), "bayes-mid")
+    with pytest.raises(ConfigError, match="seed"):
+        env.reset(seed=True)
+    env.reset(seed=1)
+    for bad in (True, np.bool_(True), 1.0, "1", None, [1]):
+        with pytest.raises(ConfigError, match="action"):
+            env.step(bad)
+    assert env.episode.mission.k == 0
+    fleet = SearchParallelEnv(_d(drone={"count": 2}), "bayes-mid")
+    with pytest.raises(ConfigError, match="seed"):
+        fleet.reset(seed=False)

@@ -316,11 +316,12 @@ class SearchConfig:
 @dataclass(frozen=True)
 class PlannerConfig:
     admissibility: str = field(
-        default="spec",
+        default="auto",
         metadata=rule(
-            choices=("spec", "reachable"),
+            choices=("auto", "spec", "reachable"),
             help="spec: end pose inside S (SPEC §5); reachable: and some reach_steps "
-            "further actions stay inside (SPEC §10.7)",
+            "further actions stay inside (SPEC §10.7); auto: reachable where no-fly zones "
+            "exist, else spec (SPEC §11.3)",
         ),
     )
     reach_steps: int = field(

@@ -322,17 +322,66 @@ def validate(sc: Scenario) -> Scenario:
         raise ConfigError("drone.home_lon", "cannot be projected", home, "a home near the area")
     air = w.airspace  # reads and checks the no-fly zones
     if air is not None:
-        from possearch.world.airspace import point_inside
-
-        for n, (x, y, _) in enumerate(w.start_poses()):
-            if point_inside(float(x), float(y), air.edges):
-                raise ConfigError(
-                    "drone.start_x_m" if not d.starts else f"drone.starts[{n}]",
-                    "start inside a no-fly zone", (float(x), float(y)),
-                    "a start outside area.no_fly_file's zones (and over active cells with "
-                    "planner.stay_over_active)",
-                )  # fmt: skip
+        _check_airspace(sc, air, home)
+    elif home is not None and d.endurance_s is not None:
+        _check_home(sc, None, home)
     return sc
+
+
+def _check_airspace(sc: Scenario, air: Any, home: tuple[float, float] | None) -> None:
+    """The zones against the rule, the starts and home (SPEC §11.3)."""
+    from possearch.world.airspace import point_inside
+
+    d = sc.drone
+    if sc.planner.admissibility == "spec":
+        raise ConfigError(
+            "planner.admissibility", "'spec' with no-fly zones (a drone facing a zone wider "
+            "than its turning circle would have no admissible action)", "spec",
+            "'reachable' or 'auto' (the default)",
+        )  # fmt: skip
+    margin = sc.plan.max_chord_error_m
+    for n, (x, y, _) in enumerate(world(sc).start_poses()):
+        if point_inside(float(x), float(y), air.edges):
+            raise ConfigError(
+                "drone.start_x_m" if not d.starts else f"drone.starts[{n}]",
+                f"start inside a no-fly zone (or within plan.max_chord_error_m = {margin:g} m "
+                "of one)", (float(x), float(y)),
+                "a start outside area.no_fly_file's zones (and over active cells with "
+                "planner.stay_over_active)",
+            )  # fmt: skip
+    if home is not None:
+        if point_inside(float(home[0]), float(home[1]), air.edges):
+            raise ConfigError(
+                "drone.home_x_m" if d.home_x_m is not None else "drone.home_lon",
+                f"home inside a no-fly zone (or within {margin:g} m of one)", home,
+                "a home outside the zones",
+            )  # fmt: skip
+        if d.endurance_s is not None:
+            _check_home(sc, air, home)
+
+
+def _check_home(sc: Scenario, air: Any, home: tuple[float, float]) -> None:
+    """A home that the return cannot reach from a start within the endurance is refused:
+    no way round the zones to it, or the return bound from a start over the endurance."""
+    from possearch.world.endurance import Homing
+
+    d = sc.drone
+    w = world(sc)
+    key = "drone.home_x_m" if d.home_x_m is not None else "drone.home_lon"
+    budget = float(d.endurance_s) - float(d.reserve_s)  # type: ignore[arg-type]
+    homing = Homing(w.grid, home, w.actions, float(d.speed_mps), air)
+    starts = w.start_poses()
+    dist = homing.distance(starts[:, 0], starts[:, 1])
+    if not np.all(homing.reaches(starts[:, 0], starts[:, 1])):
+        raise ConfigError(key, "no way clear of the no-fly zones leads home", home,
+                          "a home the drone can reach round the zones")  # fmt: skip
+    need = homing.bound_s(starts[:, 0], starts[:, 1])
+    if float(np.max(need)) > budget:
+        raise ConfigError(
+            key, f"home is {float(np.max(dist)) / 1000.0:.1f} km from a start: the return "
+            f"bound {float(np.max(need)):.0f} s exceeds drone.endurance_s - drone.reserve_s = "
+            f"{budget:g} s", home, "a home within the drone's endurance",
+        )  # fmt: skip
 
 
 def _check_area(sc: Scenario) -> None:

@@ -45,8 +45,8 @@ from possearch.mission.tracker import EstimateTracker
 from possearch.planning.base import Plan, Planner, PlanView
 from possearch.planning.homing import return_action
 from possearch.records import INT_COLUMNS, STEP_COLUMNS, MissionResult
-from possearch.world.build import world
-from possearch.world.endurance import HOME, RETURN, SEARCH, Homing
+from possearch.world.build import admissibility, world
+from possearch.world.endurance import BLOCKED, HOME, RETURN, SEARCH, Homing
 from possearch.world.motion import coordinated_turn
 
 #: called after each step with ``(k, belief, poses)`` (figures, animation, history)
@@ -173,7 +173,7 @@ class Mission:
         self._rows: list[tuple] = []
         self._info_before = self.belief.information
         pl = scenario.planner
-        self._reach = pl.reach_steps if pl.admissibility == "reachable" else 0
+        self._reach = pl.reach_steps if admissibility(scenario) == "reachable" else 0
         # endurance and the return home (SPEC §11.3): each drone's phase, home and homing
         d = scenario.drone
         self.phase = [SEARCH] * n
@@ -233,10 +233,21 @@ class Mission:
 
     # -- the events -----------------------------------------------------------------------------
     def at_home(self, drone: int) -> bool:
-        """The drone has flown home (SPEC §11.3): it takes no more actions. Its mission is
-        over; its rows go on to the last step as :meth:`hold` rows (phase ``home``, no time
-        passing), so that every run of an experiment has the same steps."""
-        return self.phase[drone] == HOME
+        """The drone takes no more actions (SPEC §11.3): it has flown home, or no action from
+        its pose keeps clear of the no-fly zones (phase ``blocked``: it holds where it is and
+        its mission stops, ``airspace_blocked`` in the summary; it never crosses a zone). Its
+        rows go on to the last step as :meth:`hold` rows (no time passing), so that every run
+        of an experiment has the same steps."""
+        if self.phase[drone] in (SEARCH, RETURN) and self.airspace is not None:
+            x, y, th = self.poses[drone].tolist()
+            if not self.airspace.clear(x, y, th).any():
+                self.phase[drone] = BLOCKED
+        return self.phase[drone] in (HOME, BLOCKED)
+
+    @property
+    def airspace_blocked(self) -> bool:
+        """Some drone was held because no action kept clear of the no-fly zones."""
+        return BLOCKED in self.phase
 
     def begin_step(self) -> int:
         """Start decision step ``k + 1``; returns it."""
@@ -250,10 +261,32 @@ class Mission:
         """Drone ``drone``'s planner on the belief as it is now (the planner's stream
         advances), after predicting to the drone's clock."""
         self.predict(self.clock[drone])
-        homeward = self.return_plan(drone)
-        if homeward is not None:
-            return homeward
-        return self.planner.plan(self.view(drone), self.planner_rng)
+        plan = self.return_plan(drone)
+        if plan is None:
+            plan = self.planner.plan(self.view(drone), self.planner_rng)
+        return self.clear_of_zones(drone, plan)
+
+    def clear_of_zones(self, drone: int, plan: Plan) -> Plan:
+        """The safety gate every action passes before it is flown (SPEC §11.3): an action
+        whose flyable polyline meets a no-fly zone (grown by ``plan.max_chord_error_m``) is
+        replaced by the clear action whose end pose is nearest the centre of S (nearest home
+        on the way home); :meth:`at_home` holds a drone that has none. The planners keep to
+        the zones already; this holds for every fallback and any planner from outside."""
+        if self.airspace is None:
+            return plan
+        x, y, th = self.poses[drone].tolist()
+        clear = self.airspace.clear(x, y, th)
+        if clear[plan.action]:
+            return plan
+        if not clear.any():
+            raise RuntimeError(f"drone {drone}: no action clear of the zones (see at_home)")
+        ex, ey, _ = self.actions.end_poses(x, y, th, self.speed)
+        if self.phase[drone] == RETURN and self.homing is not None:
+            d = self.homing[drone].distance(ex, ey)
+        else:
+            cx, cy = self.grid.centre
+            d = np.hypot(ex - cx, ey - cy)
+        return Plan(int(np.argmin(np.where(clear, d, np.inf))), plan.evaluations)
 
     def return_plan(self, drone: int) -> Plan | None:
         """With endurance (SPEC §11.3): the return policy's action when drone ``drone`` is on
@@ -360,11 +393,12 @@ class Mission:
                 self.time_home[drone] = self.clock[drone]
 
     def hold(self, drone: int) -> None:
-        """A step of a drone that is home already: its row repeats its pose, no action."""
+        """A step of a drone that is home already (or held by the zones): its row repeats
+        its pose, no action."""
         x, y, th = self.poses[drone].tolist()
         heading = (th + math.pi) % (2.0 * math.pi) - math.pi
         self._rows.append((self.k, drone, self.clock[drone], x, y, heading, 0.0, 0.0, 0, 0))
-        self._row_phases.append(HOME)
+        self._row_phases.append(self.phase[drone])
 
     def end_step(self) -> bool:
         """Finish the step: the fleet's estimates, counts, information, OSPA and the

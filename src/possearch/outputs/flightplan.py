@@ -99,8 +99,8 @@ def drone_paths(result: MissionResult, scenario: Scenario) -> list[FlyablePath]:
     out = []
     for i in range(result.n_drones):
         rows = c["drone"] == i
-        if result.phase.size:  # a drone home flies no more (its held rows add no waypoint)
-            rows &= result.phase != HOME
+        if result.phase.size:  # a drone home or held flies no more (no waypoint added)
+            rows &= result.phase < HOME
         ends = np.column_stack([c["x_m"][rows], c["y_m"][rows], c["heading_rad"][rows]])
         out.append(flyable_path(result.starts[i], c["turn_rate_rad_s"][rows],
                                 c["duration_s"][rows], scenario.drone.speed_mps, w.actions,

@@ -48,7 +48,7 @@ from possearch.records import STEP_COLUMNS, MissionResult, estimate_cells, prese
 from possearch.report.viewer import MissionHistory
 from possearch.version import __version__
 from possearch.world.build import world
-from possearch.world.endurance import PHASES, RETURN
+from possearch.world.endurance import BLOCKED, PHASES, RETURN
 
 
 class MissionRecorder:
@@ -168,7 +168,8 @@ def _steps(ctx: MissionOutput) -> list[str]:
         at = header.index("y_m") + 1
         header[at:at] = ["lon", "lat"]
         cols[at:at] = [lon.tolist(), lat.tolist()]
-    if ctx.scenario.drone.endurance_s is not None:  # the phase of each row (SPEC §11.3)
+    blocked = res.phase.size and bool(np.any(res.phase == BLOCKED))
+    if ctx.scenario.drone.endurance_s is not None or blocked:  # each row's phase (SPEC §11.3)
         at = header.index("duration_s") + 1
         header.insert(at, "phase")
         cols.insert(at, [PHASES[p] for p in res.phase.tolist()])
@@ -261,6 +262,8 @@ def summary(ctx: MissionOutput) -> dict[str, Any]:
             "planner_evaluations": int(res.columns["planner_evaluations"].sum()),
         },
         "endurance": _endurance(res, sc),
+        # a drone held because no action from its pose kept clear of the zones (SPEC §11.3)
+        "airspace_blocked": bool(np.any(res.phase == BLOCKED)) if res.phase.size else False,
         "impossible_observations": res.belief.impossible,
         "search_theory": search_theory(res, sc),
         "config": sc.to_dict(),

@@ -114,6 +114,9 @@ class _Episode:
                 replaced = True
                 action = pick(view, np.zeros(ok.size), ex, ey, np.zeros(ok.size, dtype=bool))
             plan = Plan(action, 0)
+        gated = m.clear_of_zones(drone, plan)  # the stepper's safety gate (SPEC §11.3)
+        replaced |= gated.action != plan.action
+        plan = gated
         scans = [self.simulator.scan(self.sensing[drone], x, y, m.targets)
                  for x, y, _ in m.scan_poses(drone, plan)]  # fmt: skip
         m.apply(drone, plan, scans)
@@ -124,6 +127,25 @@ class _Episode:
         plan = self.mission.plan(drone)
         self.advice[drone] = plan
         return plan.action
+
+
+def check_action(action: Any, n: int, key: str = "action") -> int:
+    """An agent's action as an index ``0..n-1``; anything else (a boolean, a float, a list,
+    None, out of range) is refused in one line before anything is flown."""
+    ok = isinstance(action, int | np.integer) and not isinstance(action, bool | np.bool_)
+    if not ok or not 0 <= int(action) < n:
+        raise ConfigError(key, "not an action index", action, f"an integer 0..{n - 1}")
+    return int(action)
+
+
+def check_seed(seed: Any) -> int | None:
+    """A reset's seed: None or a non-negative integer (a boolean is refused)."""
+    if seed is None:
+        return None
+    ok = isinstance(seed, int | np.integer) and not isinstance(seed, bool | np.bool_)
+    if not ok or int(seed) < 0:
+        raise ConfigError("seed", "not a seed", seed, "None or an integer >= 0")
+    return int(seed)
 
 
 class _Common:
@@ -220,6 +242,7 @@ class SearchEnv(_Common, gym.Env):
         return {"layers": self._layers(), "pose": self._pose(0)}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        seed = check_seed(seed)
         super().reset(seed=seed)
         run_seed = seed if seed is not None else int(self.np_random.integers(0, 2**63 - 1))
         self.episode = _Episode(self.scenario, self.method, int(run_seed))
@@ -232,9 +255,7 @@ class SearchEnv(_Common, gym.Env):
     def step(self, action):
         if self.episode is None:
             raise RuntimeError("call reset() before step()")
-        if not self.action_space.contains(action):
-            raise ConfigError("action", "not an action index", action,
-                              f"0..{len(self.actions) - 1}")  # fmt: skip
+        action = check_action(action, len(self.actions))
         m = self.episode.mission
         if m.k >= m.max_steps or m.at_home(0):
             raise RuntimeError("the episode is over: call reset()")
@@ -319,6 +340,7 @@ if ParallelEnv is not None:
                     for i, a in enumerate(self.possible_agents) if a in self.agents}  # fmt: skip
 
         def reset(self, seed: int | None = None, options: dict | None = None):
+            seed = check_seed(seed)
             if seed is not None:
                 self._rng = np.random.default_rng(seed)
                 run_seed = int(seed)
@@ -333,18 +355,26 @@ if ParallelEnv is not None:
             if ep is None or not self.agents:
                 raise RuntimeError("the episode is over: call reset()")
             m = ep.mission
+            if not isinstance(actions, dict):
+                raise ConfigError("actions", "not a dict of agent to action",
+                                  type(actions).__name__, "{'drone_0': 3, ...}")  # fmt: skip
+            unknown = sorted(str(a) for a in actions if a not in self.possible_agents)
+            if unknown:
+                raise ConfigError("actions", "unknown agent", unknown[0],
+                                  " or ".join(self.possible_agents))  # fmt: skip
+            # every action is checked before any drone flies: a bad one leaves the step unflown
+            flying = {}
+            for i, a in enumerate(self.possible_agents):
+                if a in self.agents and not m.at_home(i):
+                    flying[a] = check_action(actions.get(a), len(self.actions), f"actions[{a!r}]")
             before = self._score()
             m.begin_step()
             replaced = {}
             for i, a in enumerate(self.possible_agents):
-                if a not in self.agents or m.at_home(i):
+                if a not in flying:
                     m.hold(i)
                     continue
-                act = actions.get(a)
-                if act is None or not self._act_space.contains(act):
-                    raise ConfigError(f"actions[{a!r}]", "not an action index", act,
-                                      f"0..{len(self.actions) - 1}")  # fmt: skip
-                replaced[a] = ep.fly(i, int(act))
+                replaced[a] = ep.fly(i, flying[a])
             m.end_step()
             ep.advice.clear()
             reward = self._score() - before

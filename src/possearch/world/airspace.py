@@ -114,19 +114,71 @@ def mask_edges(mask: NDArray[np.bool_], cell_m: float) -> NDArray[np.float64]:
     of a point is the union's)."""
     m = np.asarray(mask, dtype=bool)
     ny, nx = m.shape
+    return _grid_edges(m, np.arange(nx + 1) * cell_m, np.arange(ny + 1) * cell_m)
+
+
+def _grid_edges(m: NDArray[np.bool_], xs: NDArray[np.float64], ys: NDArray[np.float64]):
+    """:func:`mask_edges` on a rectilinear grid whose column ``i`` spans ``xs[i]..xs[i+1]``
+    and row ``j`` spans ``ys[j]..ys[j+1]``."""
+    ny, nx = m.shape
     pad = np.zeros((ny + 2, nx + 2), dtype=bool)
     pad[1:-1, 1:-1] = m
+    xl, yl = xs.tolist(), ys.tolist()
     edges: list[tuple[float, float, float, float]] = []
-    # horizontal sides: between rows j-1 and j (y = j * cell), where exactly one is a zone
+    # horizontal sides: between rows j-1 and j (y = ys[j]), where exactly one is a zone
     h = pad[1:, 1:-1] != pad[:-1, 1:-1]  # (ny + 1, nx)
     for j in range(ny + 1):
         for i0, i1 in _runs(h[j]):
-            edges.append((i0 * cell_m, j * cell_m, i1 * cell_m, j * cell_m))
+            edges.append((xl[i0], yl[j], xl[i1], yl[j]))
     v = pad[1:-1, 1:] != pad[1:-1, :-1]  # (ny, nx + 1): between columns i-1 and i
     for i in range(nx + 1):
         for j0, j1 in _runs(v[:, i]):
-            edges.append((i * cell_m, j0 * cell_m, i * cell_m, j1 * cell_m))
+            edges.append((xl[i], yl[j0], xl[i], yl[j1]))
     return np.asarray(edges, dtype=np.float64).reshape(-1, 4)
+
+
+def grown_mask_edges(mask: NDArray[np.bool_], cell_m: float, margin_m: float):
+    """The edges of a mask's closed cells grown by ``margin_m`` in the maximum norm (each
+    cell's box widened by the margin on every side, then their union): a superset of the
+    cells grown by the margin in the Euclidean norm, so a path clear of it stays further than
+    the margin from every cell. Computed on the grid of the lines ``i c - margin`` and
+    ``i c + margin`` (no shapely needed)."""
+    m = np.asarray(mask, dtype=bool)
+    ny, nx = m.shape
+    if margin_m <= 0.0:
+        return mask_edges(m, cell_m)
+
+    def lines(n: int) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+        # the refined lines, and per refined interval the range of cells whose widened
+        # interval [i c - margin, (i + 1) c + margin] holds its midpoint
+        k = np.arange(n + 1) * cell_m
+        xs = np.unique(np.concatenate([k - margin_m, k + margin_m]))
+        mid = 0.5 * (xs[:-1] + xs[1:])
+        lo = np.ceil((mid - margin_m) / cell_m - 1.0).astype(np.int64)  # (i + 1) c + m >= mid
+        hi = np.floor((mid + margin_m) / cell_m).astype(np.int64)  # i c - m <= mid
+        return xs, np.clip(lo, 0, n), np.clip(hi, -1, n - 1)
+
+    xs, xlo, xhi = lines(nx)
+    ys, ylo, yhi = lines(ny)
+    # any cell of the mask in the block [ylo..yhi] x [xlo..xhi]: 2-D prefix sums
+    c = np.zeros((ny + 1, nx + 1), dtype=np.int64)
+    c[1:, 1:] = np.cumsum(np.cumsum(m, axis=0), axis=1)
+    j0, j1 = ylo[:, None], yhi[:, None] + 1
+    i0, i1 = xlo[None, :], xhi[None, :] + 1
+    ok = (j1 > j0) & (i1 > i0)
+    j1, i1 = np.maximum(j1, j0), np.maximum(i1, i0)
+    count = c[j1, i1] - c[j0, i1] - c[j1, i0] + c[j0, i0]
+    return _grid_edges(ok & (count > 0), xs, ys)
+
+
+def grown_polygon_edges(geometry, margin_m: float) -> NDArray[np.float64]:
+    """The edges of a shapely geometry grown by ``margin_m``: its buffer with round joins of
+    8 segments a quarter circle, at the radius whose polygon holds the true circle of radius
+    ``margin_m`` (``margin / cos(pi / 32)``), so the edges bound a superset of the Euclidean
+    growth."""
+    if margin_m <= 0.0:
+        return polygon_edges(geometry)
+    return polygon_edges(geometry.buffer(margin_m / math.cos(math.pi / 32.0), quad_segs=8))
 
 
 def _runs(flags: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -158,9 +210,12 @@ def polygon_edges(geometry) -> NDArray[np.float64]:
 
 @dataclass(frozen=True, eq=False)
 class Airspace:
-    """The no-fly zones of a scenario: their edges in grid metres (the union's rings), the
-    zones as shapely geometry in grid metres (``zones_wkb``; figures, exports, oracles),
-    and the action set's polyline offsets for the compiled test."""
+    """The no-fly zones of a scenario: the edges every path is tested against in grid
+    metres (the rings of the zones' union grown by ``max_chord_error_m``: a written chord
+    clear of them keeps the flown arc, which lies within that distance of its chords, out of
+    the zones too; SPEC §11.3), the zones themselves as shapely geometry in grid metres
+    (``zones_wkb``; figures, exports, oracles), and the action set's polyline offsets for
+    the compiled test."""
 
     edges: NDArray[np.float64]
     zones_wkb: bytes | None

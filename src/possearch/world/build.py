@@ -24,7 +24,12 @@ from numpy.typing import NDArray
 from possearch.errors import ConfigError
 from possearch.files import ARRAY_BYTES, InputFileError, regular_size
 from possearch.world import targets as world_targets
-from possearch.world.airspace import Airspace, cells_geometry, mask_edges, polygon_edges
+from possearch.world.airspace import (
+    Airspace,
+    cells_geometry,
+    grown_mask_edges,
+    grown_polygon_edges,
+)
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 from possearch.world.sensor import (
@@ -133,8 +138,11 @@ class World:
             zones = no_fly_zones(path, frame)
         if zones is None and not cells.any():
             return None
+        # the paths are tested against the zones grown by the chords' largest distance from
+        # the flown arc: then neither the chords written nor the arc flown enter a zone
+        margin = float(sc.plan.max_chord_error_m)
         if zones is None:  # cells only: their union's edges need no shapely
-            edges, zones_wkb = mask_edges(cells, g.cell_m), None
+            edges, zones_wkb = grown_mask_edges(cells, g.cell_m, margin), None
             try:
                 import shapely
             except ImportError:
@@ -145,10 +153,9 @@ class World:
             import shapely  # present: the GeoJSON zones needed it
 
             union = shapely.union_all([zones, cells_geometry(cells, g.cell_m)])
-            edges, zones_wkb = polygon_edges(union), shapely.to_wkb(union)
+            edges, zones_wkb = grown_polygon_edges(union, margin), shapely.to_wkb(union)
         d = sc.drone
-        return Airspace(edges, zones_wkb, self.actions, float(d.speed_mps),
-                        float(sc.plan.max_chord_error_m))  # fmt: skip
+        return Airspace(edges, zones_wkb, self.actions, float(d.speed_mps), margin)
 
     @cached_property
     def searched_scans(self) -> NDArray[np.float64]:
@@ -348,6 +355,16 @@ def world(scenario: Any) -> World:
         w = World(scenario)
         object.__setattr__(scenario, "_world", w)  # a cache, not a field of the frozen record
     return w
+
+
+def admissibility(scenario: Any) -> str:
+    """The admissibility rule a mission flies (SPEC §11.3): ``planner.admissibility``, where
+    ``auto`` (the default) is ``reachable`` wherever no-fly zones exist and ``spec`` (SPEC §5)
+    elsewhere. (``spec`` with zones is refused when the scenario is checked.)"""
+    rule = str(scenario.planner.admissibility)
+    if rule == "auto":
+        return "reachable" if world(scenario).airspace is not None else "spec"
+    return rule
 
 
 def load_array(key: str, path: str) -> NDArray:

@@ -43,8 +43,11 @@ from possearch.world.airspace import Airspace, polygon_edges, segment_hits
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 
-SEARCH, RETURN, HOME = 0, 1, 2
-PHASES = ("search", "return", "home")
+SEARCH, RETURN, HOME, BLOCKED = 0, 1, 2, 3
+#: a drone's phase: searching, on its way home, home (its mission over), or held where it is
+#: because no action from its pose keeps clear of the no-fly zones (its mission stopped,
+#: ``airspace_blocked`` in the summary; SPEC §11.3). The last two take no more actions.
+PHASES = ("search", "return", "home", "blocked")
 
 
 def turn_radius(actions: ActionSet, speed: float) -> float:
@@ -122,6 +125,19 @@ class Homing:
         straight = np.hypot(x - hx, y - hy)
         if self.lattice is None:
             return straight
+        best = self._by_lattice(x, y)
+        # where the straight line home is the shortest way, take it (near home, mostly)
+        return np.where(np.isfinite(best), np.maximum(best, straight), straight)
+
+    def reaches(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether the lattice leads home from each point (all True without zones)."""
+        x = np.asarray(x, dtype=np.float64)
+        if self.lattice is None:
+            return np.ones(x.shape, dtype=bool)
+        return np.isfinite(self._by_lattice(x, np.asarray(y, dtype=np.float64)))
+
+    def _by_lattice(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
+        assert self.lattice is not None
         g = self.grid
         i = np.clip(np.floor(x / g.cell_m).astype(np.int64), 0, g.nx - 1)
         j = np.clip(np.floor(y / g.cell_m).astype(np.int64), 0, g.ny - 1)
@@ -132,8 +148,7 @@ class Homing:
                 cell = jj * g.nx + ii
                 cx, cy = (ii + 0.5) * g.cell_m, (jj + 0.5) * g.cell_m
                 best = np.minimum(best, np.hypot(x - cx, y - cy) + self.lattice[cell])
-        # where the straight line home is the shortest way, take it (near home, mostly)
-        return np.where(np.isfinite(best), np.maximum(best, straight), straight)
+        return best
 
     def bound_s(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
         """The bound on the time home from each point (s)."""
