@@ -756,9 +756,13 @@ def _token(path: Path | None) -> bytes | None:
     from possearch.files import InputFileError, read_input
 
     try:
-        token = read_input(path, 4096).strip()
+        token = read_input(path, 4096)
     except InputFileError as exc:
         raise ExperimentError(f"--token-file: {path}: {exc.problem}") from None
+    # the token is the file's bytes exactly, but for its final newline
+    token = token.removesuffix(b"\n").removesuffix(b"\r")
+    if b"\n" in token or b"\r" in token:
+        raise ExperimentError(f"--token-file: {path}: a token of more than one line")
     if len(token) < 16:
         raise ExperimentError(
             f"--token-file: {path}: a token of {len(token)} bytes (expected at least 16)"

@@ -1,7 +1,7 @@
 """``possearch live``: the journaled live mission behind a transport (SPEC §11.4).
 
-:class:`LiveServer` takes lines from its sources (standard input, one TCP client at a time,
-the MAVLink bridge) through one queue and answers each in order: parse and check it, answer a
+:class:`LiveServer` takes lines from its sources (standard input, TCP clients, the MAVLink
+bridge) through one queue and answers each in order: parse and check it, answer a
 journaled id from the journal, apply it, commit it to ``DIR/journal.sqlite``, then reply.
 A line that cannot be applied gets one error reply and changes nothing; the server keeps
 serving. A client that disconnects mid-line loses only that line.
@@ -13,10 +13,12 @@ DIR`` works while the mission flies; every output (and the figures) when the mis
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hmac
 import queue
 import socket
+import struct
 import sys
 import threading
 import time
@@ -272,42 +274,94 @@ class LiveServer:
     def listen(
         self, host: str, port: int, token: bytes | None, ready: Callable[[int], None] | None = None
     ) -> threading.Thread:
-        """Serve one TCP client at a time (a thread); with ``token`` the first line must be
-        it (compared in constant time; a wrong one is refused, logged and disconnected)."""
-        srv = socket.create_server((host, port), family=_family(host), backlog=4)
+        """Serve TCP clients (a thread; each client in its own, at most :data:`MAX_CLIENTS`
+        at once, their lines through the one queue). With ``token`` a client's first line
+        must be exactly it, within :data:`AUTH_TIMEOUT_S` of connecting (compared in constant
+        time; a wrong, late or absent one is refused, logged and disconnected). No socket
+        event of a client (a reset, a half line, silence) reaches past its own thread."""
+        srv = socket.create_server((host, port), family=_family(host), backlog=16)
         port = srv.getsockname()[1]
         if ready is not None:
             ready(port)
+        pending = threading.BoundedSemaphore(MAX_PENDING)
+        clients = threading.BoundedSemaphore(MAX_CLIENTS)
+
+        def serve_one(conn: socket.socket, who: str) -> None:
+            try:
+                with conn:
+                    self._client(conn, who, token, pending, clients)
+            except Exception as exc:  # a socket's own failure ends only this client
+                self._log(f"{who}: connection ended ({type(exc).__name__}: {exc})")
 
         def loop() -> None:
             while True:
-                conn, addr = srv.accept()
-                with conn:
-                    self._client(conn, f"{addr[0]}:{addr[1]}", token)
+                try:
+                    conn, addr = srv.accept()
+                except OSError as exc:  # an aborted handshake: keep accepting
+                    self._log(f"accept: {exc.strerror or exc}")
+                    time.sleep(0.05)
+                    continue
+                who = f"{addr[0]}:{addr[1]}"
+                if not pending.acquire(blocking=False):
+                    self._log(f"{who}: refused ({MAX_PENDING} connections wait for their token)")
+                    _refuse(conn, "busy: too many connections waiting for their token")
+                    continue
+                threading.Thread(target=serve_one, args=(conn, who), daemon=True,
+                                 name=f"possearch-live-{who}").start()  # fmt: skip
 
         t = threading.Thread(target=loop, name="possearch-live-tcp", daemon=True)
         t.start()
         return t
 
-    def _client(self, conn: socket.socket, who: str, token: bytes | None) -> None:
-        rfile = conn.makefile("rb")
-        lock = threading.Lock()
-        done = threading.Event()
+    def _client(self, conn: socket.socket, who: str, token: bytes | None,
+                pending: threading.BoundedSemaphore,
+                clients: threading.BoundedSemaphore) -> None:  # fmt: skip
+        """One client: its token (holding a ``pending`` place), then its lines (holding a
+        ``clients`` place)."""
+        try:
+            ok = self._authenticate(conn, who, token)
+        finally:
+            pending.release()
+        if not ok:
+            return
+        if not clients.acquire(blocking=False):
+            self._log(f"{who}: refused ({MAX_CLIENTS} clients connected already)")
+            _refuse(conn, f"busy: {MAX_CLIENTS} clients connected already")
+            return
+        if token is not None:
+            _send(conn, dumps({"type": "ok", "auth": True}))
+        try:
+            self._serve_client(conn, who)
+        finally:
+            clients.release()
 
-        def reply(text: str) -> None:
+    def _authenticate(self, conn: socket.socket, who: str, token: bytes | None) -> bool:
+        if token is None:
+            return True
+        first = first_line(conn, len(token) + 2, AUTH_TIMEOUT_S)
+        if first is None or not hmac.compare_digest(first, token):
+            why = "no token in time" if first is None else "wrong token"
+            self._log(f"{who}: {why}; connection refused")
+            _send(conn, dumps({"type": "error", "id": None, "message": why}))
+            return False
+        return True
+
+    def _serve_client(self, conn: socket.socket, who: str) -> None:
+        lock = threading.Lock()
+
+        def reply(text: str) -> None:  # called by the serving loop: must never block it long
             with lock:
                 try:
                     conn.sendall(text.encode("utf-8"))
-                except OSError:
-                    pass
+                except OSError:  # gone, or not reading its replies: it is disconnected
+                    with contextlib.suppress(OSError):
+                        conn.shutdown(socket.SHUT_RDWR)
 
-        if token is not None:
-            first = rfile.readline(4097)
-            if not hmac.compare_digest(first.strip(), token):
-                self._log(f"{who}: wrong token; connection refused")
-                reply(dumps({"type": "error", "id": None, "message": "wrong token"}))
-                return
-            reply(dumps({"type": "ok", "auth": True}))
+        conn.settimeout(None)
+        # a client that stops reading its replies must not hold the loop: sends time out
+        conn.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO,
+                        struct.pack("ll", int(SEND_TIMEOUT_S), 0))  # fmt: skip
+        rfile = conn.makefile("rb")
         self._log(f"{who}: connected")
         try:
             for line in read_lines(rfile, self.max_line_bytes):  # type: ignore[arg-type]
@@ -321,8 +375,57 @@ class LiveServer:
                 answered.wait()  # one line at a time: the replies keep the client's order
         except OSError:
             pass
-        done.set()
+        finally:
+            rfile.close()
         self._log(f"{who}: disconnected")
+
+
+#: TCP clients served at once; one more is told so and disconnected
+MAX_CLIENTS = 8
+#: seconds a reply may wait for a client to read; then the client is disconnected
+SEND_TIMEOUT_S = 5
+#: TCP connections waiting for their token at once (each for at most AUTH_TIMEOUT_S)
+MAX_PENDING = 64
+#: seconds a TCP client has to send its token line after connecting
+AUTH_TIMEOUT_S = 10.0
+
+
+def first_line(conn: socket.socket, limit: int, timeout_s: float) -> bytes | None:
+    """The first line a client sends, without its newline, read within ``timeout_s`` of
+    now in all (a byte now and then does not extend it); None if it does not come in time,
+    the client goes away, or the line is longer than ``limit`` bytes. Reads byte by byte so
+    that nothing after the line is consumed."""
+    deadline = time.monotonic() + timeout_s
+    got = bytearray()
+    while len(got) <= limit:
+        left = deadline - time.monotonic()
+        if left <= 0.0:
+            return None
+        conn.settimeout(left)
+        try:
+            b = conn.recv(1)
+        except (TimeoutError, OSError):
+            return None
+        if not b:
+            return None
+        if b == b"\n":
+            return bytes(got)
+        got += b
+    return None
+
+
+def _send(conn: socket.socket, text: str) -> None:
+    """Send a line to a client, in at most a second; a client gone is no error."""
+    try:
+        conn.settimeout(1.0)
+        conn.sendall(text.encode("utf-8"))
+    except OSError:
+        pass
+
+
+def _refuse(conn: socket.socket, message: str) -> None:
+    with conn:
+        _send(conn, dumps({"type": "error", "id": None, "message": message}))
 
 
 def _family(host: str) -> socket.AddressFamily:
