@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import tomli_w
 
@@ -138,3 +139,94 @@ def test_a_pymavlink_vehicle_gets_targets_and_the_mission_and_drives_the_pose(tm
     with sqlite3.connect(out / "journal.sqlite") as db:
         n = db.execute("SELECT COUNT(*) FROM inputs WHERE source = 'mavlink'").fetchone()[0]
     assert n >= 3
+
+
+# -- issue 34.4: the link's guard, its clock, its rounding ------------------------------------
+@pytest.mark.parametrize("url", ["udpin:0.0.0.0:14550", "tcpin:0.0.0.0:5760", "udp:10.0.0.1:1",
+                                 "udpout:192.0.2.7:14550", "tcp:[2001:db8::1]:5760"])  # fmt: skip
+def test_a_link_beyond_loopback_needs_allow_remote(url):
+    from possearch.errors import ExperimentError
+    from possearch.live.mavlink import check_url
+
+    with pytest.raises(ExperimentError, match="--mavlink: .*not loopback.*--allow-remote"):
+        check_url(url, allow_remote=False)
+    check_url(url, allow_remote=True)
+    check_url(url.replace(url.split(":", 1)[1].rsplit(":", 1)[0], "127.0.0.1"), False)
+
+
+def test_empty_and_non_telemetry_links_are_one_line_and_write_nothing(tmp_path):
+    from tests.helpers import cli
+
+    cfg = tmp_path / "placed.toml"
+    cfg.write_text(tomli_w.dumps(_placed()), encoding="utf-8")
+    text = tmp_path / "notes.txt"
+    text.write_text("this is not a telemetry log\n" * 10)
+    tlog = tmp_path / "flight.tlog"  # 8 bytes of time, then a MAVLink 2 frame's start
+    tlog.write_bytes(b"\0" * 8 + b"\xfd" + b"\0" * 40)
+    for url, want in (("", "empty"), ("   ", "empty"), (str(text), "not a MAVLink telemetry"),
+                      ("udpin:0.0.0.0:14550", "not loopback"), ("nonsense", "not a link"),
+                      ("udpin:127.0.0.1:x", "not udpin:HOST:PORT")):  # fmt: skip
+        out = tmp_path / "never"
+        r = cli("live", "--config", str(cfg), "--out", str(out), "--mavlink", url)
+        assert r.returncode == 2, (url, r.stderr)
+        assert r.stderr.count("\n") == 1 and want in r.stderr, (url, r.stderr)
+        assert not out.exists(), url
+    from possearch.live.mavlink import check_url
+
+    check_url(str(tlog), allow_remote=False)  # a telemetry log replays
+    check_url("/dev/ttyUSB0,57600", allow_remote=False)  # a serial wire
+
+
+class _Clock:
+    """The bridge's clock rule alone (Bridge.mission_time on a bare object)."""
+
+    def __init__(self, t0: float = 0.0) -> None:
+        from possearch.live.mavlink import Bridge
+
+        self.b = object.__new__(Bridge)
+        self.b.first_ms = None
+        self.b.t0 = t0
+        self.lines: list[str] = []
+        self.b.log = self.lines.append
+
+    def __call__(self, ms: int, wall: float) -> float:
+        return self.b.mission_time(ms, wall)
+
+
+def test_a_clock_jump_or_a_reboot_is_logged_and_time_goes_on_by_the_wall_clock():
+    c = _Clock(t0=100.0)
+    assert c(5_000, 0.0) == 100.0
+    assert c(6_000, 1.0) == 101.0  # the vehicle's clock runs with the wall clock
+    assert c(7_500, 1.9) == 102.5  # a little ahead of the wall (delays): believed
+    assert c.lines == []
+    assert c(4_294_967_295, 2.9) == pytest.approx(103.5)  # 49 days ahead: a bad clock
+    assert len(c.lines) == 1 and "jumped" in c.lines[0]
+    assert c(0, 3.9) == pytest.approx(104.5)  # wrapped / rebooted back to 0
+    assert c(1_000, 4.9) == pytest.approx(105.5)  # and on from the new anchor
+    assert len(c.lines) == 2
+    times = [c(1_000 + 500 * i, 4.9 + 0.5 * i) for i in range(1, 5)]
+    assert times == pytest.approx([106.0, 106.5, 107.0, 107.5])  # never back, never a jump
+
+
+def test_a_start_on_the_edge_rounded_by_the_link_is_accepted(tmp_path):
+    """The start at y = 0 comes back from 1e-7-degree lat/lon a hair outside S (0.3 refused
+    it as outside); within 5 cm it is on the edge, and further out still refused."""
+    from possearch.live.protocol import ProtocolError, parse
+    from possearch.live.session import LiveMission
+
+    sc = from_dict(_placed())
+    geo = world(sc).placement
+    live = LiveMission(sc, "possibilistic", 0)
+    worst = 0.0
+    for x in np.linspace(0.0, 20_000.0, 41):
+        lon, lat = (float(v[0]) for v in geo.to_lonlat([x], [0.0]))
+        lon, lat = round(lon, 7), round(lat, 7)
+        _, y = (float(v[0]) for v in geo.to_local([lon], [lat]))
+        worst = min(worst, y)
+        line = json.dumps({"type": "pose", "t": 0.0, "lon": lon, "lat": lat, "heading_rad": 1.5})
+        live.handle(parse(line.encode(), 10_000))  # accepted
+    assert worst < 0.0  # the rounding did put some outside
+    lon, lat = (float(v[0]) for v in geo.to_lonlat([10_000.0], [-1.0]))
+    line = json.dumps({"type": "pose", "t": 1.0, "lon": lon, "lat": lat, "heading_rad": 1.5})
+    with pytest.raises(ProtocolError, match="outside the area S"):
+        live.handle(parse(line.encode(), 10_000))

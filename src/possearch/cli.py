@@ -333,13 +333,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--listen",
         default=None,
         metavar="HOST:PORT",
-        help="serve TCP clients (one at a time) instead of standard input; "
+        help="serve TCP clients (up to 8 at once) instead of standard input; "
         "HOST must be loopback unless --allow-remote (PORT 0: any free port)",
     )
     lv.add_argument(
         "--allow-remote",
         action="store_true",
-        help="let --listen bind beyond loopback (needs --token-file)",
+        help="let --listen bind beyond loopback (needs --token-file) and --mavlink link "
+        "a vehicle beyond loopback",
     )
     lv.add_argument(
         "--token-file",
@@ -787,6 +788,10 @@ def cmd_live(a: argparse.Namespace) -> int:
             )
         if token is None:
             raise ExperimentError("--allow-remote: needs --token-file (a shared secret)")
+    if a.mavlink is not None:  # before anything is written
+        from possearch.live.mavlink import check_url
+
+        check_url(a.mavlink, a.allow_remote)
     if a.resume:
         if not a.out.is_dir():
             raise ExperimentError(f"{a.out}: no such directory to resume")
@@ -812,10 +817,10 @@ def _live_into(a: argparse.Namespace, sc, method: str, listen, token) -> int:
         log(f"resumed {a.out}: {server.replayed} journaled inputs replayed, "
             f"step {server.live.mission.k}")  # fmt: skip
     try:
-        if a.mavlink:
+        if a.mavlink is not None:
             from possearch.live.mavlink import Bridge
 
-            server.bridge = Bridge.connect(a.mavlink, server, log)
+            server.bridge = Bridge.connect(a.mavlink, server, log, a.allow_remote)
         if listen is not None:
             server.listen(
                 listen[0], listen[1], token, ready=lambda p: log(f"listening on {listen[0]}:{p}")

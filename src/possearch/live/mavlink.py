@@ -3,7 +3,9 @@
 Poses come from the vehicle's ``GLOBAL_POSITION_INT``: ``lat``, ``lon`` (1e-7 degrees),
 ``hdg`` (centidegrees clockwise from north, converted to counter-clockwise from east; when
 unknown, the direction of the velocity), ``time_boot_ms`` mapped to the mission's time from
-the first message (after a ``--resume``, from the mission's last time). They enter the same
+the first message (after a ``--resume``, from the mission's last time; a clock that jumps, or
+a vehicle that reboots, is logged and the time goes on by the wall clock: :data:`CLOCK_SLACK_S`).
+They enter the same
 queue as the JSON lines, one every :data:`POSE_INTERVAL_S` seconds of vehicle time, and are
 journaled like any input.
 
@@ -85,6 +87,56 @@ def mission_items(plan: Any) -> dict[int, list[tuple]]:
     return {MISSION: mission, FENCE: fence, RALLY: rally}
 
 
+#: pymavlink's network links: the URL's scheme and whether the HOST is where it listens
+NETWORK_SCHEMES = {"udpin": True, "udp": True, "udpbcast": True, "tcpin": True,
+                   "udpout": False, "tcp": False}  # fmt: skip
+
+
+def check_url(url: str, allow_remote: bool) -> None:
+    """Refuse, in one line, a ``--mavlink`` URL that is empty, a network endpoint beyond
+    loopback without ``--allow-remote`` (any peer could feed poses, which are journaled), or
+    a file that is not a MAVLink telemetry log (pymavlink would read any file as one).
+    Serial devices (``/dev/...``, ``COM3``, with ``,BAUD``) are a wire: allowed."""
+    from possearch.live.server import is_loopback
+
+    if not url.strip():
+        raise ExperimentError("--mavlink: empty (expected e.g. udpin:127.0.0.1:14550)")
+    scheme, sep, rest = url.partition(":")
+    if sep and scheme.lower() in NETWORK_SCHEMES:
+        host, _, port = rest.rpartition(":")
+        host = host.strip("[]")
+        if not host or not port.isdigit():
+            raise ExperimentError(f"--mavlink: {url!r} is not {scheme}:HOST:PORT")
+        if not is_loopback(host) and not allow_remote:
+            where = "listens on" if NETWORK_SCHEMES[scheme.lower()] else "talks to"
+            raise ExperimentError(
+                f"--mavlink: {url} {where} {host}, not loopback: any peer there could feed "
+                "poses (pass --allow-remote to link a vehicle beyond this machine)"
+            )
+        return
+    device = url.split(",", 1)[0]
+    if device.startswith("/dev/") or device.upper().startswith("COM"):
+        return
+    path = os.path.abspath(device)
+    if os.path.isfile(path):
+        with open(path, "rb") as fh:
+            head = fh.read(9)
+        # a telemetry log: 8 bytes of timestamp, then a MAVLink 1 or 2 frame's start byte
+        if len(head) < 9 or head[8] not in (0xFE, 0xFD):
+            raise ExperimentError(f"--mavlink: {url}: not a MAVLink telemetry log (.tlog)")
+        return
+    raise ExperimentError(
+        f"--mavlink: {url!r}: not a link (expected udpin:HOST:PORT, tcp:HOST:PORT, a serial "
+        "device or a .tlog file)"
+    )
+
+
+#: a vehicle clock (time_boot_ms) that goes back, or ahead by more than the wall time since
+#: its last pose plus this many seconds, is a discontinuity (a reboot, a wrapped or bad
+#: clock): logged, and the mission time then goes on from its last value by the wall time
+CLOCK_SLACK_S = 10.0
+
+
 class Bridge:
     """The link to one vehicle (drone 0 of the mission)."""
 
@@ -104,6 +156,7 @@ class Bridge:
         self.mission_queue: queue.Queue[Any] = queue.Queue()
         self.lock = threading.Lock()
         self.first_ms: int | None = None
+        self.last_ms, self.last_wall, self.last_t = 0, 0.0, 0.0
         self.t0 = float(server.live.last_t[0])
         self.last_queued = -math.inf
         self.heading = math.radians(float(sc.drone.start_heading_deg))
@@ -113,9 +166,12 @@ class Bridge:
         self.thread.start()
 
     @classmethod
-    def connect(cls, url: str, server: Any, log: Callable[[str], None]) -> Bridge:
+    def connect(
+        cls, url: str, server: Any, log: Callable[[str], None], allow_remote: bool = False
+    ) -> Bridge:
         from possearch.outputs.flightplan import require_placement
 
+        check_url(url, allow_remote)
         require_placement(server.scenario, "--mavlink")
         if server.live.n_drones != 1:
             raise ExperimentError("--mavlink: links one vehicle, the mission has a fleet")
@@ -147,9 +203,7 @@ class Bridge:
                 self.mission_queue.put(msg)
 
     def _position(self, msg: Any) -> None:
-        if self.first_ms is None:
-            self.first_ms = int(msg.time_boot_ms)
-        t = self.t0 + (int(msg.time_boot_ms) - self.first_ms) / 1000.0
+        t = self.mission_time(int(msg.time_boot_ms), time.monotonic())
         lat, lon = msg.lat / 1e7, msg.lon / 1e7
         if msg.hdg != 65535:  # centidegrees clockwise from north
             self.heading = math.radians(90.0 - msg.hdg / 100.0)
@@ -164,6 +218,28 @@ class Bridge:
         line = {"type": "pose", "t": t, "drone": 0, "lon": lon, "lat": lat,
                 "heading_rad": (self.heading + math.pi) % (2 * math.pi) - math.pi}  # fmt: skip
         self.server.queue.put(Line((json.dumps(line) + "\n").encode(), "mavlink", None))
+
+    def mission_time(self, ms: int, wall: float) -> float:
+        """The mission time (s) of a vehicle time ``ms`` (``time_boot_ms``) received at wall
+        time ``wall``: ``t0 + (ms - first ms) / 1000`` while the vehicle's clock runs with the
+        wall clock; after a discontinuity (see :data:`CLOCK_SLACK_S`) the anchor moves so
+        that the time goes on from the last one by the wall time elapsed."""
+        if self.first_ms is None:
+            self.first_ms, self.last_ms, self.last_wall = ms, ms, wall
+            self.last_t = self.t0
+            return self.t0
+        dt = (ms - self.last_ms) / 1000.0
+        elapsed = max(0.0, wall - self.last_wall)
+        if dt < 0.0 or dt > elapsed + CLOCK_SLACK_S:
+            t = self.last_t + elapsed
+            self.log(
+                f"MAVLink: the vehicle's clock jumped by {dt:+.3f} s in {elapsed:.3f} s "
+                f"(a reboot or a bad time_boot_ms); mission time goes on at {t:.3f} s"
+            )
+            self.t0, self.first_ms = t, ms
+        self.last_ms, self.last_wall = ms, wall
+        self.last_t = self.t0 + (ms - self.first_ms) / 1000.0
+        return self.last_t
 
     # -- guided targets -------------------------------------------------------------------------
     def follow(self, action: dict[str, Any]) -> None:

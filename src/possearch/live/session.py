@@ -156,6 +156,9 @@ class LiveMission:
         drone's last time."""
         x, y = self._local(msg.frame, float(msg.x), float(msg.y))  # type: ignore[arg-type]
         g = self.grid
+        if msg.frame != "m":  # within the rounding of 1e-7 degrees of the edge: on the edge
+            x = _onto(x, g.width_m)
+            y = _onto(y, g.height_m)
         on_plan = planned is not None and math.hypot(x - planned[0], y - planned[1]) <= 1.0
         if not on_plan and not bool(g.contains(np.array([x]), np.array([y]))[0]):
             raise ProtocolError(
@@ -421,3 +424,17 @@ class LiveMission:
                 for i, p in enumerate(m.poses)
             ],
         }
+
+
+#: a lon / lat pose this close outside the rectangle (m) is taken as on its edge: MAVLink's
+#: 1e-7 degrees are 1.1 cm, and a start on the edge comes back a hair outside
+EDGE_TOLERANCE_M = 0.05
+
+
+def _onto(v: float, hi: float) -> float:
+    """``v`` moved onto ``[0, hi]`` when within :data:`EDGE_TOLERANCE_M` outside it."""
+    if -EDGE_TOLERANCE_M <= v < 0.0:
+        return 0.0
+    if hi < v <= hi + EDGE_TOLERANCE_M:
+        return hi
+    return v
