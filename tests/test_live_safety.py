@@ -190,3 +190,168 @@ def test_a_bad_token_file_is_one_line(tmp_path, text):
     r = cli("live", "--listen", "127.0.0.1:0", "--token-file", str(tok), "--out",
             str(tmp_path / "o"))  # fmt: skip
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--token-file" in r.stderr
+
+
+# -- the journal (issue 34.5) -------------------------------------------------------------------
+def live_stdin(tmp_path, *args, out="j"):
+    import tomli_w
+
+    cfg = tmp_path / "c.toml"
+    d = small_dict()
+    d["search"]["max_steps"] = 6
+    cfg.write_text(tomli_w.dumps(d))
+    cmd = [sys.executable, "-m", "possearch", "live", "--config", str(cfg), "--out",
+           str(tmp_path / out), "--no-figures", "--quiet", *args]  # fmt: skip
+    return subprocess.Popen(cmd, text=True, cwd=ROOT, stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+
+
+def close(p) -> None:
+    if p.poll() is None:
+        p.kill()
+        p.wait(timeout=30)
+    for f in (p.stdin, p.stdout, p.stderr):
+        if f is not None and not f.closed:
+            try:
+                f.close()
+            except BrokenPipeError:
+                pass
+
+
+def ask(p, message: dict) -> dict:
+    p.stdin.write(json.dumps(message) + "\n")
+    p.stdin.flush()
+    return json.loads(p.stdout.readline())
+
+
+def hold_lock(db_path, seconds: float) -> threading.Thread:
+    """Another writer: BEGIN IMMEDIATE on the journal for ``seconds``."""
+    import sqlite3
+
+    ready = threading.Event()
+
+    def hold():
+        con = sqlite3.connect(db_path, isolation_level=None)
+        con.execute("BEGIN IMMEDIATE")
+        ready.set()
+        time.sleep(seconds)
+        con.execute("COMMIT")
+        con.close()
+
+    t = threading.Thread(target=hold)
+    t.start()
+    ready.wait()
+    return t
+
+
+def fly_two(p) -> None:
+    for i in range(2):
+        act = ask(p, {"type": "plan", "id": f"p{i}"})
+        assert act["type"] == "action", act
+        end = act["end"]
+        got = ask(
+            p,
+            {
+                "type": "scan",
+                "id": f"s{i}",
+                "t": end["t"],
+                "x_m": end["x_m"],
+                "y_m": end["y_m"],
+                "heading_deg": end["heading_deg"],
+                "reports": [],
+            },
+        )
+        assert got["type"] == "ok", got
+
+
+def test_a_journal_locked_a_while_makes_a_write_wait_not_abort(tmp_path):
+    p = live_stdin(tmp_path)
+    try:
+        fly_two(p)
+        holder = hold_lock(tmp_path / "j" / "journal.sqlite", 2.0)
+        t0 = time.monotonic()
+        act = ask(p, {"type": "plan", "id": "late"})  # its commit waits for the lock
+        assert act["type"] == "action" and time.monotonic() - t0 >= 1.5
+        holder.join()
+        assert ask(p, {"type": "end"})["type"] == "bye"
+        p.stdin.close()
+        assert p.wait(timeout=60) == 0
+        assert "Fatal" not in p.stderr.read()
+    finally:
+        close(p)
+
+
+def test_a_journal_locked_too_long_stops_the_mission_in_one_line(tmp_path):
+    """0.3: one error line, then 'Fatal Python error: _enter_buffered_busy', exit -6."""
+    p = live_stdin(tmp_path, "--journal-wait", "1")
+    try:
+        fly_two(p)
+        holder = hold_lock(tmp_path / "j" / "journal.sqlite", 4.0)
+        p.stdin.write(json.dumps({"type": "plan", "id": "late"}) + "\n")
+        p.stdin.flush()
+        code = p.wait(timeout=60)
+        err = p.stderr.read()
+        holder.join()
+    finally:
+        close(p)
+    assert code == 2, err
+    assert err.count("\n") == 1 and "locked by another process for 1 s" in err, err
+    # the unanswered input was not journaled: --resume replays the rest, and it can be sent
+    p = live_stdin(tmp_path, "--resume")
+    try:
+        assert ask(p, {"type": "state"})["steps_done"] == 2
+        assert ask(p, {"type": "plan", "id": "late"})["type"] == "action"
+        ask(p, {"type": "end"})
+        p.stdin.close()
+        assert p.wait(timeout=60) == 0
+    finally:
+        close(p)
+
+
+def journal_of_two(tmp_path, name):
+    p = live_stdin(tmp_path, out=name)
+    try:
+        fly_two(p)
+        ask(p, {"type": "end"})
+        p.stdin.close()
+        assert p.wait(timeout=60) == 0
+    finally:
+        close(p)
+    return tmp_path / name / "journal.sqlite"
+
+
+DAMAGE = {
+    "a NULL line": ("ALTER TABLE inputs RENAME TO old; CREATE TABLE inputs (seq INTEGER "
+                    "PRIMARY KEY, source TEXT, id TEXT, line TEXT, reply TEXT); INSERT INTO "
+                    "inputs SELECT * FROM old; DROP TABLE old; UPDATE inputs SET line = NULL "
+                    "WHERE seq = 2", "not text"),
+    "a blob line": ("UPDATE inputs SET line = CAST(line AS BLOB) WHERE seq = 2", "not text"),
+    "ids shifted by one": ("UPDATE inputs SET id = (SELECT i.id FROM inputs i WHERE i.seq = "
+                           "inputs.seq + 1) WHERE seq < 4", "id does not match"),
+    "a deleted inputs table": ("DROP TABLE inputs", "table 'inputs' has columns none"),
+    "a gap": ("DELETE FROM inputs WHERE seq = 2", "input 2 is missing"),
+    "not JSON": ("UPDATE inputs SET reply = 'oops' WHERE seq = 3", "not JSON"),
+    "a reply of another id": ("UPDATE inputs SET reply = REPLACE(reply, '\"p1\"', '\"p9\"') "
+                              "WHERE seq = 3", "id does not match"),
+}  # fmt: skip
+
+
+def test_an_edited_or_damaged_journal_is_refused_in_one_line(tmp_path):
+    import shutil
+    import sqlite3
+
+    base = journal_of_two(tmp_path, "base")
+    for i, (case, (sql, want)) in enumerate(DAMAGE.items()):
+        d = tmp_path / f"d{i}"
+        d.mkdir()
+        shutil.copy(base, d / "journal.sqlite")
+        con = sqlite3.connect(d / "journal.sqlite")
+        con.executescript(sql)
+        con.commit()
+        con.close()
+        before = (d / "journal.sqlite").read_bytes()
+        p = live_stdin(tmp_path, "--resume", out=f"d{i}")
+        out, err = p.communicate("", timeout=60)
+        assert p.returncode == 2, (case, err)
+        assert err.count("\n") == 1 and want in err and "refused" in err, (case, err)
+        assert (d / "journal.sqlite").read_bytes() == before, case  # not repaired silently

@@ -17,7 +17,7 @@ import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import BinaryIO, NoReturn
 
 from possearch.errors import ExperimentError, PossearchError
 from possearch.version import __version__
@@ -26,6 +26,21 @@ from possearch.version import __version__
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"error: {self.prog}: {message} (see --help)\n")
+
+
+def _seconds(name: str, lo: float, hi: float):
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: not a number (got {text!r})") from None
+        if not lo <= v <= hi:  # NaN too
+            raise argparse.ArgumentTypeError(
+                f"{name}: out of range (got {text}; expected {lo:g} to {hi:g} s)"
+            )
+        return v
+
+    return conv
 
 
 def _positive_int(name: str):
@@ -362,6 +377,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int("--max-line-bytes"),
         default=1 << 20,
         help="the longest line accepted (default %(default)s)",
+    )
+    lv.add_argument(
+        "--journal-wait",
+        type=_seconds("--journal-wait", 0.0, 3600.0),
+        default=30.0,
+        metavar="S",
+        help="how long a write waits for a journal another process holds locked before the "
+        "mission stops in one line (default %(default)s s)",
     )
     lv.add_argument("--no-figures", action="store_true", help="skip the PNG figures at the end")
     lv.add_argument("--quiet", action="store_true", help="no log lines on standard error")
@@ -812,7 +835,7 @@ def _live_into(a: argparse.Namespace, sc, method: str, listen, token) -> int:
             print(f"possearch live: {text}", file=sys.stderr, flush=True)
 
     server = LiveServer(sc, method, a.out, a.seed, a.resume, not a.no_figures,
-                        a.max_line_bytes, log)  # fmt: skip
+                        a.max_line_bytes, log, a.journal_wait)  # fmt: skip
     if a.resume:
         log(f"resumed {a.out}: {server.replayed} journaled inputs replayed, "
             f"step {server.live.mission.k}")  # fmt: skip
@@ -832,13 +855,25 @@ def _live_into(a: argparse.Namespace, sc, method: str, listen, token) -> int:
                 out.write(text.encode("utf-8"))
                 out.flush()
 
-            threading.Thread(target=server.read_stream, args=(sys.stdin.buffer, "stdin", reply,
+            threading.Thread(target=server.read_stream, args=(_own_stdin(), "stdin", reply,
                              True), daemon=True).start()  # fmt: skip
         server.serve(idle=raise_pending)
     finally:
         written = server.finish()
     log(f"{method}: {server.live.mission.k} steps; wrote {', '.join(written)} to {a.out}")
     return 0
+
+
+def _own_stdin() -> BinaryIO:
+    """A reader of standard input of its own for the reading thread: the interpreter's
+    ``sys.stdin.buffer``, held by a thread blocked in a read, aborts the process when it is
+    flushed at exit ("Fatal Python error: _enter_buffered_busy")."""
+    import io
+
+    try:
+        return io.BufferedReader(io.FileIO(sys.stdin.fileno(), "rb", closefd=False))
+    except (OSError, ValueError, AttributeError):  # no file descriptor (an embedding host)
+        return sys.stdin.buffer
 
 
 def cmd_simulate(a: argparse.Namespace) -> int:

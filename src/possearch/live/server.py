@@ -86,6 +86,7 @@ class LiveServer:
         figures: bool = True,
         max_line_bytes: int = MAX_LINE_BYTES,
         log: Callable[[str], None] | None = None,
+        journal_wait_s: float | None = None,
     ) -> None:
         from possearch.outputs import MissionRecorder
 
@@ -105,11 +106,11 @@ class LiveServer:
         self.bridge: Any = None
         meta = {"method": self.method, "seed": str(seed), "scenario": scenario.to_toml()}
         if resume:
-            self.journal = Journal.open(out)
+            self.journal = Journal.open(out, journal_wait_s)
             self._check_meta(self.journal.meta(), meta)
             self.replayed = self._replay()
         else:
-            self.journal = Journal.create(out, meta)
+            self.journal = Journal.create(out, meta, journal_wait_s)
             self.replayed = 0
         self.write_outputs(final=False)
 
