@@ -265,3 +265,76 @@ def test_a_home_walled_off_by_zones_is_refused(tmp_path):
     d["drone"].update(endurance_s=7200.0, home_x_m=13_500.0, home_y_m=13_500.0)
     with pytest.raises(ConfigError, match="drone.home_x_m: no way clear of the no-fly zones"):
         from_dict(d)
+
+
+# -- counts with a bound, checked before any work (issue 34.7) -------------------------------
+@pytest.mark.parametrize("args", [
+    ["plan", "--steps", "99999999999999999999"],
+    ["run", "--steps", "99999999999999999999"],
+    ["run", "--set", "search.max_steps=200000"],
+    ["plan", *sum((["--set", s] for s in ORIGIN), []), "--set", "plan.max_chord_error_m=1e-12"],
+    ["plan", *sum((["--set", s] for s in ORIGIN), []), "--steps", "99999"],
+])  # fmt: skip
+def test_counts_over_their_bound_are_one_line_before_any_work(tmp_path, args):
+    import time
+
+    out = tmp_path / "never"
+    t0 = time.monotonic()
+    r = cli(*args, "--out", str(out), timeout=60)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "out of range" in r.stderr or "waypoints" in r.stderr, r.stderr
+    assert time.monotonic() - t0 < 30.0  # refused, not flown (0.3 ran until killed)
+    assert not out.exists()
+
+
+def test_the_waypoint_bound_holds_the_plans_written():
+    from possearch.config.schema import MAX_WAYPOINTS
+    from possearch.world.flight import waypoints_bound
+
+    sc = load_config("paper", None, [*ORIGIN, "plan.max_chord_error_m=2"])
+    bound = waypoints_bound(world(sc).actions, sc.drone.speed_mps, 2.0, 30)
+    res = fly_open_loop(sc, "possibilistic", steps=30)
+    (path,) = drone_paths(res, sc)
+    assert len(path.xy) <= bound < MAX_WAYPOINTS  # the plan's points: start + legs
+    # the bound is reached: 30 of the action cut into the most chords
+    from possearch.world.flight import chord_count, flyable_path
+
+    acts = world(sc).actions
+    pairs = zip(acts.omega.tolist(), acts.duration.tolist(), strict=True)
+    counts = [chord_count(om, du, sc.drone.speed_mps, 2.0) for om, du in pairs]
+    a = int(np.argmax(counts))
+    worst = flyable_path((50_000.0, 0.0, 1.5), np.full(30, acts.omega[a]),
+                         np.full(30, acts.duration[a]), sc.drone.speed_mps, acts, 2.0)  # fmt: skip
+    assert len(worst.xy) == bound
+
+
+# -- one altitude convention (issue 34.9) -------------------------------------------------------
+def test_home_is_on_the_ground_in_all_four_files(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    import gpxpy
+
+    out = tmp_path / "p"
+    r = cli("plan", *sum((["--set", s] for s in ORIGIN), []), "--steps", "5", "--out",
+            str(out), "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    plan = json.loads((out / "mission.plan").read_text())
+    homes = {"plan": plan["mission"]["plannedHomePosition"][2]}
+    wp = mavwp.MAVWPLoader()
+    wp.load(str(out / "mission.waypoints"))
+    homes["waypoints"] = wp.wp(0).z
+    gpx = gpxpy.parse((out / "mission.gpx").read_text())
+    homes["gpx wpt"] = gpx.waypoints[0].elevation
+    homes["gpx trkpt"] = gpx.tracks[0].segments[0].points[0].elevation
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    root = ET.fromstring((out / "mission.kml").read_text())
+    for pm in root.iter("{http://www.opengis.net/kml/2.2}Placemark"):
+        name = pm.find("k:name", ns).text
+        line = pm.find("k:LineString/k:coordinates", ns)
+        point = pm.find("k:Point/k:coordinates", ns)
+        if name == "path":
+            homes["kml path"] = float(line.text.split()[0].split(",")[2])
+            assert float(line.text.split()[1].split(",")[2]) == 100.0  # the waypoints' 100 m
+        elif name == "home":
+            homes["kml home"] = float(point.text.split(",")[2])
+    assert homes == dict.fromkeys(homes, 0.0) and len(homes) == 6, homes

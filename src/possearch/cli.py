@@ -71,6 +71,17 @@ def _runs(text: str) -> int:
     return v
 
 
+def _steps(text: str) -> int:
+    from possearch.config.schema import MAX_STEPS
+
+    v = _positive_int("--steps")(text)
+    if v > MAX_STEPS:
+        raise argparse.ArgumentTypeError(
+            f"--steps: out of range (got {v}; expected 1 <= steps <= {MAX_STEPS})"
+        )
+    return v
+
+
 def _seed(text: str) -> int:
     try:
         v = int(text)
@@ -175,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument(
         "--steps",
-        type=_positive_int("--steps"),
+        type=_steps,
         default=None,
         help="decision steps (default: search.max_steps of the scenario)",
     )
@@ -214,7 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=_seed, default=0, help="the planner's stream (mcts); default %(default)s"
     )
     pl.add_argument(
-        "--steps", type=_positive_int("--steps"), default=None,
+        "--steps", type=_steps, default=None,
         help="decision steps (default: search.max_steps of the scenario)",
     )  # fmt: skip
     pl.add_argument(
@@ -245,7 +256,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument(
         "--steps",
-        type=_positive_int("--steps"),
+        type=_steps,
         default=None,
         help="steps per run (default: search.max_steps, 220 for the paper)",
     )
@@ -280,7 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sw.add_argument(
         "--steps",
-        type=_positive_int("--steps"),
+        type=_steps,
         default=None,
         help="steps per run (default: search.max_steps)",
     )
@@ -406,7 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--seed", type=_seed, default=0, help="the run's streams (default %(default)s)")
     sm.add_argument(
         "--steps",
-        type=_positive_int("--steps"),
+        type=_steps,
         default=None,
         help="stop after this many decision steps (default: search.max_steps)",
     )
@@ -476,12 +487,20 @@ def _check_out(out: Path, force: bool) -> None:
     check_writable(out)
 
 
+def check_waypoints(sc, steps: int, key: str) -> None:
+    from possearch.config.validate import check_waypoints as check
+
+    check(sc, steps, key)
+
+
 def cmd_run(a: argparse.Namespace) -> int:
     from possearch.files import own_directory
     from possearch.methods import parse_method
 
     sc = load_scenario(a.preset, a.config, a.sets)
     method = parse_method(a.method).name
+    if a.steps is not None:
+        check_waypoints(sc, a.steps, "--steps")
     _check_out(a.out, a.force)
     with own_directory(a.out):
         return _run_into(a, sc, method)
@@ -551,6 +570,8 @@ def cmd_plan(a: argparse.Namespace) -> int:
     sc = load_scenario(a.preset, a.config, a.sets)
     method = parse_method(a.method).name
     require_placement(sc)  # before any flying
+    if a.steps is not None:
+        check_waypoints(sc, a.steps, "--steps")
     _check_out(a.out, a.force)
     with own_directory(a.out):
         return _plan_into(a, sc, method)

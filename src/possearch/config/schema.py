@@ -25,6 +25,13 @@ MAX_SCANS_PER_ACTION = 1_000
 MAX_BOX_CELLS = 4_000_000
 
 
+#: the most decision steps of a mission (search.max_steps, --steps): 100 000 steps of the
+#: paper's actions are 70 days of flight; the bound is checked before any work
+MAX_STEPS = 100_000
+#: the most waypoints of one drone's flight plan: MAVLink's mission count is 16 bits
+MAX_WAYPOINTS = 65_535
+
+
 def rule(
     *,
     ge: float | None = None,
@@ -274,7 +281,7 @@ class SearchConfig:
         metadata=rule(ge=0.0, le=1.0, help="hypothesised-report threshold (eq. 17)")
     )
     tau: float = field(metadata=rule(ge=0.0, le=1.0, help="estimate threshold (SPEC §6)"))
-    max_steps: int = field(metadata=rule(ge=1, help="decision steps per mission"))
+    max_steps: int = field(metadata=rule(ge=1, le=MAX_STEPS, help="decision steps per mission"))
     stop_epsilon: float = field(
         default=0.0, metadata=rule(ge=0, help="stop when the gain falls below; 0 = off")
     )
@@ -368,7 +375,7 @@ class PlanConfig:
     )
     max_chord_error_m: float = field(
         default=25.0,
-        metadata=rule(gt=0, le=1e6, help="largest distance of a waypoint leg from its arc"),
+        metadata=rule(ge=0.1, le=1e6, help="largest distance of a waypoint leg from its arc"),
     )
     firmware: str = field(
         default="generic",

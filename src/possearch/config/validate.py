@@ -320,12 +320,32 @@ def validate(sc: Scenario) -> Scenario:
     home = w.home_xy
     if home is not None and not all(math.isfinite(v) for v in home):
         raise ConfigError("drone.home_lon", "cannot be projected", home, "a home near the area")
+    check_waypoints(sc, sc.search.max_steps)
     air = w.airspace  # reads and checks the no-fly zones
     if air is not None:
         _check_airspace(sc, air, home)
     elif home is not None and d.endurance_s is not None:
         _check_home(sc, None, home)
     return sc
+
+
+def check_waypoints(sc: Scenario, steps: int, key: str = "plan.max_chord_error_m") -> None:
+    """On an area on the Earth (its missions write flight plans), refuse before any work a
+    chord error that could make a plan of more waypoints than a MAVLink mission holds."""
+    from possearch.config.schema import MAX_WAYPOINTS
+    from possearch.world.flight import waypoints_bound
+
+    a = sc.area
+    if a.polygon_file is None and (a.origin_lon is None or a.origin_lat is None):
+        return
+    n = waypoints_bound(world(sc).actions, float(sc.drone.speed_mps),
+                        float(sc.plan.max_chord_error_m), steps)  # fmt: skip
+    if n > MAX_WAYPOINTS:
+        raise ConfigError(
+            key, f"up to {n} waypoints in a drone's plan over {steps} steps, over the "
+            f"{MAX_WAYPOINTS} a MAVLink mission holds", sc.plan.max_chord_error_m,
+            "a larger plan.max_chord_error_m or fewer steps",
+        )  # fmt: skip
 
 
 def _check_airspace(sc: Scenario, air: Any, home: tuple[float, float] | None) -> None:

@@ -203,8 +203,10 @@ def wpl_text(p: FlightPlan) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _kml_coords(lon: Sequence[float], lat: Sequence[float], alt: float) -> str:
-    return " ".join(f"{a:.{DIGITS}f},{b:.{DIGITS}f},{alt:g}" for a, b in zip(lon, lat, strict=True))
+def _kml_coords(lon: Sequence[float], lat: Sequence[float], alt: float | Sequence[float]) -> str:
+    alts = [alt] * len(lon) if isinstance(alt, float | int) else list(alt)
+    return " ".join(f"{a:.{DIGITS}f},{b:.{DIGITS}f},{h:g}"
+                    for a, b, h in zip(lon, lat, alts, strict=True))  # fmt: skip
 
 
 def kml_text(p: FlightPlan) -> str:
@@ -225,7 +227,9 @@ def kml_text(p: FlightPlan) -> str:
         '<kml xmlns="http://www.opengis.net/kml/2.2"><Document>',
         f"<name>{escape(p.name)}</name>",
         "<Placemark><name>path</name><LineString><altitudeMode>relativeToGround</altitudeMode>"
-        f"<coordinates>{_kml_coords(lon, lat, p.altitude_m)}</coordinates></LineString>"
+        # home on the ground (0 m), as in the waypoint file, the plan and the GPX
+        f"<coordinates>{_kml_coords(lon, lat, [0.0] + [p.altitude_m] * (len(lon) - 1))}"
+        "</coordinates></LineString>"
         "</Placemark>",
     ]
     parts += [polygon("area", r, "area") for r in p.area]
@@ -271,7 +275,19 @@ def stem(drone: int, n_drones: int) -> str:
 
 
 def write_flight_plans(out: Path, plans: list[FlightPlan]) -> list[str]:
-    """The four files of every drone's plan into ``out``; returns their names."""
+    """The four files of every drone's plan into ``out``; returns their names. A plan of
+    more waypoints than a ground station can take (:data:`MAX_WAYPOINTS`, home included) is
+    refused in one line before any file is written."""
+    from possearch.config.schema import MAX_WAYPOINTS
+
+    for i, p in enumerate(plans):
+        n = int(np.size(p.lon)) + 1
+        if n > MAX_WAYPOINTS:
+            raise ConfigError(
+                "plan.max_chord_error_m", f"drone {i}'s plan has {n} waypoints, over the "
+                f"{MAX_WAYPOINTS} a MAVLink mission holds", None,
+                "a larger chord error or fewer steps",
+            )  # fmt: skip
     written = []
     for i, p in enumerate(plans):
         base = stem(i, len(plans))

@@ -22,6 +22,19 @@ from possearch.world.motion import ActionSet, coordinated_turn
 MAX_CHORDS_PER_ARC = 100_000
 
 
+def waypoints_bound(actions: ActionSet, speed: float, max_error_m: float, steps: int) -> int:
+    """The most waypoints of one drone's plan over ``steps`` actions, home included: one
+    more than ``steps`` times the most chords any action is cut into."""
+    most = 0
+    for om, du in zip(actions.omega.tolist(), actions.duration.tolist(), strict=True):
+        t0, n = 0.0, 0
+        for ts in actions.scan_times(du).tolist():
+            n += chord_count(om, ts - t0, speed, max_error_m)
+            t0 = ts
+        most = max(most, n)
+    return 1 + steps * most
+
+
 def chord_count(omega: float, duration: float, speed: float, max_error_m: float) -> int:
     """The fewest equal-time chords of an arc whose sagitta is within ``max_error_m``.
 
