@@ -230,3 +230,38 @@ def test_a_start_on_the_edge_rounded_by_the_link_is_accepted(tmp_path):
     line = json.dumps({"type": "pose", "t": 1.0, "lon": lon, "lat": lat, "heading_rad": 1.5})
     with pytest.raises(ProtocolError, match="outside the area S"):
         live.handle(parse(line.encode(), 10_000))
+
+
+@pytest.mark.parametrize("framed", [False, True])
+def test_a_garbage_datagram_does_not_swallow_the_next_valid_ones(framed):
+    """pymavlink alone takes the valid datagrams after `0xFD 0xFF ...` as that frame's
+    payload (framed=False shows it); possearch's framing drops the unfinished frame."""
+    from possearch.live.mavlink import datagram_framing, mavutil
+
+    mu = mavutil()
+    port = _free_udp_port()
+    rx = mu.mavlink_connection(f"udpin:127.0.0.1:{port}")
+    if framed:
+        datagram_framing(rx, mu)
+    tx = mu.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1)
+    raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        raw.sendto(b"\xfd\xff" + b"\x00" * 20, ("127.0.0.1", port))
+        time.sleep(0.05)
+        for i in range(5):
+            tx.mav.global_position_int_send(1000 * i, 450000000, 100000000, 0, 0, 0, 0, 0, 0)
+            time.sleep(0.02)
+        got = []
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline and len(got) < 5:
+            m = rx.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=0.2)
+            if m is not None:
+                got.append(m.time_boot_ms)
+    finally:
+        raw.close()
+        tx.close()
+        rx.close()
+    if framed:
+        assert got == [0, 1000, 2000, 3000, 4000]
+    else:
+        assert len(got) < 5  # the unframed parser lost some: the test can tell

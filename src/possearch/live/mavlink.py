@@ -131,6 +131,30 @@ def check_url(url: str, allow_remote: bool) -> None:
     )
 
 
+def datagram_framing(conn: Any, mu: Any) -> None:
+    """On a UDP link, a frame that a datagram leaves unfinished is dropped when the next
+    datagram arrives: every MAVLink sender puts whole frames in a datagram, so the rest of a
+    frame is never in the next one. Without this, a garbage datagram that reads as the start
+    of a long frame (``0xFD`` and a length of 255) makes pymavlink's parser take the next
+    valid datagrams as that frame's payload, and drop them."""
+    if not isinstance(conn, mu.mavudp):
+        return
+    recv = conn.recv
+    initial = mu.mavlink.HEADER_LEN_V1 + 2  # the parser's expected length when empty
+
+    def recv_whole(n: int | None = None) -> bytes:
+        data = recv(n)
+        mav = conn.mav
+        if data and mav.buf_len() > 0 and mav.expected_length > mav.buf_len():
+            mav.buf = bytearray()
+            mav.buf_index = 0
+            mav.expected_length = initial
+            mav.have_prefix_error = False
+        return bytes(data)
+
+    conn.recv = recv_whole
+
+
 #: a vehicle clock (time_boot_ms) that goes back, or ahead by more than the wall time since
 #: its last pose plus this many seconds, is a discontinuity (a reboot, a wrapped or bad
 #: clock): logged, and the mission time then goes on from its last value by the wall time
@@ -180,6 +204,7 @@ class Bridge:
             conn = mu.mavlink_connection(url, source_system=255, source_component=190)
         except Exception as exc:  # pymavlink raises bare exceptions for a bad URL or port
             raise ExperimentError(f"--mavlink: {url}: {exc}") from None
+        datagram_framing(conn, mu)
         log(f"MAVLink on {url}")
         return cls(conn, server, log)
 
