@@ -338,6 +338,29 @@ def test_mutated_histories_are_read_or_refused_in_one_line(good_history, tmp_pat
         assert "\n" not in str(exc)
 
 
+@pytest.mark.parametrize("flag, method", [(0x1, 8), (0x0, 99)])
+def test_an_encrypted_or_unknown_compression_member_is_one_line(good_history, tmp_path,
+                                                                 flag, method):  # fmt: skip
+    """What the fuzzer found on one interpreter: a member flagged encrypted (zipfile asks for
+    a password: RuntimeError) or of an unknown compression (NotImplementedError)."""
+    import struct
+
+    from possearch.errors import ExperimentError
+    from possearch.report.viewer import payload
+
+    data = bytearray(good_history)
+    for sig, at in ((b"PK\x03\x04", 6), (b"PK\x01\x02", 8)):  # local and central headers
+        i = data.find(sig)
+        bits, comp = struct.unpack_from("<HH", data, i + at)
+        struct.pack_into("<HH", data, i + at, bits | flag, method)
+    d = tmp_path / "h"
+    d.mkdir()
+    (d / "history.npz").write_bytes(bytes(data))
+    with pytest.raises(ExperimentError, match="not a possearch history") as info:
+        payload(d)
+    assert "\n" not in str(info.value)
+
+
 @pytest.fixture(scope="module")
 def good_geojson(tmp_path_factory) -> bytes:
     from tests.test_geo import write_polygon

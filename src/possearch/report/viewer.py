@@ -206,6 +206,10 @@ def read_history(path: Path) -> dict[str, NDArray]:
                 raise bad(f"its members inflate beyond {INFLATED_BYTES // 2**20} MiB")
             for name, info in infos.items():
                 key = name.removesuffix(".npy")
+                if info.flag_bits & 0x1:  # zipfile would ask for a password (RuntimeError)
+                    raise bad(f"member {key!r} is encrypted")
+                if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+                    raise bad(f"member {key!r} has compression method {info.compress_type}")
                 with z.open(info) as fh:
                     version = np.lib.format.read_magic(fh)
                     if version not in ((1, 0), (2, 0)):
@@ -225,7 +229,8 @@ def read_history(path: Path) -> dict[str, NDArray]:
                     )
     except ExperimentError:
         raise
-    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error,
+            NotImplementedError, RuntimeError) as exc:  # fmt: skip
         raise bad(f"{type(exc).__name__}: {exc}"[:120]) from None
     _check_shapes(out, bad)
     return out
