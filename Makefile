@@ -85,14 +85,15 @@ test-latest: browser
 ## test-pythons: the fast tests (not marked slow) on each Python of $(PYTHON_VERSIONS) the
 ## machine has (.ci/find-python.sh), each in its own venv (.venv-3.X) installed from the lock
 test-pythons:
-	@set -e; ran=""; for v in $(PYTHON_VERSIONS); do \
+	@ran=""; failed=""; for v in $(PYTHON_VERSIONS); do \
 	    py="$$(bash .ci/find-python.sh $$v)"; \
 	    if [ -z "$$py" ]; then echo "== Python $$v: not on this machine"; continue; fi; \
 	    echo "== Python $$v: $$py ($$($$py --version))"; \
-	    $(MAKE) --no-print-directory VENV=.venv-$$v PYTHON=$$py .venv-$$v/.test-lock; \
-	    .venv-$$v/bin/python -m pytest -q -n $(PYTEST_WORKERS) -m "not slow" -p no:cacheprovider; \
-	    ran="$$ran $$v"; \
+	    if $(MAKE) --no-print-directory VENV=.venv-$$v PYTHON=$$py .venv-$$v/.test-lock && \
+	       .venv-$$v/bin/python -m pytest -q -n $(PYTEST_WORKERS) -m "not slow" \
+	           -p no:cacheprovider; then ran="$$ran $$v"; else failed="$$failed $$v"; fi; \
 	done; \
+	if [ -n "$$failed" ]; then echo "fast tests FAILED on Python$$failed (passed on:$$ran)"; exit 1; fi; \
 	if [ -z "$$ran" ]; then echo "none of Python $(PYTHON_VERSIONS) is on this machine"; exit 1; fi; \
 	echo "fast tests passed on Python$$ran"
 
