@@ -52,10 +52,24 @@ def _scenario(**over):
     return from_dict(d)
 
 
+_OPEN: list[LiveServer] = []
+
+
+@pytest.fixture(autouse=True)
+def _close_servers():
+    """Every in-process server's journal is closed after its test (Python 3.13 warns of an
+    sqlite3 connection left to the garbage collector, and the suite makes warnings errors)."""
+    yield
+    while _OPEN:
+        _OPEN.pop().journal.close()
+
+
 def _live(tmp_path: Path, sc, method: str, seed: int = 0, name: str = "live") -> LiveServer:
     out = tmp_path / name
     out.mkdir()
-    return LiveServer(sc, method, out, seed, figures=False, log=lambda _: None)
+    server = LiveServer(sc, method, out, seed, figures=False, log=lambda _: None)
+    _OPEN.append(server)
+    return server
 
 
 CASES = {

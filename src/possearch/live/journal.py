@@ -62,8 +62,12 @@ class Journal:
                                       timeout=BUSY_STEP_S)  # fmt: skip
         except sqlite3.DatabaseError as exc:
             raise self._error(exc) from None
-        self._retry(lambda: self.db.execute("PRAGMA journal_mode=WAL"))
-        self._retry(lambda: self.db.execute("PRAGMA synchronous=FULL"))  # across a power cut
+        try:
+            self._retry(lambda: self.db.execute("PRAGMA journal_mode=WAL"))
+            self._retry(lambda: self.db.execute("PRAGMA synchronous=FULL"))  # a power cut too
+        except BaseException:
+            self.db.close()
+            raise
 
     def _retry(self, step: Callable[[], object]) -> None:
         """Run ``step``; while another process holds the journal locked, again, for up to
@@ -156,6 +160,16 @@ class Journal:
             )
         j = cls(path, wait_s)
         try:
+            j._check_open()
+        except BaseException:
+            j.close()
+            raise
+        return j
+
+    def _check_open(self) -> None:
+        """:meth:`open`'s checks, in one read transaction."""
+        j, path = self, self.path
+        try:
             j.db.execute("BEGIN")  # one read of the whole journal, consistent
             try:
                 have = {r[0] for r in j.db.execute("SELECT name FROM sqlite_master")}
@@ -170,7 +184,6 @@ class Journal:
                 j.db.execute("COMMIT")
         except sqlite3.Error as exc:
             raise j._error(exc) from None
-        return j
 
     def meta(self) -> dict[str, str]:
         return {str(k): str(v) for k, v in self.db.execute("SELECT key, value FROM meta")}

@@ -107,8 +107,12 @@ class LiveServer:
         meta = {"method": self.method, "seed": str(seed), "scenario": scenario.to_toml()}
         if resume:
             self.journal = Journal.open(out, journal_wait_s)
-            self._check_meta(self.journal.meta(), meta)
-            self.replayed = self._replay()
+            try:
+                self._check_meta(self.journal.meta(), meta)
+                self.replayed = self._replay()
+            except BaseException:
+                self.journal.close()
+                raise
         else:
             self.journal = Journal.create(out, meta, journal_wait_s)
             self.replayed = 0
