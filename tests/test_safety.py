@@ -338,3 +338,21 @@ def test_home_is_on_the_ground_in_all_four_files(tmp_path):
         elif name == "home":
             homes["kml home"] = float(point.text.split(",")[2])
     assert homes == dict.fromkeys(homes, 0.0) and len(homes) == 6, homes
+
+
+def test_a_live_drone_told_it_is_boxed_in_gets_done_not_an_action_into_the_zone(tmp_path):
+    """possearch live: the vehicle reports a pose from which every action meets the zone;
+    its plan answers done (blocked), never an action through the zone."""
+    from possearch.live.protocol import parse
+    from possearch.live.session import LiveMission
+
+    sc = boxed_in(tmp_path)
+    live = LiveMission(sc, "possibilistic", 0)
+
+    def send(msg):
+        return live.handle(parse(json.dumps(msg).encode(), 10_000))
+
+    send({"type": "pose", "t": 0.0, "x_m": 10_000.0, "y_m": 800.0, "heading_deg": 90.0})
+    reply = send({"type": "plan", "id": 1})
+    assert reply["type"] == "done" and "no-fly" in reply["reason"], reply
+    assert live.mission.airspace_blocked

@@ -292,7 +292,12 @@ class LiveMission:
         if m.at_home(d):
             m.hold(d)
             self.closed.add(d)
-            reply = self._done_reply(d, "home")
+            why = (
+                "home"
+                if PHASES[m.phase[d]] == "home"
+                else ("blocked: no action from its pose keeps clear of the no-fly zones")
+            )
+            reply = self._done_reply(d, why)
             if len(self.closed) == self.n_drones:
                 self._end()
             return reply
