@@ -111,6 +111,8 @@ bench: venv
 	$(BIN)/python benchmarks/warm_run.py
 	$(BIN)/python benchmarks/experiment_wall.py
 	$(BIN)/python benchmarks/mcts_budget.py
+	$(BIN)/python benchmarks/airspace.py
+	$(BIN)/python benchmarks/performance.py
 
 clean:
 	rm -rf $(VENV) .venv-latest .venv-uv .venv-3.* build dist src/*.egg-info \

@@ -62,24 +62,28 @@ def _positive_int(name: str):
 MAX_RUNS = 100_000
 
 
+def _bounded_int(name: str, most: int):
+    """A whole number from 1 to ``most``, checked before any work."""
+
+    def conv(text: str) -> int:
+        v = _positive_int(name)(text)
+        if v > most:
+            raise argparse.ArgumentTypeError(
+                f"{name}: out of range (got {v}; expected 1 <= {name.lstrip('-')} <= {most})"
+            )
+        return v
+
+    return conv
+
+
 def _runs(text: str) -> int:
-    v = _positive_int("--runs")(text)
-    if v > MAX_RUNS:
-        raise argparse.ArgumentTypeError(
-            f"--runs: out of range (got {v}; expected 1 <= runs <= {MAX_RUNS})"
-        )
-    return v
+    return _bounded_int("--runs", MAX_RUNS)(text)
 
 
 def _steps(text: str) -> int:
     from possearch.config.schema import MAX_STEPS
 
-    v = _positive_int("--steps")(text)
-    if v > MAX_STEPS:
-        raise argparse.ArgumentTypeError(
-            f"--steps: out of range (got {v}; expected 1 <= steps <= {MAX_STEPS})"
-        )
-    return v
+    return _bounded_int("--steps", MAX_STEPS)(text)
 
 
 def _seed(text: str) -> int:
