@@ -145,15 +145,15 @@ def test_the_lake_arcs_stay_over_water_under_the_defaults():
     """0.3's lake mission: the chords cleared the land but step 28's arc went 11.1 m in.
     Under the defaults (auto = reachable with the land as zones) neither does."""
     sc = load_config(None, ROOT / "examples/lake/config.toml",
-                     ["planner.stay_over_active=true", "search.max_steps=60"])  # fmt: skip
+                     ["planner.stay_over_active=true"])  # fmt: skip
     g = world(sc).grid
     land = cells_geometry(~g.active.reshape(g.ny, g.nx), g.cell_m)
-    for run in range(2):
+    for run in range(6):  # b68c37b with reachable: run 5's arc went 7.7 m over land
         res = fly(sc, "possibilistic", seed=0, run=run)
         (chords,) = drone_paths(res, sc)
         assert not shapely.LineString(chords.xy).intersects(land)
-        (arc,) = dense_arcs(res, sc)
-        # the samples of the arc, and the sagitta between them (< 1 mm at 200 a step)
+        (arc,) = dense_arcs(res, sc, per_step=400)
+        # the samples of the arc, and the sagitta between them (< 1 mm at 400 a step)
         assert not shapely.LineString(arc).intersects(land), run
 
 
