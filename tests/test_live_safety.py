@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from possearch.live.server import MAX_CLIENTS, first_line
+from possearch.live.server import MAX_CLIENTS, TOO_LONG, first_line
 from tests.conftest import small_dict
 from tests.helpers import ROOT
 
@@ -102,10 +102,11 @@ def test_resets_silence_and_drips_do_not_keep_the_rightful_client_out(tmp_path):
         assert got[0] == {"type": "ok", "auth": True} and got[1]["type"] == "action"
         assert waited < 5.0  # served beside the others, not after their timeouts (10 s)
         # the drip and the silence are refused once their 10 s are up, whatever they send
-        for s in (silent, drip):
+        # the drip is over the token's length after 22 bytes: refused as a wrong token
+        for s, why in ((silent, "no token in time"), (drip, "wrong token")):
             s.settimeout(20)
             with s.makefile("rb") as f:
-                assert json.loads(f.readline())["message"] == "no token in time"
+                assert json.loads(f.readline())["message"] == why
         stop.set()
         silent.close()
         drip.close()
@@ -114,7 +115,7 @@ def test_resets_silence_and_drips_do_not_keep_the_rightful_client_out(tmp_path):
         stop_server(p)
     text = "".join(log)
     assert "Traceback" not in text
-    assert text.count("no token in time") >= 2
+    assert text.count("no token in time") >= 1 and "wrong token" in text
 
 
 def test_the_token_is_compared_exactly(tmp_path):
@@ -178,7 +179,7 @@ def test_first_line_has_one_deadline_in_all():
         assert first_line(a, len(TOKEN) + 2, 1.0) == TOKEN
         assert a.recv(4) == b"rest"  # nothing after the line is consumed
         b.sendall(b"z" * 100 + b"\n")
-        assert first_line(a, 10, 1.0) is None  # too long
+        assert first_line(a, 10, 1.0) == TOO_LONG  # too long: never a token
 
 
 @pytest.mark.parametrize("text", ["short\n", TOKEN.decode() + "\nsecond line\n"])

@@ -126,7 +126,7 @@ def test_a_fleets_step_checks_every_action_before_any_drone_flies():
         with pytest.raises(ConfigError, match="action"):
             env.step(bad)
         assert m.k == 0 and m.clock == [0.0, 0.0] and len(m.records) == 0, bad
-    env.step({"drone_0": np.int64(1), "drone_1": 2})  # numpy integers are actions
+    env.step({"drone_0": np.int64(1), "drone_1": np.array(2)})  # numpy integers are actions
     assert m.k == 1 and m.clock == [120.0, 60.0]  # action 1: 120 s, action 2: 60 s
 
 

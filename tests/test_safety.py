@@ -356,3 +356,13 @@ def test_a_live_drone_told_it_is_boxed_in_gets_done_not_an_action_into_the_zone(
     reply = send({"type": "plan", "id": 1})
     assert reply["type"] == "done" and "no-fly" in reply["reason"], reply
     assert live.mission.airspace_blocked
+
+
+def test_workers_and_a_serial_link_that_fails_are_one_line_before_anything_is_written(tmp_path):
+    out = tmp_path / "never"
+    r = cli("experiment", "--workers", "100000", "--out", str(out))
+    assert r.returncode == 2 and "--workers: out of range" in r.stderr and not out.exists()
+    r = cli("live", *sum((["--set", s] for s in ORIGIN), []), "--mavlink",
+            "/dev/ttyUSB-none,57600", "--out", str(out))  # fmt: skip
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--mavlink" in r.stderr, r.stderr
+    assert not out.exists()

@@ -60,6 +60,8 @@ def _positive_int(name: str):
 
 #: the most runs per method of one experiment (each is a row of every table and a task)
 MAX_RUNS = 100_000
+#: the most local worker processes (each forks the parent's memory)
+MAX_WORKERS = 256
 
 
 def _bounded_int(name: str, most: int):
@@ -137,7 +139,7 @@ def _add_scenario(p: argparse.ArgumentParser, sweep: bool = False) -> None:
 def _add_execution(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--workers",
-        type=_positive_int("--workers"),
+        type=_bounded_int("--workers", MAX_WORKERS),
         default=os.cpu_count() or 1,
         help="local worker processes (default: all cores, %(default)s here)",
     )
@@ -836,10 +838,12 @@ def cmd_live(a: argparse.Namespace) -> int:
             )
         if token is None:
             raise ExperimentError("--allow-remote: needs --token-file (a shared secret)")
-    if a.mavlink is not None:  # before anything is written
-        from possearch.live.mavlink import check_url
+    link = None
+    if a.mavlink is not None:  # checked and opened before anything is written
+        from possearch.live.mavlink import Bridge
 
-        check_url(a.mavlink, a.allow_remote)
+        link = Bridge.open_link(a.mavlink, sc, a.allow_remote)
+    a.mavlink_link = link
     if a.resume:
         if not a.out.is_dir():
             raise ExperimentError(f"{a.out}: no such directory to resume")
@@ -868,7 +872,8 @@ def _live_into(a: argparse.Namespace, sc, method: str, listen, token) -> int:
         if a.mavlink is not None:
             from possearch.live.mavlink import Bridge
 
-            server.bridge = Bridge.connect(a.mavlink, server, log, a.allow_remote)
+            server.bridge = Bridge.connect(a.mavlink, server, log, a.allow_remote,
+                                           getattr(a, "mavlink_link", None))  # fmt: skip
         if listen is not None:
             server.listen(
                 listen[0], listen[1], token, ready=lambda p: log(f"listening on {listen[0]}:{p}")

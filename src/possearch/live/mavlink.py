@@ -190,14 +190,14 @@ class Bridge:
         self.thread.start()
 
     @classmethod
-    def connect(
-        cls, url: str, server: Any, log: Callable[[str], None], allow_remote: bool = False
-    ) -> Bridge:
+    def open_link(cls, url: str, scenario: Any, allow_remote: bool = False) -> Any:
+        """The checked, opened link of ``--mavlink URL`` for ``scenario`` (one line for a
+        bad one), before anything of the mission is written."""
         from possearch.outputs.flightplan import require_placement
 
         check_url(url, allow_remote)
-        require_placement(server.scenario, "--mavlink")
-        if server.live.n_drones != 1:
+        require_placement(scenario, "--mavlink")
+        if int(scenario.drone.count) != 1:
             raise ExperimentError("--mavlink: links one vehicle, the mission has a fleet")
         mu = mavutil()
         try:
@@ -205,6 +205,17 @@ class Bridge:
         except Exception as exc:  # pymavlink raises bare exceptions for a bad URL or port
             raise ExperimentError(f"--mavlink: {url}: {exc}") from None
         datagram_framing(conn, mu)
+        return conn
+
+    @classmethod
+    def connect(
+        cls, url: str, server: Any, log: Callable[[str], None], allow_remote: bool = False,
+        conn: Any = None,
+    ) -> Bridge:  # fmt: skip
+        """The bridge between ``server`` and the vehicle at ``url`` (``conn``: the link
+        :meth:`open_link` opened already)."""
+        if conn is None:
+            conn = cls.open_link(url, server.scenario, allow_remote)
         log(f"MAVLink on {url}")
         return cls(conn, server, log)
 

@@ -345,7 +345,7 @@ class LiveServer:
             return True
         first = first_line(conn, len(token) + 2, AUTH_TIMEOUT_S)
         if first is None or not hmac.compare_digest(first, token):
-            why = "no token in time" if first is None else "wrong token"
+            why = "no token in time" if first is None else "wrong token"  # too long: wrong
             self._log(f"{who}: {why}; connection refused")
             _send(conn, dumps({"type": "error", "id": None, "message": why}))
             return False
@@ -395,14 +395,20 @@ MAX_PENDING = 64
 AUTH_TIMEOUT_S = 10.0
 
 
+#: what :func:`first_line` answers for a line longer than its limit (never a token)
+TOO_LONG = b"\n"
+
+
 def first_line(conn: socket.socket, limit: int, timeout_s: float) -> bytes | None:
     """The first line a client sends, without its newline, read within ``timeout_s`` of
-    now in all (a byte now and then does not extend it); None if it does not come in time,
-    the client goes away, or the line is longer than ``limit`` bytes. Reads byte by byte so
-    that nothing after the line is consumed."""
+    now in all (a byte now and then does not extend it); None if it does not come in time
+    or the client goes away; :data:`TOO_LONG` when the line is longer than ``limit`` bytes.
+    Reads byte by byte so that nothing after the line is consumed."""
     deadline = time.monotonic() + timeout_s
     got = bytearray()
-    while len(got) <= limit:
+    while True:
+        if len(got) > limit:
+            return TOO_LONG
         left = deadline - time.monotonic()
         if left <= 0.0:
             return None
@@ -416,7 +422,6 @@ def first_line(conn: socket.socket, limit: int, timeout_s: float) -> bytes | Non
         if b == b"\n":
             return bytes(got)
         got += b
-    return None
 
 
 def _send(conn: socket.socket, text: str) -> None:

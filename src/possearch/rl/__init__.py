@@ -132,6 +132,8 @@ class _Episode:
 def check_action(action: Any, n: int, key: str = "action") -> int:
     """An agent's action as an index ``0..n-1``; anything else (a boolean, a float, a list,
     None, out of range) is refused in one line before anything is flown."""
+    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
+        action = action[()]  # a 0-d integer array, as some agents' libraries return
     ok = isinstance(action, int | np.integer) and not isinstance(action, bool | np.bool_)
     if not ok or not 0 <= int(action) < n:
         raise ConfigError(key, "not an action index", action, f"an integer 0..{n - 1}")
