@@ -61,7 +61,7 @@ def _positive_int(name: str):
 #: the most runs per method of one experiment (each is a row of every table and a task)
 MAX_RUNS = 100_000
 #: the most local worker processes (each forks the parent's memory)
-MAX_WORKERS = 256
+MAX_WORKERS = 1024
 
 
 def _bounded_int(name: str, most: int):
