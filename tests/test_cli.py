@@ -85,7 +85,7 @@ def test_presets_and_methods_listed():
     r = cli("presets")
     assert r.returncode == 0
     names = [line.split()[0] for line in r.stdout.splitlines() if line.startswith("  ")]
-    assert names == ["paper", "paper-lowfa", "robustness"]
+    assert names == ["paper", "paper-lowfa", "drift-piw", "robustness"]
     assert r.stdout.splitlines()[0].startswith("scenarios") and "sweeps" in r.stdout
     m = cli("methods")
     assert {line.split()[0] for line in m.stdout.splitlines()} >= {

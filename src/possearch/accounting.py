@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -473,3 +474,77 @@ def mission_coverage(
         c += np.asarray(ws) * float(v * legs.sum())
     c /= area
     return length, float(c[0]), float(c[1]), float(c[2])
+
+
+@njit(cache=True)
+def scan_pos(miss, pos, x, y, alt, radius, form, ta, tb):
+    """One scan's POS gain over an ensemble of equal weights (SPEC §12.6): the mean over
+    particles of ``miss_i D(r_i)``, and ``miss_i *= 1 - D(r_i)``; ``r_i`` the particle's
+    slant range (D = 0 beyond ``radius``)."""
+    n = pos.shape[0]
+    gain = 0.0
+    for i in range(n):
+        dx = pos[i, 0] - x
+        dy = pos[i, 1] - y
+        r = math.sqrt(dx * dx + dy * dy + alt * alt)
+        if r > radius:
+            continue
+        d = curve_value(form, ta, tb, r)
+        gain += miss[i] * d
+        miss[i] *= 1.0 - d
+    return gain / n
+
+
+class DriftAccountant:
+    """SPEC §12.6's accounting for a moving object: POS over an ensemble of equally weighted
+    sample paths (the belief's initial ensemble: its own prediction), ``r_is`` the range
+    from scan s to particle i *at scan s's time*, for the true curve, the band's edges and
+    the assumed curve; the effort columns as for static targets (§11.2, on the cells).
+
+    The moving-object bound (Brown's forward-and-backward iteration) is not computed here:
+    ``pos_bound`` and ``efficiency`` are NaN (the static bound does not hold for an object
+    that moves)."""
+
+    def __init__(self, static: Accountant, ensemble: Any, curves: list[Curve | None],
+                 max_range_m: float, altitude_m: float) -> None:  # fmt: skip
+        self.static = static
+        self.ensemble = ensemble
+        self.max_range_m = float(max_range_m)
+        self.altitude_m = float(altitude_m)
+        self.tables = [None if c is None else tabulate(c, self.max_range_m) for c in curves]
+        n = ensemble.n
+        self.miss = [np.ones(n) for _ in curves]
+        self.pos = [0.0 if t is not None else math.nan for t in self.tables]
+
+    @classmethod
+    def for_world(cls, w: object, ensemble: Any, assumed: Curve | None) -> DriftAccountant:
+        static = Accountant.for_world(w, None)
+        band = w.band  # type: ignore[attr-defined]
+        truth = w.truth  # type: ignore[attr-defined]
+        return cls(static, ensemble, [truth.pd, band.lo, band.hi, assumed], truth.max_range_m,
+                   truth.altitude_m)  # fmt: skip
+
+    def scan(self, cells: NDArray[np.int64], ranges: NDArray[np.float64], x: float, y: float,
+             t: float = 0.0) -> None:  # fmt: skip
+        """Account one scan from ``(x, y)`` at time ``t``."""
+        self.static.scan(cells, ranges, x, y)
+        pos = np.ascontiguousarray(self.ensemble.at(float(t)))
+        for i, table in enumerate(self.tables):
+            if table is not None:
+                self.pos[i] += scan_pos(
+                    self.miss[i],
+                    pos,
+                    float(x),
+                    float(y),
+                    self.altitude_m,
+                    self.max_range_m,
+                    table.form,
+                    table.ta,
+                    table.tb,
+                )
+
+    def row(self) -> tuple[float, ...]:
+        """The values of :data:`ACCOUNT_COLUMNS` now."""
+        s = self.static
+        return (self.pos[0], self.pos[1], self.pos[2], self.pos[3], s.effort,
+                s.effort_available, math.nan, math.nan)  # fmt: skip

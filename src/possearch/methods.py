@@ -21,7 +21,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 
+import numpy as np
+
+from possearch.accounting import scan_spacings, sweep_width
 from possearch.belief import BayesMap, GridBelief, PossibilisticMap
+from possearch.belief.particles import ParticleBelief
 from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.config.scenario import Scenario
 from possearch.errors import ConfigError
@@ -30,6 +34,7 @@ from possearch.planning.greedy import GreedyPlanner
 from possearch.planning.lawnmower import LawnmowerPlanner, half_range
 from possearch.planning.lookahead import LookaheadPlanner
 from possearch.planning.mcts import TreeSearchPlanner
+from possearch.planning.patterns import ExpandingSquarePlanner, RegionLawnmowerPlanner
 from possearch.world.build import curve, world
 from possearch.world.sensor import Curve, GaussianCurve
 
@@ -185,9 +190,22 @@ def reward_for(scenario: Scenario, method: str) -> str:
 
 
 def make_belief(scenario: Scenario, method: str | Method) -> GridBelief:
-    """The information state of ``method`` for ``scenario``, in its initial state."""
+    """The information state of ``method`` for ``scenario``, in its initial state.
+
+    A belief that models motion (``moving = True``: the particle beliefs) needs a ``[drift]``
+    scenario, and a drift scenario needs such a belief (the maps assume targets that stand
+    still, SPEC §12): either mismatch is one line."""
     m = method if isinstance(method, Method) else parse_method(method)
-    return _BELIEFS[m.belief][0](scenario, m.name)
+    b = _BELIEFS[m.belief][0](scenario, m.name)
+    moving = bool(getattr(b, "moving", False))
+    if scenario.drift is not None and not moving:
+        raise ConfigError("--method", f"belief {m.belief!r} assumes targets that stand still; "
+                          "the scenario's objects drift ([drift])", m.name,
+                          "bayes-drift, bayes-drift-mid or bayes-static")  # fmt: skip
+    if scenario.drift is None and moving:
+        raise ConfigError("drift", f"belief {m.belief!r} needs a drifting object", None,
+                          "a [drift] table (SPEC §12.1), e.g. --preset drift-piw")  # fmt: skip
+    return b
 
 
 def make_planner(scenario: Scenario, method: str | Method) -> Planner:
@@ -269,6 +287,40 @@ register_belief("bayes-true", _bayes("true"), "Bayes with the true Pd curve (mat
 register_belief("bayes-mid", _bayes("mid"), "Bayes with the mid-point of the band (mismatched)")
 register_belief("bayes-lo", _bayes("lo"), "Bayes with the lower edge of the band")
 register_belief("bayes-hi", _bayes("hi"), "Bayes with the upper edge of the band")
+
+
+def _particles(which: str, frozen: bool) -> BeliefFactory:
+    def factory(sc: Scenario, name: str) -> GridBelief:
+        w = world(sc)
+        dr = sc.drift
+        if dr is None or w.drift is None:
+            raise ConfigError("drift", f"belief {name!r} needs a drifting object", None,
+                              "a [drift] table (SPEC §12.1), e.g. --preset drift-piw")  # fmt: skip
+        k = w.knowledge
+        if not 0.0 < k.false_alarm < 1.0:
+            raise ConfigError(
+                "sensor.false_alarm",
+                "a particle belief needs 0 < F < 1",
+                k.false_alarm,
+                "a false-alarm probability strictly inside (0, 1)",
+            )
+        curve_of: dict[str, Curve] = {"true": w.true_curve, "mid": w.band.mid}
+        return ParticleBelief(w.grid, k, curve_of[which], tau_for(sc, name), w.drift,
+                              dr.particles, sc.targets.count, dr.resample_below, dr.reward,
+                              frozen, sc.planner.transit_below)  # fmt: skip
+
+    return factory
+
+
+register_belief("bayes-drift", _particles("true", False),
+                "particles of the drift model, Bayes with the true Pd (SPEC §12.3)")  # fmt: skip
+register_belief("bayes-drift-mid", _particles("mid", False),
+                "particles of the drift model, Bayes with the band's mid-point Pd")  # fmt: skip
+register_belief(
+    "bayes-static",
+    _particles("true", True),
+    "particles held at the last known position: drift ignored (SPEC §12.3)",
+)
 register_planner("greedy", lambda sc, name: GreedyPlanner(), "one step ahead (the paper)")
 
 
@@ -290,10 +342,38 @@ def _lawnmower(sc: Scenario, name: str) -> Planner:
     w = world(sc)
     air = w.airspace
     zones = None if air is None else air.zones_wkb
+    if w.drift is not None:  # over the ensemble's 90 % region at mid-mission (SPEC §12.5)
+        mid = 0.5 * sc.search.max_steps * float(np.max(w.actions.duration))
+        return RegionLawnmowerPlanner(w.grid, speed, radius, spacing, heading, zones, mid)
     return LawnmowerPlanner(w.grid, speed, radius, spacing, heading, zones)
 
 
 register_planner("lawnmower", _lawnmower, "boustrophedon lanes, as search crews fly (SPEC §10.6)")
+
+
+def _expanding_square(sc: Scenario, name: str) -> Planner:
+    w = world(sc)
+    if w.drift is None:
+        raise ConfigError(
+            "--method",
+            "the expanding square is centred on a drift's datum",
+            name,
+            "a [drift] scenario (SPEC §12.5), e.g. --preset drift-piw",
+        )
+    spacing = sc.planner.lane_spacing_m
+    if spacing is None:
+        s = min(scan_spacings(w))
+        r, alt = w.truth.max_range_m, w.truth.altitude_m
+        spacing = sweep_width(w.band.lo, s, r, alt)
+    radius = min(w.actions.orbit_radii(sc.drone.speed_mps))
+    return ExpandingSquarePlanner(spacing, radius)
+
+
+register_planner(
+    "expanding-square",
+    _expanding_square,
+    "IAMSAR's expanding square on the drift's datum, spacing = sweep width (SPEC §12.5)",
+)
 
 
 def _lookahead(depth: int) -> PlannerFactory:

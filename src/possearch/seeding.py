@@ -7,7 +7,9 @@ Run ``i`` of seed ``S`` draws
 - its sensing (detections, noise, false alarms) from ``SeedSequence(S, spawn_key=(i, 1,
   crc32(method)))``;
 - its start jitter from ``SeedSequence(S, spawn_key=(i, 2))``: the same for every method;
-- its planner's choices from ``SeedSequence(S, spawn_key=(i, 3, crc32(method)))``.
+- its planner's choices from ``SeedSequence(S, spawn_key=(i, 3, crc32(method)))``;
+- a particle belief's sample paths and resampling from ``SeedSequence(S, spawn_key=(i, 4))``:
+  the same for every method (``bayes-drift`` and ``bayes-static`` draw the same ensemble).
 
 In a fleet, drone 0 senses from the stream above and drone d > 0 from ``(i, 1,
 crc32(method), d)``: each drone's detections and false alarms are its own stream, so what
@@ -39,6 +41,8 @@ class Streams:
     sensing: np.random.Generator
     jitter: np.random.Generator
     planner: np.random.Generator
+    #: a particle belief's own draws (SPEC §12.3): the same for every method
+    belief: np.random.Generator | None = None
 
 
 def streams(seed: int, run: int, method: str) -> Streams:
@@ -47,7 +51,7 @@ def streams(seed: int, run: int, method: str) -> Streams:
     def gen(*key: int) -> np.random.Generator:
         return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
 
-    return Streams(gen(run, 0), gen(run, 1, code), gen(run, 2), gen(run, 3, code))
+    return Streams(gen(run, 0), gen(run, 1, code), gen(run, 2), gen(run, 3, code), gen(run, 4))
 
 
 def drone_sensing(seed: int, run: int, method: str, drone: int) -> np.random.Generator:

@@ -109,6 +109,8 @@ class GridBelief(ABC):
 
     #: names of the rows of ``state`` (for outputs and figures)
     variables: tuple[str, ...] = ()
+    #: the belief models moving targets (SPEC §12); the maps assume they stand still
+    moving = False
 
     def __init__(
         self,
@@ -241,11 +243,17 @@ class GridBelief(ABC):
         return other
 
     def rewards_at(
-        self, ex: NDArray[np.float64], ey: NDArray[np.float64], admissible: NDArray[np.bool_]
+        self,
+        ex: NDArray[np.float64],
+        ey: NDArray[np.float64],
+        admissible: NDArray[np.bool_],
+        times: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """Reward of one scan at each end pose ``(ex[a], ey[a])``; 0 where not admissible.
 
         ``ex, ey``: float64 arrays, ``admissible``: a bool array, all of one length.
+        ``times``: each scan's time (s), for a belief of moving targets (SPEC §12.5: the
+        belief read at the scan's time); a map of static targets ignores it.
         """
         if self.form is None:
             return self.numpy_rewards(ex, ey, admissible)
@@ -261,9 +269,12 @@ class GridBelief(ABC):
         cells: NDArray[np.int64],
         ranges: NDArray[np.float64],
         report_cells: NDArray[np.int64],
+        pose: tuple[float, float] | None = None,
     ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
         """Apply one scan: the sensing area (sorted active cells, ranges) and the sorted
         cells that hold a report. Reports outside the sensing area are ignored (SPEC §2.4).
+        ``pose``: where the scan was made (a particle belief reads each particle's own
+        range from it; a map needs only the cells' ranges).
 
         Returns the cells whose estimate flag changed and their new flags.
         """
@@ -302,11 +313,18 @@ class GridBelief(ABC):
             self.n_estimates += on - (flipped.size - on)
         return flipped, now
 
-    def reward_of_scans(self, scans: Scans) -> float:
+    def reward_of_scans(
+        self,
+        scans: Scans,
+        times: list[float] | None = None,
+        poses: list[tuple[float, float]] | None = None,
+    ) -> float:
         """Reward of one action with several scans, applied in order (SPEC §5).
 
         The default looks ahead scan by scan with the hypothesised measurement of
-        :meth:`hypothesis`; Bayes with the exact expectation overrides it.
+        :meth:`hypothesis`; Bayes with the exact expectation overrides it. ``times`` and
+        ``poses`` (each scan's time and position) are for beliefs of moving targets; a map
+        ignores them.
         """
         union = np.unique(np.concatenate([c for c, _ in scans]))
         state = self.state[:, union].copy()
@@ -324,6 +342,25 @@ class GridBelief(ABC):
         if checking:
             return total / self.n_active
         return (before - float(np.sum(self.uncertainty(state)))) / self.n_active
+
+    def transit_goal(
+        self, rewards: NDArray[np.float64], times: NDArray[np.float64]
+    ) -> NDArray[np.float64] | None:
+        """Where to fly when no action is worth its scan (SPEC §12.5): a point per action
+        ``(n_actions, 2)`` (the planner takes the admissible action whose end pose is nearest
+        its point), or None (the default: fly the best reward)."""
+        return None
+
+    def datum(self, t: float) -> tuple[float, float] | None:
+        """Where a moving object is expected at time ``t`` (SPEC §12.5: the ensemble's
+        weighted mean, the centre of an expanding square); None for a map of static
+        targets."""
+        return None
+
+    def region(self, t: float, level: float) -> NDArray[np.int64] | None:
+        """The smallest set of cells that holds ``level`` of the unlocated mass at time
+        ``t`` (SPEC §12.5: the lawnmower's 90 % region); None for a map of static targets."""
+        return None
 
     def hypothesis(self, state: NDArray[np.float64]) -> NDArray[np.bool_]:
         """The single hypothesised measurement: a report where ``presence > zeta`` (eq. 17)."""

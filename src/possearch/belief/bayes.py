@@ -275,8 +275,9 @@ class BayesMap(GridBelief):
             return self.uncertainty(new)
         return expected_entropy(state[0], params[0], self.false_alarm)
 
-    def reward_of_scans(self, scans) -> float:
-        """Exact expected entropy decrease over several scans of one action.
+    def reward_of_scans(self, scans, times=None, poses=None) -> float:
+        """Exact expected entropy decrease over several scans of one action (``times`` and
+        ``poses`` are for beliefs of moving targets; a map ignores them).
 
         Every cell carries the tree of its possible outcomes (``2**len(scans)`` leaves,
         weighted by their predictive probabilities); a cell outside a scan's sensing area

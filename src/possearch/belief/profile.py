@@ -430,7 +430,7 @@ class SharedMap(ProfileMap):
         changed = np.nonzero(before != self.estimate_mask)[0].astype(np.int64)
         return changed, self.estimate_mask[changed]
 
-    def update_reports(self, cells, ranges, report_cells):
+    def update_reports(self, cells, ranges, report_cells, pose=None):
         before = self.estimate_mask.copy()
         super().update_reports(cells, ranges, report_cells)
         self._touch(cells)

@@ -121,6 +121,8 @@ _FILE_KEYS = (
     ("prior", "raster_hi"),
     ("prior", "searched_file"),
     ("area", "no_fly_file"),
+    ("drift", "ensemble_file"),
+    ("drift", "truth_file"),
 )
 
 

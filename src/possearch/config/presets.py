@@ -63,7 +63,45 @@ PAPER_LOWFA["name"] = "paper-lowfa"
 PAPER_LOWFA["description"] = "the paper scenario with F = 0.001 (SPEC §7, our study)"
 PAPER_LOWFA["sensor"]["false_alarm"] = 0.001
 
-PRESETS: dict[str, dict[str, Any]] = {"paper": PAPER, "paper-lowfa": PAPER_LOWFA}
+#: a person in the water (issue 35, SPEC §12): the paper's drone and area, its sensor scaled
+#: to a quarter of the range (a person in the water is small), one object drifting with the
+#: current and a PIW-1 leeway
+DRIFT_PIW: dict[str, Any] = copy.deepcopy(PAPER)
+DRIFT_PIW["name"] = "drift-piw"
+DRIFT_PIW["description"] = (
+    "one person in the water, last seen 30 km north of the drone 3 h before the search; "
+    "wind 8 m/s from the west, current (0.25, 0.10) m/s; the paper's sensor at a quarter of "
+    "its range (SPEC §12, issue 35)"
+)
+DRIFT_PIW["targets"] = {"count": 1, "placement": "uniform"}  # placement unused: the drift
+DRIFT_PIW["sensor"].update(
+    {
+        "max_range_m": 2_500.0,  # a quarter of the paper's 10 km
+        "sigma_range_m": 25.0,  # a quarter of the paper's 100 m
+        "pd_true": {"kind": "gaussian", "mu_m": 875.0, "sigma_m": 230.0},
+        "pd_a": {"kind": "gaussian", "mu_m": 750.0, "sigma_m": 200.0},
+        "pd_b": {"kind": "gaussian", "mu_m": 2_000.0, "sigma_m": 500.0},
+    }
+)
+DRIFT_PIW["search"]["max_steps"] = 200
+DRIFT_PIW["drift"] = {
+    "category": "piw",  # OpenDrift OBJECTPROP PIW-1 (Allen & Plourde 1999)
+    "lkp_x_m": 50_000.0,  # 30 km north of the drone's start (50 km, 0 km)
+    "lkp_y_m": 30_000.0,
+    "lkp_sd_m": 3_000.0,
+    "lkp_time_s": -3 * 3600.0,  # 3 h before the search starts
+    "wind_ms": 8.0,
+    "wind_to_deg": 90.0,  # from the west: blowing towards the east
+    "current_ms": [0.25, 0.10],
+    "current_sd_ms": 0.08,
+    "particles": 5_000,
+}
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": PAPER,
+    "paper-lowfa": PAPER_LOWFA,
+    "drift-piw": DRIFT_PIW,
+}
 
 
 #: built-in sweeps (``possearch sweep --preset NAME``), in the grid-file format of

@@ -361,6 +361,15 @@ class PlannerConfig:
             gt=0, help="lawnmower lane spacing (default: 2 x the lower curve's 50 % range)"
         ),
     )
+    transit_below: float = field(
+        default=1e-4,
+        metadata=rule(
+            ge=0,
+            le=1,
+            help="drift: transit to the ensemble when the best expected detections "
+            "are below this x the unlocated mass (SPEC §12.5)",
+        ),
+    )
 
 
 @dataclass(frozen=True)
@@ -388,6 +397,79 @@ class PlanConfig:
 
 
 @dataclass(frozen=True)
+class DriftConfig:
+    """A search object that drifts (SPEC §12.1); absent: the targets stand still."""
+
+    category: str = field(
+        default="piw",
+        metadata=rule(
+            choices=("piw", "life-raft-db", "life-raft-nb", "none"),
+            help="leeway category (OpenDrift's OBJECTPROP: PIW-1, LIFE-RAFT-DB-10, "
+            "LIFE-RAFT-NB-1; none: current only)",
+        ),
+    )
+    lkp_x_m: float | None = field(default=None, metadata=rule(help="last known position, east"))
+    lkp_y_m: float | None = field(default=None, metadata=rule(help="last known position, north"))
+    lkp_lon: float | None = field(
+        default=None, metadata=rule(ge=-180, le=180, help="last known position, longitude")
+    )
+    lkp_lat: float | None = field(
+        default=None, metadata=rule(ge=-90, le=90, help="last known position, latitude")
+    )
+    lkp_sd_m: float = field(default=0.0, metadata=rule(ge=0, le=1e6, help="std of x0 per axis"))
+    lkp_time_s: float = field(
+        default=0.0, metadata=rule(le=0, ge=-30 * 86400.0, help="time of the LKP (s, <= 0)")
+    )
+    current_ms: tuple[float, ...] = field(
+        default=(0.0, 0.0), metadata=rule(ge=-10, le=10, help="current [east, north], m/s")
+    )
+    current_sd_ms: float = field(
+        default=0.0, metadata=rule(ge=0, le=10, help="std of the current per component, m/s")
+    )
+    wind_ms: float = field(default=0.0, metadata=rule(ge=0, le=60, help="wind speed U, m/s"))
+    wind_to_deg: float = field(
+        default=0.0,
+        metadata=rule(ge=-360, le=360, help="direction the wind blows towards, clockwise from N"),
+    )
+    leeway_sd_ms: float | None = field(
+        default=None,
+        metadata=rule(ge=0, le=10, help="leeway perturbation std (default: the category's)"),
+    )
+    jibe_per_h: float = field(
+        default=0.04, metadata=rule(ge=0, lt=1, help="probability of a jibe per hour")
+    )
+    diffusivity_m2s: float = field(
+        default=0.0, metadata=rule(ge=0, le=1e4, help="random-walk diffusivity, m^2/s")
+    )
+    diffusion_dt_s: float = field(
+        default=600.0, metadata=rule(gt=0, le=86400, help="node spacing of the random walk")
+    )
+    particles: int = field(
+        default=5000, metadata=rule(ge=1, le=10_000_000, help="the belief's sample paths")
+    )
+    resample_below: float = field(
+        default=0.5, metadata=rule(ge=0, le=1, help="resample when ESS < this x particles")
+    )
+    reward: str = field(
+        default="detections",
+        metadata=rule(
+            choices=("detections", "entropy"),
+            help="expected detections of the scan, or the expected entropy decrease (SPEC §12.5)",
+        ),
+    )
+    ensemble_file: str | None = field(
+        default=None, metadata=rule(help="CF trajectory netCDF (OpenDrift) instead of the model")
+    )
+    ensemble_t0: float | None = field(
+        default=None,
+        metadata=rule(help="the file's time (s since its epoch) at the mission start"),
+    )
+    truth_file: str | None = field(
+        default=None, metadata=rule(help="an independent ensemble file for the truth")
+    )
+
+
+@dataclass(frozen=True)
 class OspaConfig:
     cutoff_m: float = field(metadata=rule(gt=0, help="OSPA cut-off c"))
     order: float = field(metadata=rule(ge=1, help="OSPA order p"))
@@ -407,6 +489,7 @@ class Scenario:
     fleet: FleetConfig = field(default_factory=FleetConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
+    drift: DriftConfig | None = None
     name: str = field(default="custom", metadata=rule(help="scenario name"))
     description: str = field(default="", metadata=rule(help="free text"))
 

@@ -295,6 +295,7 @@ def validate(sc: Scenario) -> Scenario:
             f"within [{lo:g}, {hi:g}]",
         )
     _check_prior(sc)
+    _check_drift(sc)
     g = w.grid
     if g.n_active == 0:
         if w.raster_prior is not None:
@@ -402,6 +403,56 @@ def _check_home(sc: Scenario, air: Any, home: tuple[float, float]) -> None:
             f"bound {float(np.max(need)):.0f} s exceeds drone.endurance_s - drone.reserve_s = "
             f"{budget:g} s", home, "a home within the drone's endurance",
         )  # fmt: skip
+
+
+def _check_drift(sc: Scenario) -> None:
+    """The ``[drift]`` table (SPEC §12.1): a last known position (or an ensemble file), a
+    current of two components, an object to search for; the files are read here."""
+    dr = sc.drift
+    if dr is None:
+        return
+    if len(dr.current_ms) != 2:
+        raise ConfigError("drift.current_ms", "not two components", list(dr.current_ms),
+                          "[east, north] in m/s")  # fmt: skip
+    if sc.targets.count < 1:
+        raise ConfigError("targets.count", "no object to search for", sc.targets.count,
+                          ">= 1 with [drift]")  # fmt: skip
+    for k1, k2 in (("lkp_x_m", "lkp_y_m"), ("lkp_lon", "lkp_lat")):
+        if (getattr(dr, k1) is None) != (getattr(dr, k2) is None):
+            key = f"drift.{k2}" if getattr(dr, k2) is None else f"drift.{k1}"
+            raise ConfigError(key, "missing", None, f"both drift.{k1} and drift.{k2}")
+    xy, ll = dr.lkp_x_m is not None, dr.lkp_lon is not None
+    if xy and ll:
+        raise ConfigError("drift.lkp_lon", "given with drift.lkp_x_m", dr.lkp_lon,
+                          "one of lkp_x_m / lkp_y_m and lkp_lon / lkp_lat")  # fmt: skip
+    if dr.ensemble_file is None:
+        if not (xy or ll):
+            raise ConfigError("drift.lkp_x_m", "missing", None,
+                              "the last known position (lkp_x_m / lkp_y_m or lkp_lon / lkp_lat)"
+                              ", or drift.ensemble_file")  # fmt: skip
+        if dr.truth_file is not None:
+            raise ConfigError("drift.truth_file", "without drift.ensemble_file", dr.truth_file,
+                              "a truth file beside an ensemble file")  # fmt: skip
+    for name in ("lkp_x_m", "lkp_y_m", "lkp_lon", "lkp_lat", "ensemble_t0"):
+        v = getattr(dr, name)
+        if v is not None and not math.isfinite(v):
+            raise ConfigError(f"drift.{name}", "not finite", v, "a finite number")
+    w = world(sc)
+    w.lkp_xy  # noqa: B018 - a lon/lat LKP needs the area on the Earth (one line if not)
+    source = w.drift
+    assert source is not None
+    if (
+        source.table is not None
+        and source.table.n <= sc.targets.count
+        and source.truth_table is None
+    ):
+        raise ConfigError("drift.ensemble_file", f"{source.table.n} trajectories for "
+                          f"{sc.targets.count} true objects and a belief", dr.ensemble_file,
+                          "more trajectories than targets.count (or drift.truth_file)")  # fmt: skip
+    if source.truth_table is not None and source.truth_table.n < sc.targets.count:
+        raise ConfigError("drift.truth_file", f"{source.truth_table.n} trajectories for "
+                          f"{sc.targets.count} true objects", dr.truth_file,
+                          "at least targets.count trajectories")  # fmt: skip
 
 
 def _check_area(sc: Scenario) -> None:

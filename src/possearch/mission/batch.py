@@ -25,6 +25,7 @@ from possearch.records import MissionResult, Pose
 from possearch.seeding import drone_sensing, streams
 from possearch.world import targets as world_targets
 from possearch.world.build import world
+from possearch.world.drift import Ensemble
 from possearch.world.sensor import Scan, Simulator
 
 
@@ -32,6 +33,19 @@ def place_targets(rng: np.random.Generator, scenario: Scenario) -> NDArray[np.fl
     """True target positions of a scenario, shape ``(count, 2)`` (SPEC §7, §10.3)."""
     t = scenario.targets
     return world_targets.place(rng, world(scenario).grid, t.count, t.placement, t.corner_m)
+
+
+def draw_truth(
+    rng: np.random.Generator, scenario: Scenario, steps: int | None = None
+) -> tuple[NDArray[np.float64] | Ensemble, NDArray[np.int64]]:
+    """The truth of a run: target positions, or for a drift scenario the objects' sample
+    paths (SPEC §12.2) with the ensemble-file trajectories they were taken from."""
+    w = world(scenario)
+    if w.drift is None:
+        return place_targets(rng, scenario), np.zeros(0, dtype=np.int64)
+    n = steps if steps is not None else scenario.search.max_steps
+    horizon = n * float(np.max(w.actions.duration))
+    return w.drift.truth(rng, scenario.targets.count, horizon)
 
 
 def start_poses(
@@ -57,7 +71,7 @@ def start_pose(scenario: Scenario, jitter_rng: np.random.Generator | None = None
 def run_mission(
     scenario: Scenario,
     method: str,
-    targets: NDArray[np.float64],
+    targets: NDArray[np.float64] | Ensemble,
     rng: np.random.Generator | Sequence[np.random.Generator],
     starts: NDArray[np.float64] | Pose | None = None,
     steps: int | None = None,
@@ -65,6 +79,8 @@ def run_mission(
     planner_rng: np.random.Generator | None = None,
     stop_epsilon: float | None = None,
     on_step: OnStep | None = None,
+    belief_rng: np.random.Generator | None = None,
+    exclude: NDArray[np.int64] | None = None,
 ) -> MissionResult:
     """Fly one mission of ``method`` (``BELIEF[:PLANNER]``) against the given ``targets``:
     the simulator (SPEC §2) drives a :class:`~possearch.mission.stepper.Mission`.
@@ -84,7 +100,7 @@ def run_mission(
     if isinstance(starts, Pose):
         starts = np.array([[starts.x, starts.y, starts.theta]])
     mission = Mission(scenario, method, targets, starts, steps, planner, planner_rng,
-                      stop_epsilon, on_step)  # fmt: skip
+                      stop_epsilon, on_step, belief_rng, exclude)  # fmt: skip
     n_drones = mission.n_drones
     if isinstance(rng, np.random.Generator):
         rngs = [rng, *rng.spawn(n_drones - 1)] if n_drones > 1 else [rng]
@@ -100,8 +116,9 @@ def run_mission(
                 mission.hold(i)
                 continue
             plan = mission.plan(i)
-            scans = [simulator.scan(rngs[i], x, y, mission.targets)
-                     for x, y, _ in mission.scan_poses(i, plan)]  # fmt: skip
+            scans = [simulator.scan(rngs[i], x, y, mission.truth_at(t))
+                     for (x, y, _), t in zip(mission.scan_poses(i, plan),
+                                             mission.scan_times(i, plan), strict=True)]  # fmt: skip
             mission.apply(i, plan, scans)
         mission.end_step()
     return mission.result()
@@ -113,11 +130,20 @@ def fly(
     """One mission of ``method`` on run ``run`` of seed ``seed``, with its own streams."""
     name = parse_method(method).name
     s = streams(seed, run, name)
-    targets = place_targets(s.targets, scenario)
+    targets, exclude = draw_truth(s.targets, scenario, steps)
     starts = start_poses(scenario, s.jitter)
     sensing = [s.sensing] + [drone_sensing(seed, run, name, d) for d in range(1, len(starts))]
     return run_mission(
-        scenario, name, targets, sensing, starts=starts, steps=steps, planner_rng=s.planner, **kw
+        scenario,
+        name,
+        targets,
+        sensing,
+        starts=starts,
+        steps=steps,
+        planner_rng=s.planner,
+        belief_rng=s.belief,
+        exclude=exclude,
+        **kw,
     )
 
 

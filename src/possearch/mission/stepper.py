@@ -37,15 +37,17 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.accounting import Accountant
+from possearch.accounting import Accountant, DriftAccountant
 from possearch.belief.base import GridBelief
 from possearch.config.schema import Scenario
+from possearch.errors import ConfigError
 from possearch.methods import Method, check_tau_keys, make_belief, make_planner, parse_method
-from possearch.mission.tracker import EstimateTracker
+from possearch.mission.tracker import EstimateTracker, MovingTracker
 from possearch.planning.base import Plan, Planner, PlanView
 from possearch.planning.homing import return_action
 from possearch.records import INT_COLUMNS, STEP_COLUMNS, MissionResult
 from possearch.world.build import admissibility, world
+from possearch.world.drift import Ensemble
 from possearch.world.endurance import BLOCKED, HOME, RETURN, SEARCH, Homing
 from possearch.world.motion import coordinated_turn
 
@@ -113,13 +115,15 @@ class Mission:
         self,
         scenario: Scenario,
         method: str | Method,
-        targets: NDArray[np.float64] | None = None,
+        targets: NDArray[np.float64] | Ensemble | None = None,
         starts: NDArray[np.float64] | None = None,
         steps: int | None = None,
         planner: Planner | None = None,
         planner_rng: np.random.Generator | None = None,
         stop_epsilon: float | None = None,
         on_step: OnStep | None = None,
+        belief_rng: np.random.Generator | None = None,
+        exclude: NDArray[np.int64] | None = None,
     ) -> None:
         m = method if isinstance(method, Method) else parse_method(method)
         check_tau_keys(scenario)
@@ -130,6 +134,7 @@ class Mission:
         self.actions = w.actions
         self.speed = scenario.drone.speed_mps
         self.airspace = w.airspace
+        self.max_steps = steps if steps is not None else scenario.search.max_steps
         self.belief = make_belief(scenario, m)
         self.planner = planner or make_planner(scenario, m)
         self.planner_rng = planner_rng if planner_rng is not None else np.random.default_rng(0)
@@ -137,31 +142,61 @@ class Mission:
         self.poses = np.array(poses, dtype=np.float64).reshape(-1, 3)
         self.starts = self.poses.copy()
         n = self.n_drones
-        self.targets = (
-            np.zeros((0, 2)) if targets is None else np.asarray(targets, dtype=np.float64)
-        )
+        # the truth: positions (static targets) or sample paths read at any time (SPEC §12.2)
+        self.truth: Ensemble | None = targets if isinstance(targets, Ensemble) else None
+        if self.truth is not None:
+            self.targets = self.truth.at(0.0)
+        else:
+            self.targets = (
+                np.zeros((0, 2)) if targets is None else np.asarray(targets, dtype=np.float64)
+            )
         fleet = scenario.fleet
+        drift = w.drift
+        # a drifting object (SPEC §12): the paths must cover the mission's last scan
+        self.horizon_s = self.max_steps * float(np.max(self.actions.duration))
+        if drift is not None:
+            drift.check_horizon(self.horizon_s)
+            if w.searched_scans.size:
+                raise ConfigError(
+                    "prior.searched_file",
+                    "earlier searches are not applied to "
+                    "a drifting object (their times are not modelled)",
+                    scenario.prior.searched_file,
+                    "no searched_file with [drift]",
+                )
+            rng = belief_rng if belief_rng is not None else np.random.default_rng(0)
+            self.belief.draw(rng, self.horizon_s, exclude)  # type: ignore[attr-defined]
         # independent coordination: each drone plans on a map of its own scans (SPEC §10.5)
         self.own = (
-            [make_belief(scenario, m) for _ in range(n)]
+            [self.belief.copy() if drift is not None else make_belief(scenario, m)
+             for _ in range(n)]
             if fleet.coordination == "independent" and n > 1
             else None
-        )
+        )  # fmt: skip
         # the searches already flown: their report-free scans, before the mission (§11.3)
         self.searched = apply_searched(w, [self.belief, *(self.own or [])])
-        self.max_steps = steps if steps is not None else scenario.search.max_steps
         self.stop_epsilon = scenario.search.stop_epsilon if stop_epsilon is None else stop_epsilon
         self.on_step = on_step
-        self.tracker = EstimateTracker(
-            self.grid, self.targets, scenario.ospa.cutoff_m, scenario.ospa.order
-        )
-        self.tracker.reset_from(self.belief.estimate_mask)
+        self.tracker: EstimateTracker | MovingTracker
+        if drift is not None:
+            self.tracker = MovingTracker(self.grid, self.truth, self.belief,
+                                         scenario.ospa.cutoff_m, scenario.ospa.order)  # fmt: skip
+        else:
+            self.tracker = EstimateTracker(
+                self.grid, self.targets, scenario.ospa.cutoff_m, scenario.ospa.order
+            )
+            self.tracker.reset_from(self.belief.estimate_mask)
         self.detected = np.zeros(self.targets.shape[0], dtype=bool)
         # per target: the step (0: not yet) and clock time (NaN) of its first detection
         self.detected_k = np.zeros(self.targets.shape[0], dtype=np.int64)
         self.detected_s = np.full(self.targets.shape[0], np.nan)
         # search theory's accounting of the path, over every drone's scans (SPEC §11.2)
-        self.accountant = Accountant.for_world(w, self.belief.assumed_curve)
+        self.accountant: Accountant | DriftAccountant
+        if drift is not None:
+            initial = self.belief.initial  # type: ignore[attr-defined]
+            self.accountant = DriftAccountant.for_world(w, initial, self.belief.assumed_curve)
+        else:
+            self.accountant = Accountant.for_world(w, self.belief.assumed_curve)
         self.records: list[tuple] = []  # one tuple per drone per step, in STEP_COLUMNS order
         self.paths: list[list[tuple[float, float]]] = [
             [(float(x), float(y))] for x, y, _ in self.poses
@@ -211,6 +246,10 @@ class Mission:
                     b.predict(self.time, t)
             self.time = t
 
+    def truth_at(self, t: float) -> NDArray[np.float64]:
+        """The true objects' positions at time ``t`` (static targets: where they are)."""
+        return self.targets if self.truth is None else self.truth.at(t)
+
     def view(self, drone: int) -> PlanView:
         """What drone ``drone``'s planner sees now (read-only poses, the shared belief)."""
         view_poses = self.poses.copy()
@@ -229,6 +268,7 @@ class Mission:
             self.airspace,
             None if self.homing is None else self.homing[drone].bound_s,
             math.inf if self.homing is None else self.budget - self.clock[drone],
+            self.clock[drone],
         )
 
     # -- the events -----------------------------------------------------------------------------
@@ -364,13 +404,22 @@ class Mission:
                 self.detected_k[new] = self.k
                 self.detected_s[new] = t
             self.detected |= scan.detected
-        self.accountant.scan(scan.fov_cells, scan.fov_ranges, x, y)
+        pose: tuple[float, float] | None = None
+        if isinstance(self.accountant, DriftAccountant):
+            self.accountant.scan(scan.fov_cells, scan.fov_ranges, x, y, t)
+            pose = (x, y)
+        else:
+            self.accountant.scan(scan.fov_cells, scan.fov_ranges, x, y)
+        # a belief of moving targets reads each particle's own range from the pose
+        extra = (pose,) if pose is not None else ()
         flipped, now = self.belief.update_reports(
-            scan.fov_cells, scan.fov_ranges, scan.report_cells
+            scan.fov_cells, scan.fov_ranges, scan.report_cells, *extra
         )
         self.tracker.apply(flipped, now)
         if self.own is not None:
-            self.own[drone].update_reports(scan.fov_cells, scan.fov_ranges, scan.report_cells)
+            self.own[drone].update_reports(
+                scan.fov_cells, scan.fov_ranges, scan.report_cells, *extra
+            )
         self.paths[drone].append((x, y))
         return int(scan.report_cells.size)
 
@@ -406,6 +455,8 @@ class Mission:
         every drone (SPEC §10.5); ``on_step``; the stopping rule. Returns whether the
         mission is over."""
         t = self.tracker
+        if isinstance(t, MovingTracker):
+            t.at(self.time)
         n_est = len(t.cells)
         fleet_row = (
             n_est,

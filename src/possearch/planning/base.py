@@ -52,6 +52,9 @@ class PlanView(NamedTuple):
         Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]] | None
     ) = None
     time_left_s: float = math.inf
+    #: the planning drone's clock (s since the start): a scan of action a is made at
+    #: ``clock + duration[a]`` (a belief of moving targets reads itself then, SPEC §12.5)
+    clock: float = 0.0
 
     @property
     def x(self) -> float:
@@ -137,6 +140,35 @@ def zone_args(view: PlanView) -> tuple[NDArray[np.float64], NDArray[np.float64],
     """The view's no-fly zones as the compiled kernels take them
     (:func:`possearch.world.airspace.kernel_args`)."""
     return kernel_args(view.airspace)
+
+
+def scan_times(view: PlanView) -> NDArray[np.float64]:
+    """The time of each action's (last) scan from the planning drone's clock."""
+    return view.clock + np.asarray(view.actions.duration, dtype=np.float64)
+
+
+def transit_plan(view: PlanView, ex, ey, admissible) -> Plan | None:
+    """SPEC §12.5's transit rule for planners that look further than one step: with a
+    belief of moving targets whose best single scan is not worth it, the action towards the
+    mass (as the greedy planner does); None otherwise (maps of static targets: at no cost)."""
+    b = view.belief
+    if not getattr(b, "moving", False) or not np.any(admissible):
+        return None
+    times = scan_times(view)
+    single = b.rewards_at(ex, ey, admissible, times)
+    goal = b.transit_goal(np.where(admissible, single, 0.0), times)
+    if goal is None:
+        return None
+    return Plan(transit(view, goal, ex, ey, admissible), int(np.count_nonzero(admissible)))
+
+
+def transit(view: PlanView, goal: NDArray[np.float64], ex, ey, admissible) -> int:
+    """The admissible action whose end pose is nearest its goal point (SPEC §12.5's
+    transit; first on ties); nothing admissible: SPEC §5's fallback."""
+    if not np.any(admissible):
+        return pick(view, np.zeros(len(ex)), ex, ey, admissible)
+    d = np.hypot(np.asarray(ex) - goal[:, 0], np.asarray(ey) - goal[:, 1])
+    return int(np.argmin(np.where(admissible, d, np.inf)))
 
 
 def pick(view: PlanView, rewards: NDArray[np.float64], ex, ey, admissible) -> int:

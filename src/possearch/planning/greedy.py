@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from possearch.planning.base import Plan, PlanView, end_poses, pick, separated
+from possearch.planning.base import (
+    Plan,
+    PlanView,
+    end_poses,
+    pick,
+    scan_times,
+    separated,
+    transit,
+)
 
 
 class GreedyPlanner:
@@ -18,12 +26,16 @@ class GreedyPlanner:
             rewards = np.zeros(len(actions))
         elif actions.scan_interval_s <= 0.0:
             # one scan per action: all sensing areas and rewards in one compiled call
-            rewards = view.belief.rewards_at(ex, ey, admissible)
+            rewards = view.belief.rewards_at(ex, ey, admissible, scan_times(view))
         else:
             # every scan pose inside S as well as the end pose's rules (reachable, zones)
             rewards, every_scan = _multi_scan_rewards(view)
             admissible = admissible & every_scan
             n_ok = int(np.count_nonzero(admissible))
+        if n_ok:
+            goal = view.belief.transit_goal(np.where(admissible, rewards, 0.0), scan_times(view))
+            if goal is not None:  # nothing worth a scan in reach: fly towards the mass
+                return Plan(transit(view, goal, ex, ey, admissible), n_ok)
         return Plan(pick(view, rewards, ex, ey, admissible), n_ok)
 
 
@@ -41,5 +53,8 @@ def _multi_scan_rewards(view: PlanView) -> tuple[np.ndarray, np.ndarray]:
                 g.disk(float(sx), float(sy), b.max_range_m, b.altitude_m)
                 for sx, sy in zip(px, py, strict=True)
             ]
-            rewards[i] = b.reward_of_scans(scans)
+            duration = float(view.actions.duration[i])
+            times = [view.clock + float(t) for t in view.actions.scan_times(duration)]
+            where = [(float(sx), float(sy)) for sx, sy in zip(px, py, strict=True)]
+            rewards[i] = b.reward_of_scans(scans, times, where)
     return rewards, admissible

@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from possearch.belief.base import Capabilities
 from possearch.planning._search import sequence_scores
-from possearch.planning.base import Plan, PlanView, end_poses, zone_args
+from possearch.planning.base import Plan, PlanView, end_poses, transit_plan, zone_args
 from possearch.planning.greedy import GreedyPlanner
 
 
@@ -75,6 +75,9 @@ class LookaheadPlanner:
         ex, ey, eth, admissible = end_poses(view)
         if not admissible.any():
             return self.greedy.plan(view, rng)  # SPEC §5's fallback
+        moving = transit_plan(view, ex, ey, admissible)
+        if moving is not None:
+            return moving
         if self.compiled and view.belief.capabilities().compiled:
             action = self.compiled_choice(view, ex, ey, eth, admissible)
             if action < 0:
@@ -199,7 +202,9 @@ class LookaheadPlanner:
                 total += float(np.max(b.rewards_at(xs, ys, np.ones(xs.size, dtype=bool))))
             return total * (1.0 + 1e-9) + 1e-15  # compiled and NumPy sums differ in rounding
 
-        def visit(seq, scans, x, y, th, value, score):
+        dur = np.asarray(actions.duration, dtype=np.float64)
+
+        def visit(seq, scans, times, where, x, y, th, value, score):
             j = len(seq)
             if j == self.depth:
                 search.leaves += 1
@@ -217,7 +222,9 @@ class LookaheadPlanner:
                     continue
                 px, py = float(nx_[a]), float(ny_[a])
                 new_scans = [*scans, disk(px, py)]
-                v = b.reward_of_scans(new_scans)
+                new_times = [*times, times[-1] + float(dur[a])]
+                new_where = [*where, (px, py)]
+                v = b.reward_of_scans(new_scans, new_times, new_where)
                 search.nodes += 1
                 s = score + self.discount**j * (v - value)
                 if prune and j + 1 < self.depth and search.best > -math.inf:
@@ -230,16 +237,17 @@ class LookaheadPlanner:
                     if ub < search.best - tol * abs(search.best):
                         search.pruned += 1
                         continue
-                visit([*seq, a], new_scans, px, py, float(nth[a]), v, s)
+                visit([*seq, a], new_scans, new_times, new_where, px, py, float(nth[a]), v, s)
 
         for a in range(len(actions)):
             if not admissible[a]:
                 continue
             px, py = float(ex[a]), float(ey[a])
             scans = [disk(px, py)]
-            v = b.reward_of_scans(scans)
+            times = [view.clock + float(dur[a])]
+            v = b.reward_of_scans(scans, times, [(px, py)])
             search.nodes += 1
-            visit([a], scans, px, py, float(eth[a]), v, v)
+            visit([a], scans, times, [(px, py)], px, py, float(eth[a]), v, v)
         return out
 
 

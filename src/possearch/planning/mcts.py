@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.planning._search import tree_search
-from possearch.planning.base import Plan, PlanView, end_poses, zone_args
+from possearch.planning.base import Plan, PlanView, end_poses, scan_times, transit_plan, zone_args
 from possearch.planning.greedy import GreedyPlanner
 
 
@@ -78,7 +78,10 @@ class TreeSearchPlanner:
         ex, ey, eth, admissible = end_poses(view)
         if not admissible.any():
             return self.greedy.plan(view, rng)  # SPEC §5's fallback
-        single = b.rewards_at(ex, ey, admissible) * b.n_active
+        moving = transit_plan(view, ex, ey, admissible)
+        if moving is not None:
+            return moving
+        single = b.rewards_at(ex, ey, admissible, scan_times(view)) * b.n_active
         weights = sum(self.discount**j for j in range(self.depth))
         scale = float(np.max(single)) * weights
         if not scale > 0.0:
@@ -146,8 +149,9 @@ def numpy_tree_search(view: PlanView, ex, ey, eth, admissible, depth: int, disco
         )
         return ok if air is None else ok & air.clear(x, y, th)
 
-    # node: [pose (x, y, th), children {action: node index}, tried, visits, value]
-    poses = [(view.x, view.y, view.theta)]
+    dur = np.asarray(view.actions.duration, dtype=np.float64)
+    # node: [pose (x, y, th, time), children {action: node index}, tried, visits, value]
+    poses = [(view.x, view.y, view.theta, view.clock)]
     children: list[dict[int, int]] = [{}]
     tried = [0]
     visits = [0]
@@ -155,10 +159,10 @@ def numpy_tree_search(view: PlanView, ex, ey, eth, admissible, depth: int, disco
     scans = 0
     for _ in range(iterations):
         node, path = 0, [0]
-        seq: list[tuple[float, float, float]] = []
+        seq: list[tuple[float, float, float, float]] = []
         expanded = False
         while len(seq) < depth and not expanded:
-            x, y, th = poses[node]
+            x, y, th, tt = poses[node]
             a = tried[node]
             allowed = admissible if node == 0 else admissible_from(x, y, th)
             while a < n_act and not allowed[a]:
@@ -166,10 +170,11 @@ def numpy_tree_search(view: PlanView, ex, ey, eth, admissible, depth: int, disco
             if a < n_act:
                 tried[node] = a + 1
                 if node == 0:
-                    pose = (float(ex[a]), float(ey[a]), float(eth[a]))
+                    pose = (float(ex[a]), float(ey[a]), float(eth[a]), tt + float(dur[a]))
                 else:
                     pose = (x + chord[a] * math.cos(th + half[a]),
-                            y + chord[a] * math.sin(th + half[a]), th + 2.0 * half[a])  # fmt: skip
+                            y + chord[a] * math.sin(th + half[a]), th + 2.0 * half[a],
+                            tt + float(dur[a]))  # fmt: skip
                 poses.append(pose)
                 children.append({})
                 tried.append(0)
@@ -193,7 +198,7 @@ def numpy_tree_search(view: PlanView, ex, ey, eth, admissible, depth: int, disco
             seq.append(poses[node])
         in_tree = len(seq)
         if seq:
-            x, y, th = seq[-1]
+            x, y, th, tt = seq[-1]
             while len(seq) < depth:  # rollout
                 ok = np.flatnonzero(admissible_from(x, y, th)).tolist()
                 if not ok:
@@ -201,10 +206,14 @@ def numpy_tree_search(view: PlanView, ex, ey, eth, admissible, depth: int, disco
                 c = ok[min(int(rng.random() * len(ok)), len(ok) - 1)]
                 x, y = x + chord[c] * math.cos(th + half[c]), y + chord[c] * math.sin(th + half[c])
                 th = th + 2.0 * half[c]
-                seq.append((x, y, th))
+                tt = tt + float(dur[c])
+                seq.append((x, y, th, tt))
         gains, before = [], 0.0
         for j in range(len(seq)):
-            v = b.reward_of_scans([disk(px, py) for px, py, _ in seq[: j + 1]]) * n_active
+            part = seq[: j + 1]
+            v = b.reward_of_scans([disk(px, py) for px, py, _, _ in part],
+                                  [t for _, _, _, t in part],
+                                  [(px, py) for px, py, _, _ in part]) * n_active  # fmt: skip
             gains.append(v - before)
             before = v
         scans += len(seq)

@@ -30,6 +30,8 @@ from possearch.world.airspace import (
     grown_mask_edges,
     grown_polygon_edges,
 )
+from possearch.world.drift import DriftSource
+from possearch.world.drift import model as drift_model
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 from possearch.world.sensor import (
@@ -304,6 +306,39 @@ class World:
         if d.home_x_m is not None and d.home_y_m is not None:
             return float(d.home_x_m), float(d.home_y_m)
         return None
+
+    @property
+    def lkp_xy(self) -> tuple[float, float]:
+        """The drift's last known position in grid metres (SPEC §12.1)."""
+        dr = self.scenario.drift
+        if dr.lkp_lon is not None and dr.lkp_lat is not None:
+            frame = self.placement
+            if frame is None:
+                raise ConfigError("drift.lkp_lon", "needs the area on the Earth", dr.lkp_lon,
+                                  "area.origin_lon / origin_lat or area.polygon_file")  # fmt: skip
+            x, y = frame.to_local(dr.lkp_lon, dr.lkp_lat)
+            return float(x), float(y)
+        return float(dr.lkp_x_m or 0.0), float(dr.lkp_y_m or 0.0)
+
+    @cached_property
+    def drift(self) -> DriftSource | None:
+        """Where a drift mission's sample paths come from (SPEC §12.1); None for static
+        targets. Ensemble files are read here, once per scenario."""
+        dr = self.scenario.drift
+        if dr is None:
+            return None
+        if dr.ensemble_file is None:
+            return DriftSource(drift_model(dr, self.lkp_xy))
+        from possearch.world.ensemble_file import read_ensemble
+
+        key = "drift.ensemble_file"
+        table, t0 = read_ensemble(dr.ensemble_file, key, self.placement, dr.lkp_time_s,
+                                  dr.ensemble_t0)  # fmt: skip
+        truth = None
+        if dr.truth_file is not None:
+            truth, _ = read_ensemble(dr.truth_file, "drift.truth_file", self.placement,
+                                     dr.lkp_time_s, t0)  # fmt: skip
+        return DriftSource(None, table, truth, key, dr.ensemble_file)
 
     def start_poses(self) -> NDArray[np.float64]:
         """Every drone's configured start ``(x_m, y_m, heading_rad)``, shape ``(N, 3)``."""
