@@ -34,9 +34,20 @@ DATA = Path(__file__).parent / "data" / "drift"
 
 
 def model(**kw) -> DriftModel:
-    base = dict(lkp=(50_000.0, 30_000.0), lkp_sd_m=3000.0, t_lkp=-10_800.0, current=(0.25, 0.1),
-                current_sd=0.08, wind_ms=8.0, wind_to_deg=90.0, category="piw",
-                leeway_sd_ms=None, jibe_per_h=0.04, diffusivity=0.0, diffusion_dt_s=600.0)  # fmt: skip
+    base = dict(
+        lkp=(50_000.0, 30_000.0),
+        lkp_sd_m=3000.0,
+        t_lkp=-10_800.0,
+        current=(0.25, 0.1),
+        current_sd=0.08,
+        wind_ms=8.0,
+        wind_to_deg=90.0,
+        category="piw",
+        leeway_sd_ms=None,
+        jibe_per_h=0.04,
+        diffusivity=0.0,
+        diffusion_dt_s=600.0,
+    )
     base.update(kw)
     return DriftModel(**base)  # type: ignore[arg-type]
 

@@ -147,6 +147,23 @@ def scan_times(view: PlanView) -> NDArray[np.float64]:
     return view.clock + np.asarray(view.actions.duration, dtype=np.float64)
 
 
+def scan_rewards(view: PlanView, ex, ey, admissible) -> NDArray[np.float64]:
+    """The belief's reward of one scan at each end pose; a belief of moving targets is told
+    the scans' times (a belief from outside that models none keeps its 0.3 signature)."""
+    b = view.belief
+    if getattr(b, "moving", False):
+        return b.rewards_at(ex, ey, admissible, scan_times(view))
+    return b.rewards_at(ex, ey, admissible)
+
+
+def sequence_reward(belief, scans, times, poses) -> float:
+    """``reward_of_scans`` of a sequence, told the scans' times and poses when the belief
+    models moving targets (one from outside that models none keeps its 0.3 signature)."""
+    if getattr(belief, "moving", False):
+        return float(belief.reward_of_scans(scans, times, poses))
+    return float(belief.reward_of_scans(scans))
+
+
 def transit_plan(view: PlanView, ex, ey, admissible) -> Plan | None:
     """SPEC §12.5's transit rule for planners that look further than one step: with a
     belief of moving targets whose best single scan is not worth it, the action towards the

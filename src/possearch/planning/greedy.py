@@ -9,8 +9,10 @@ from possearch.planning.base import (
     PlanView,
     end_poses,
     pick,
+    scan_rewards,
     scan_times,
     separated,
+    sequence_reward,
     transit,
 )
 
@@ -26,7 +28,7 @@ class GreedyPlanner:
             rewards = np.zeros(len(actions))
         elif actions.scan_interval_s <= 0.0:
             # one scan per action: all sensing areas and rewards in one compiled call
-            rewards = view.belief.rewards_at(ex, ey, admissible, scan_times(view))
+            rewards = scan_rewards(view, ex, ey, admissible)
         else:
             # every scan pose inside S as well as the end pose's rules (reachable, zones)
             rewards, every_scan = _multi_scan_rewards(view)
@@ -56,5 +58,5 @@ def _multi_scan_rewards(view: PlanView) -> tuple[np.ndarray, np.ndarray]:
             duration = float(view.actions.duration[i])
             times = [view.clock + float(t) for t in view.actions.scan_times(duration)]
             where = [(float(sx), float(sy)) for sx, sy in zip(px, py, strict=True)]
-            rewards[i] = b.reward_of_scans(scans, times, where)
+            rewards[i] = sequence_reward(b, scans, times, where)
     return rewards, admissible

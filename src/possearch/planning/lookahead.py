@@ -45,7 +45,14 @@ from numpy.typing import NDArray
 
 from possearch.belief.base import Capabilities
 from possearch.planning._search import sequence_scores
-from possearch.planning.base import Plan, PlanView, end_poses, transit_plan, zone_args
+from possearch.planning.base import (
+    Plan,
+    PlanView,
+    end_poses,
+    sequence_reward,
+    transit_plan,
+    zone_args,
+)
 from possearch.planning.greedy import GreedyPlanner
 
 
@@ -224,7 +231,7 @@ class LookaheadPlanner:
                 new_scans = [*scans, disk(px, py)]
                 new_times = [*times, times[-1] + float(dur[a])]
                 new_where = [*where, (px, py)]
-                v = b.reward_of_scans(new_scans, new_times, new_where)
+                v = sequence_reward(b, new_scans, new_times, new_where)
                 search.nodes += 1
                 s = score + self.discount**j * (v - value)
                 if prune and j + 1 < self.depth and search.best > -math.inf:
@@ -245,7 +252,7 @@ class LookaheadPlanner:
             px, py = float(ex[a]), float(ey[a])
             scans = [disk(px, py)]
             times = [view.clock + float(dur[a])]
-            v = b.reward_of_scans(scans, times, [(px, py)])
+            v = sequence_reward(b, scans, times, [(px, py)])
             search.nodes += 1
             visit([a], scans, times, [(px, py)], px, py, float(eth[a]), v, v)
         return out

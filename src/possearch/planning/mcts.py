@@ -39,7 +39,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.planning._search import tree_search
-from possearch.planning.base import Plan, PlanView, end_poses, scan_times, transit_plan, zone_args
+from possearch.planning.base import (
+    Plan,
+    PlanView,
+    end_poses,
+    scan_rewards,
+    sequence_reward,
+    transit_plan,
+    zone_args,
+)
 from possearch.planning.greedy import GreedyPlanner
 
 
@@ -81,7 +89,7 @@ class TreeSearchPlanner:
         moving = transit_plan(view, ex, ey, admissible)
         if moving is not None:
             return moving
-        single = b.rewards_at(ex, ey, admissible, scan_times(view)) * b.n_active
+        single = scan_rewards(view, ex, ey, admissible) * b.n_active
         weights = sum(self.discount**j for j in range(self.depth))
         scale = float(np.max(single)) * weights
         if not scale > 0.0:
@@ -211,9 +219,10 @@ def numpy_tree_search(view: PlanView, ex, ey, eth, admissible, depth: int, disco
         gains, before = [], 0.0
         for j in range(len(seq)):
             part = seq[: j + 1]
-            v = b.reward_of_scans([disk(px, py) for px, py, _, _ in part],
-                                  [t for _, _, _, t in part],
-                                  [(px, py) for px, py, _, _ in part]) * n_active  # fmt: skip
+            scans_j = [disk(px, py) for px, py, _, _ in part]
+            times_j = [t for _, _, _, t in part]
+            poses_j = [(px, py) for px, py, _, _ in part]
+            v = sequence_reward(b, scans_j, times_j, poses_j) * n_active
             gains.append(v - before)
             before = v
         scans += len(seq)
