@@ -107,6 +107,11 @@ class MissionResult:
     #: flight time at which it was home (None: not home, or no endurance)
     phase: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
     time_home_s: list[float | None] = field(default_factory=list)
+    #: objects that drift (SPEC §12.6): each object's position at the start and at each
+    #: step's time, ``(n_steps + 1, n_objects, 2)``; empty for static targets
+    truth_track: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    #: the step's time of each row of ``truth_track`` (s)
+    truth_times: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_drones(self) -> int:

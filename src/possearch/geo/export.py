@@ -101,3 +101,24 @@ def no_fly_feature(frame: GeoFrame, zones_wkb: bytes) -> dict[str, Any]:
     zones = shapely.transform(shapely.from_wkb(zones_wkb), to_lonlat)
     return {"type": "Feature", "geometry": json.loads(shapely.to_geojson(zones)),
             "properties": {"kind": "no-fly"}}  # fmt: skip
+
+
+def region_feature(frame: GeoFrame, grid: Any, cells: NDArray[np.int64], hour: float,
+                   level: float) -> dict[str, Any]:  # fmt: skip
+    """A drift ensemble's region (the fewest cells holding ``level`` of its mass at ``hour``
+    h into the mission, SPEC §12.6) as a WGS84 GeoJSON Feature of ``kind = "ensemble"``: the
+    union of its cells."""
+    shapely = require(KEY, "shapely")
+    s = grid.cell_m
+    ix, iy = cells % grid.nx, cells // grid.nx
+    boxes = shapely.box(ix * s, iy * s, (ix + 1) * s, (iy + 1) * s)
+    union = shapely.union_all(boxes) if len(cells) else shapely.Polygon()
+
+    def to_lonlat(c: NDArray[np.float64]) -> NDArray[np.float64]:
+        lon, lat = frame.to_lonlat(c[:, 0], c[:, 1])
+        return np.column_stack([np.round(lon, 7), np.round(lat, 7)])
+
+    geom = shapely.transform(union, to_lonlat)
+    return {"type": "Feature", "geometry": json.loads(shapely.to_geojson(geom)),
+            "properties": {"kind": "ensemble", "hour": hour, "level": level,
+                           "cells": int(len(cells))}}  # fmt: skip

@@ -197,6 +197,12 @@ class Mission:
             self.accountant = DriftAccountant.for_world(w, initial, self.belief.assumed_curve)
         else:
             self.accountant = Accountant.for_world(w, self.belief.assumed_curve)
+        # a moving truth's positions at the start and at each step's time (SPEC §12.6)
+        self.truth_track: list[NDArray[np.float64]] = []
+        self.truth_times: list[float] = []
+        if self.truth is not None:
+            self.truth_track.append(self.truth.at(0.0))
+            self.truth_times.append(0.0)
         self.records: list[tuple] = []  # one tuple per drone per step, in STEP_COLUMNS order
         self.paths: list[list[tuple[float, float]]] = [
             [(float(x), float(y))] for x, y, _ in self.poses
@@ -457,6 +463,9 @@ class Mission:
         t = self.tracker
         if isinstance(t, MovingTracker):
             t.at(self.time)
+        if self.truth is not None:
+            self.truth_track.append(self.truth.at(self.time))
+            self.truth_times.append(self.time)
         n_est = len(t.cells)
         fleet_row = (
             n_est,
@@ -495,4 +504,10 @@ class Mission:
                              self.grid, [np.asarray(p) for p in self.paths],
                              self.detected_k.copy(), self.detected_s.copy(),
                              np.asarray(self.phase_records, dtype=np.int64),
-                             list(self.time_home))  # fmt: skip
+                             list(self.time_home), self._track(),
+                             np.asarray(self.truth_times))  # fmt: skip
+
+    def _track(self) -> NDArray[np.float64]:
+        if not self.truth_track:
+            return np.zeros((0, 0, 2))
+        return np.stack(self.truth_track)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -66,6 +67,9 @@ class MissionRecorder:
     ) -> None:
         self.history = MissionHistory(world(scenario).grid.n_cells, steps)
         self.band: list[NDArray[np.float64]] = []
+        #: a drift's ensemble regions (SPEC §12.6): (hour, 50 % cells, 90 % cells) at the
+        #: first step at or after each whole hour of the mission, and at its start
+        self.regions: list[tuple[float, NDArray[np.int64], NDArray[np.int64]]] = []
         self.frames: list[NDArray[np.float32]] = []
         self.poses: list[NDArray[np.float64]] = []
         self.animate = animate
@@ -75,6 +79,12 @@ class MissionRecorder:
         if self.hook is not None:
             self.hook()
         self.history.add(belief, k)
+        t = float(getattr(belief, "time", 0.0))
+        if belief.region(t, 0.5) is not None:
+            hour = math.floor(t / 3600.0)
+            if not self.regions or hour > self.regions[-1][0]:
+                r50, r90 = belief.region(t, 0.5), belief.region(t, 0.9)
+                self.regions.append((float(hour), r50, r90))  # type: ignore[arg-type]
         band = getattr(belief, "band_possibility", None)  # possibilistic-shared only
         if band is not None:
             self.band.append(band())
@@ -173,8 +183,35 @@ def _steps(ctx: MissionOutput) -> list[str]:
         at = header.index("duration_s") + 1
         header.insert(at, "phase")
         cols.insert(at, [PHASES[p] for p in res.phase.tolist()])
+    if ctx.scenario.drift is not None:  # SPEC §12.6's names for a drift's counts
+        header += ["objects_detected", "objects_located"]
+        cols += [res.columns["targets_detected"].tolist(), res.columns["true_positives"].tolist()]
     write_csv(ctx.out / "steps.csv", header, zip(*cols, strict=True))
     return ["steps.csv"]
+
+
+def _truth(ctx: MissionOutput) -> list[str]:
+    """``truth.csv`` of a drift mission: each object's position at the start (k = 0) and at
+    every step's time (SPEC §12.6)."""
+    res = ctx.result
+    track = res.truth_track
+    if not track.size:
+        return []
+    steps, n_obj, _ = track.shape
+    k = np.repeat(np.arange(steps), n_obj)
+    obj = np.tile(np.arange(n_obj), steps)
+    t = np.repeat(res.truth_times, n_obj)
+    xy = track.reshape(-1, 2)
+    header = ["k", "object", "time_s", "x_m", "y_m"]
+    cols: list[list[Any]] = [k.tolist(), obj.tolist(), t.tolist(), xy[:, 0].tolist(),
+                             xy[:, 1].tolist()]  # fmt: skip
+    geo = world(ctx.scenario).placement
+    if geo is not None:
+        lon, lat = geo.to_lonlat(xy[:, 0], xy[:, 1])
+        header += ["lon", "lat"]
+        cols += [np.asarray(lon).tolist(), np.asarray(lat).tolist()]
+    write_csv(ctx.out / "truth.csv", header, zip(*cols, strict=True))
+    return ["truth.csv"]
 
 
 def _targets(ctx: MissionOutput) -> list[str]:
@@ -266,7 +303,30 @@ def summary(ctx: MissionOutput) -> dict[str, Any]:
         "airspace_blocked": bool(np.any(res.phase == BLOCKED)) if res.phase.size else False,
         "impossible_observations": res.belief.impossible,
         "search_theory": search_theory(res, sc),
+        "drift": _drift_summary(res, sc),
         "config": sc.to_dict(),
+    }
+
+
+def _drift_summary(res: MissionResult, sc: Scenario) -> dict[str, Any] | None:
+    """A drift mission's objects (SPEC §12.6): detected, located, the time to first
+    detection of each, the POS the belief predicted, the ensemble's resamplings."""
+    dr = sc.drift
+    if dr is None:
+        return None
+    b = res.belief
+    last = res.final()
+    return {
+        "source": "ensemble_file" if dr.ensemble_file is not None else f"model ({dr.category})",
+        "particles": int(getattr(b, "n_particles", 0)),
+        "objects": int(res.detected_k.size),
+        "objects_detected": int(last.get("targets_detected", 0)),
+        "objects_located": int(last.get("true_positives", 0)),
+        "located_estimates": int(last.get("n_estimates", 0)),
+        "first_detection_s": [None if v != v else float(v) for v in res.detected_s.tolist()],
+        "first_detection_step": [int(v) if v else None for v in res.detected_k.tolist()],
+        "predicted_pos": None if last.get("pos") != last.get("pos") else last.get("pos"),
+        "resamplings": int(getattr(b, "resamplings", 0)),
     }
 
 
@@ -336,6 +396,7 @@ def _geo(ctx: MissionOutput) -> list[str]:
     from possearch.geo.export import (  # the optional [geo] extra
         mission_features,
         no_fly_feature,
+        region_feature,
         write_maps_tif,
         write_mission_geojson,
     )
@@ -350,6 +411,9 @@ def _geo(ctx: MissionOutput) -> list[str]:
     air = w.airspace
     if air is not None and air.zones_wkb is not None:  # the no-fly zones (SPEC §11.3)
         collection["features"].append(no_fly_feature(geo, air.zones_wkb))
+    for hour, r50, r90 in ctx.recorder.regions:  # a drift's ensemble regions (SPEC §12.6)
+        for level, cells in ((0.5, r50), (0.9, r90)):
+            collection["features"].append(region_feature(geo, g, cells, hour, level))
     write_mission_geojson(ctx.out / "mission.geojson", collection)
     return ["maps.tif", "mission.geojson"]
 
@@ -406,6 +470,7 @@ register_writer(
 register_writer(
     "mission", "estimates", _estimates, "estimates.csv: the final estimates and their values"
 )
+register_writer("mission", "truth", _truth, "truth.csv: a drift's objects at every step")
 register_writer("mission", "summary", _summary, "summary.json: provenance and totals")
 register_writer("mission", "history", _history, "history.npz: what possearch view draws")
 register_writer("mission", "geo", _geo, "maps.tif and mission.geojson (geographic areas)")

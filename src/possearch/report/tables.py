@@ -26,7 +26,7 @@ from possearch.files import atomic_target, atomic_write_text, own_directory
 from possearch.methods import tau_for
 from possearch.outputs.registry import write_extra
 from possearch.records import STEP_COLUMNS, presence_layers, unpack_layers
-from possearch.report import accounting, plotting
+from possearch.report import accounting, drift, plotting
 from possearch.stats import mean_band, on_time_grid
 from possearch.world.build import world
 
@@ -278,6 +278,8 @@ def write_report(data: ExperimentData, path: Path) -> None:
             )
     add("")
     lines.extend(accounting.section(data, ks))
+    if sc.drift is not None:
+        lines.extend(drift.section(data, ks))
     lines.extend(endurance_section(data))
     lines.extend(decision_cost(data))
     lines.extend(paper_claims(data))

@@ -109,6 +109,9 @@ class MissionHistory:
                 for ring in (part.exterior, *part.interiors):
                     zones.append(np.round(np.asarray(ring.coords)[:, :2], 1).tolist())
         pos = np.asarray(res.columns["pos"], dtype=np.float64)[first]
+        truth = np.asarray(getattr(res, "truth_track", np.zeros((0, 0, 2))), dtype=np.float64)
+        if truth.size == 0:
+            truth = np.zeros((0, 0, 2))
         with open(path, "wb") as fh:
             np.savez_compressed(
                 fh,
@@ -129,6 +132,8 @@ class MissionHistory:
                 lonlat=lonlat,
                 pos=pos,
                 title=np.array(f"{sc.name}: {res.method}"),
+                # a drift's objects at the start and at each step's time (SPEC §12.6)
+                truth=truth,
             )
 
 
@@ -171,8 +176,9 @@ MEMBERS: dict[str, tuple[str, int]] = {
     "lonlat": ("f", 3),  # since 0.3
     "pos": ("f", 1),  # since 0.3
     "zones": ("U", 0),  # since 0.3: the no-fly zones' rings, grid metres
+    "truth": ("f", 3),  # since 0.4: a drift's objects at each step, (steps + 1, objects, 2)
 }
-OPTIONAL = frozenset({"lonlat", "pos", "zones"})
+OPTIONAL = frozenset({"lonlat", "pos", "zones", "truth"})
 #: the most bytes a history's members may inflate to (a run keeps at most BUDGET of layers)
 INFLATED_BYTES = 4 * BUDGET
 
@@ -252,6 +258,13 @@ def _check_shapes(h: dict[str, NDArray], bad: Any) -> None:
         (h["ospa_m"].shape == (steps,) and h["n_estimates"].shape == (steps,), "ospa_m"),
         ("pos" not in h or h["pos"].shape == (steps,), "pos"),
         ("lonlat" not in h or h["lonlat"].shape[2] == 2, "lonlat"),
+        (
+            "truth" not in h
+            or h["truth"].size == 0
+            or h["truth"].shape[0] == steps + 1
+            and h["truth"].shape[2] == 2,
+            "truth",
+        ),  # fmt: skip
         (bool(np.isfinite(h["cell_m"])) and float(h["cell_m"]) > 0, "cell_m"),
     )
     for ok, name in checks:
@@ -314,6 +327,7 @@ def payload(run_dir: Path) -> dict[str, Any]:
         "epsg": int(h["epsg"]),
         "lonlat": h["lonlat"].tolist() if "lonlat" in h else [],
         "pos": [None if v != v else round(float(v), 6) for v in h["pos"]] if "pos" in h else [],
+        "truth": np.round(h["truth"], 1).tolist() if "truth" in h and h["truth"].size else [],
     }
 
 
@@ -514,7 +528,7 @@ function draw() {
   const arm = Math.max(4, Math.min(8, scale * 0.35));
   for (const [colourOf, width] of [["#111", 4], ["#fff", 1.8]]) {  // white cross, dark halo
     ctx.strokeStyle = colourOf; ctx.lineWidth = width;
-    for (const t of D.targets) {
+    for (const t of (D.truth.length ? D.truth[k] : D.targets)) {  // a drift: where it is now
       const x = px(t[0]), y = py(t[1]);
       ctx.beginPath(); ctx.moveTo(x - arm, y - arm); ctx.lineTo(x + arm, y + arm);
       ctx.moveTo(x - arm, y + arm); ctx.lineTo(x + arm, y - arm); ctx.stroke();
