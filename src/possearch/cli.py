@@ -925,9 +925,11 @@ def cmd_simulate(a: argparse.Namespace) -> int:
             sc, method, a.seed, link, a.steps, check=raise_pending, end=bool(a.connect)
         )
     if not a.quiet:
+        ospa = summary["ospa_m"]  # None: the live mission was told no truth (a drift)
+        score = "no truth told" if ospa is None else f"OSPA {ospa / 1e3:.2f} km"
         print(
             f"{method} on {sc.name}, seed {a.seed}: {summary['steps']} steps over the protocol "
-            f"({summary['messages']} messages); OSPA {summary['ospa_m'] / 1e3:.2f} km"
+            f"({summary['messages']} messages); {score}"
         )
     return 0
 

@@ -108,6 +108,8 @@ class LiveMission:
             planner_rng=streams(self.seed, 0, self.method).planner,
             stop_epsilon=0.0,
             on_step=self.on_step,
+            # a particle belief draws its paths from run 0's belief stream (SPEC §12.3)
+            belief_rng=streams(self.seed, 0, self.method).belief,
         )
 
     # -- what it answers ------------------------------------------------------------------------

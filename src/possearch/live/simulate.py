@@ -1,7 +1,9 @@
 """``possearch simulate``: the simulator plays the truth against a live mission over the
 protocol (SPEC §11.4), as a separate process.
 
-It places the targets and starts of run 0 of the seed and draws every scan from the sensing
+It places the targets (or draws the drifting objects, sensed where they are at each scan's
+time and not told to the live mission) and starts of run 0 of the seed and draws every scan
+from the sensing
 streams of §7.1, exactly as :func:`possearch.mission.batch.fly` does, but everything the
 mission learns goes through JSON lines: the truth (for scoring only), each drone's start,
 each ``plan`` and the scans of the action it answers (positions in metres, headings in
@@ -30,9 +32,10 @@ import numpy as np
 from possearch.config.schema import Scenario
 from possearch.errors import ExperimentError
 from possearch.methods import parse_method
-from possearch.mission.batch import place_targets, start_poses
+from possearch.mission.batch import draw_truth, start_poses
 from possearch.seeding import drone_sensing, streams
 from possearch.world.build import world
+from possearch.world.drift import Ensemble
 from possearch.world.sensor import Simulator
 
 
@@ -140,7 +143,11 @@ def simulate(
     files and exits)."""
     name = parse_method(method).name
     s = streams(seed, 0, name)
-    targets = place_targets(s.targets, scenario)
+    truth, _ = draw_truth(s.targets, scenario, steps)
+    # a drifting object (SPEC §12.2) is sensed where it is at each scan's time; the live
+    # mission is not told it (the protocol's truth is of targets that stand still)
+    moving = isinstance(truth, Ensemble)
+    targets = np.zeros((0, 2)) if moving else np.asarray(truth)
     starts = start_poses(scenario, s.jitter)
     n = starts.shape[0]
     sensing = [s.sensing] + [drone_sensing(seed, 0, name, d) for d in range(1, n)]
@@ -160,7 +167,8 @@ def simulate(
             check()
         return reply
 
-    ask({"type": "truth", "targets": targets.tolist()})
+    if not moving:
+        ask({"type": "truth", "targets": targets.tolist()})
     for d, (x, y, th) in enumerate(starts.tolist()):
         ask({"type": "pose", "t": 0.0, "drone": d, "x_m": x, "y_m": y, "heading_rad": th})
     most = steps if steps is not None else scenario.search.max_steps
@@ -176,21 +184,15 @@ def simulate(
                 break
             for p in r["scans"]:
                 x, y = p["x_m"], p["y_m"]
-                scan = simulator.scan(sensing[d], x, y, targets)
+                where = truth.at(float(p["t"])) if isinstance(truth, Ensemble) else targets
+                scan = simulator.scan(sensing[d], x, y, where)
                 reports = centres[scan.report_cells].tolist()
-                detected = np.flatnonzero(scan.detected).tolist()
-                ask(
-                    {
-                        "type": "scan",
-                        "t": p["t"],
-                        "drone": d,
-                        "x_m": x,
-                        "y_m": y,
-                        "heading_rad": p["heading_rad"],
-                        "reports": reports,
-                        "detected": detected,
-                    }
-                )
+                detected = [] if moving else np.flatnonzero(scan.detected).tolist()
+                message = {"type": "scan", "t": p["t"], "drone": d, "x_m": x, "y_m": y,
+                           "heading_rad": p["heading_rad"], "reports": reports}  # fmt: skip
+                if not moving:
+                    message["detected"] = detected
+                ask(message)
         k += 0 if over else 1
     state = ask({"type": "state"})
     if end:

@@ -1,0 +1,143 @@
+"""Issue 35's speed figures for objects that drift, measured side by side in one process.
+
+    python benchmarks/drift.py [--repeats 5] [--particles 1000 5000 20000 100000]
+
+- **decision**: one greedy decision of ``bayes-drift`` (5 000 particles, the drift-piw preset,
+  the belief read at each action's scan time) against one of ``possibilistic`` on the paper
+  grid (the paper preset), as the median of ``--repeats`` x 20 decisions each, alternated;
+  goal: at most 2x;
+- **scaling**: a bayes-drift decision and a scan's update for 1 000 to 100 000 particles
+  (linear in the particles is the goal): time per particle;
+- **set-up**: drawing 5 000 sample paths of the built-in model, and reading the committed
+  OpenDrift file (2 000 trajectories x 21 times; the first read includes netCDF4's import);
+  goal: under 0.5 s for 5 000 particles;
+- **memory**: the arrays a 100 000-particle mission holds (the paths, the weights, the
+  positions and cells at the belief's time, the initial ensemble kept for the accounting),
+  counted from the arrays themselves, and the peak resident size of a 200-step mission.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "src"))
+
+
+def view_of(m, drone=0):
+    return m.view(drone)
+
+
+def decision_time(sc, method: str, n: int) -> float:
+    from possearch.mission.stepper import Mission
+
+    m = Mission(sc, method, None)
+    m.begin_step()
+    view = m.view(0)
+    planner = m.planner
+    rng = np.random.default_rng(0)
+    planner.plan(view, rng)  # compiled and warm
+    t0 = time.perf_counter()
+    for _ in range(n):
+        planner.plan(view, rng)
+    return (time.perf_counter() - t0) / n
+
+
+def with_particles(sc, n: int):
+    from possearch.config.scenario import from_dict
+
+    d = sc.to_dict()
+    d["drift"]["particles"] = n
+    return from_dict(d)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--particles", type=int, nargs="+", default=[1000, 5000, 20_000, 100_000])
+    args = ap.parse_args()
+    from possearch.config.load import load_config
+
+    paper = load_config("paper")
+    drift = load_config("drift-piw")
+    # -- decision, alternated
+    a, b = [], []
+    for _ in range(args.repeats):
+        a.append(decision_time(drift, "bayes-drift", 20))
+        b.append(decision_time(paper, "possibilistic", 20))
+    da, db = statistics.median(a), statistics.median(b)
+    print(f"decision: bayes-drift (5000 particles) {da * 1e3:.3f} ms, possibilistic (paper) "
+          f"{db * 1e3:.3f} ms: ratio {da / db:.2f} (goal <= 2)")  # fmt: skip
+    # -- scaling
+    from possearch.mission.stepper import Mission
+    from possearch.world.sensor import Simulator
+    from possearch.world.build import world
+
+    print("particles, decision ms, per particle ns, update ms, per particle ns")
+    for n in args.particles:
+        sc = with_particles(drift, n)
+        dt = statistics.median(decision_time(sc, "bayes-drift", 5) for _ in range(3))
+        m = Mission(sc, "bayes-drift", None)
+        b0 = m.belief
+        sim = Simulator(m.grid, world(sc).truth)
+        x, y = b0.weighted_mean(0.0)
+        cells, ranges = sim.sensing_area(x, y)
+        nothing = np.zeros(0, dtype=np.int64)
+        b0.update_reports(cells, ranges, nothing, (x, y))
+        t0 = time.perf_counter()
+        reps = 20
+        for _ in range(reps):
+            b0.update_reports(cells, ranges, nothing, (x, y))
+        ut = (time.perf_counter() - t0) / reps
+        print(f"{n}, {dt * 1e3:.3f}, {dt / n * 1e9:.1f}, {ut * 1e3:.3f}, {ut / n * 1e9:.1f}")
+    # -- set-up
+    from possearch.world.drift import model as drift_model
+
+    w = world(drift)
+    mdl = drift_model(drift.drift, w.lkp_xy)
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    mdl.draw(rng, 5000, 200 * 120.0)
+    draw_s = time.perf_counter() - t0
+    from possearch.config.load import load_config as lc
+
+    t0 = time.perf_counter()
+    fsc = lc(path=str(ROOT / "examples" / "drift-piw-file.toml"))
+    world(fsc).drift  # noqa: B018 - reads both files
+    read_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    Mission(drift, "bayes-drift", None)
+    mission_s = time.perf_counter() - t0
+    print(f"set-up: draw 5000 paths {draw_s * 1e3:.1f} ms; read the OpenDrift files "
+          f"{read_s * 1e3:.1f} ms; a drift-piw mission's whole set-up {mission_s * 1e3:.1f} ms "
+          "(goal < 500 ms)")  # fmt: skip
+    # -- memory of 100 000 particles
+    big = with_particles(drift, 100_000)
+    m = Mission(big, "bayes-drift", None)
+    b0 = m.belief
+    e = b0.ens
+    arrays = [e.d, e.u, e.tc, b0.w, b0._pos, b0._cells, b0.state, b0._reported]
+    base = e.base
+    arrays += [base.x0, base.v, base.cw, base.jibes, base.walk]
+    nbytes = sum(int(np.asarray(x).nbytes) for x in arrays)
+    t0 = time.perf_counter()
+    from possearch.mission.batch import fly
+
+    fly(big, "bayes-drift", 0, 0)
+    wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"memory: a 100 000-particle belief holds {nbytes / 1e6:.1f} MB of arrays (the "
+          f"initial ensemble for the accounting shares the paths); a 200-step mission of it "
+          f"took {wall:.1f} s, this process's peak resident size {peak:.0f} MB")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
