@@ -144,8 +144,15 @@ def test_a_simulated_live_drift_mission_decides_as_run(tmp_path):
         assert [r_[c] for r_ in a] == [r_[c] for r_ in b], c
 
 
-@pytest.mark.parametrize("method", ["bayes-drift", "bayes-drift:lawnmower",
-                                    "bayes-drift:expanding-square", "bayes-drift:lookahead-2"])  # fmt: skip
+@pytest.mark.parametrize(
+    "method",
+    [
+        "bayes-drift",
+        "bayes-drift:lawnmower",
+        "bayes-drift:expanding-square",
+        "bayes-drift:lookahead-2",
+    ],
+)
 def test_drift_missions_keep_out_of_a_zone_and_come_home_under_the_defaults(tmp_path, method):
     """A zone between the start and the datum, an endurance: under the default settings
     every written leg and every flown arc keeps out, and the drone comes home."""
