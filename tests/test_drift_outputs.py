@@ -175,3 +175,17 @@ def test_drift_missions_keep_out_of_a_zone_and_come_home_under_the_defaults(tmp_
     box = shapely.box(40_000, 12_000, 60_000, 20_000)
     (arc,) = dense_arcs(res, sc)
     assert not shapely.LineString(arc).intersects(box)
+
+
+def test_the_learning_environment_flies_a_drift_mission_as_run():
+    gymnasium = pytest.importorskip("gymnasium")
+    import possearch.rl  # noqa: F401 - registers the environment
+
+    env = gymnasium.make("possearch/Search-v0", config="drift-piw", method="bayes-drift")
+    env.reset(seed=3)
+    for _ in range(30):
+        env.step(env.unwrapped.planner_action())
+    res = fly(load_config("drift-piw"), "bayes-drift", 3, 0, steps=30)
+    flown = env.unwrapped.episode.mission.result()
+    for c in ("x_m", "y_m", "n_reports", "targets_detected", "pos"):
+        np.testing.assert_array_equal(flown.columns[c], res.columns[c], err_msg=c)

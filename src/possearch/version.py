@@ -5,4 +5,4 @@ flight plans' ``creator``, the summaries and the experiment database take it fro
 the tests check that the installed metadata and the CHANGELOG's newest section agree.
 """
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"

@@ -88,6 +88,7 @@ def section(data: Any, ks: list[int]) -> list[str]:
                 f"[{c['lo'][j]:.3f}, {c['hi'][j]:.3f}] | {c['predicted'][j]:.3f} |"
             )
     out.append("")
+    out.extend(by_time(data))
     out.append("| method | objects | detected by the end | first detection (h): q1 | median "
                "| q3 |")  # fmt: skip
     out.append("|---|---|---|---|---|---|")
@@ -97,6 +98,35 @@ def section(data: Any, ks: list[int]) -> list[str]:
         q1, med, q3 = quartiles(hours)
         out.append(f"| {m} | {steps.size} | {int(np.count_nonzero(steps))} | {_h(q1)} | "
                    f"{_h(med)} | {_h(q3)} |")  # fmt: skip
+    out.append("")
+    return out
+
+
+def by_time(data: Any) -> list[str]:
+    """The fraction detected by whole hours of flight (methods fly different times per step:
+    compare them at equal times), from each object's first detection time; "-" past the end
+    of a method's shortest run."""
+    ends = {m: float(np.min(data.metric[m]["elapsed_s"][:, -1])) for m in data.methods}
+    last = int(max(ends.values()) // 3600.0)
+    hours = list(range(1, last + 1))
+    if not hours:
+        return []
+    out = ["Fraction of the objects detected by time (h since the search started), exact "
+           "95 % band:\n"]  # fmt: skip
+    out.append("| method | " + " | ".join(f"{h} h" for h in hours) + " |")
+    out.append("|---|" + "---|" * len(hours))
+    for m in data.methods:
+        steps, times = first_detections(data, m)
+        n = steps.size
+        cells = []
+        for h in hours:
+            if h * 3600.0 > ends[m] + 1e-9:
+                cells.append("-")
+                continue
+            k = int(np.count_nonzero((steps > 0) & (times <= h * 3600.0)))
+            lo, hi = clopper_pearson(np.array([k]), max(n, 1))
+            cells.append(f"{k / max(n, 1):.2f} [{lo[0]:.2f}, {hi[0]:.2f}]")
+        out.append(f"| {m} | " + " | ".join(cells) + " |")
     out.append("")
     return out
 

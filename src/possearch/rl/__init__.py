@@ -47,7 +47,7 @@ import numpy as np
 from possearch.config.schema import Scenario
 from possearch.errors import ConfigError
 from possearch.methods import parse_method
-from possearch.mission.batch import place_targets, start_poses
+from possearch.mission.batch import draw_truth, start_poses
 from possearch.mission.stepper import Mission
 from possearch.planning.base import Plan, end_poses, pick
 from possearch.records import presence_layers
@@ -84,12 +84,14 @@ class _Episode:
 
     def __init__(self, scenario: Scenario, method: str, seed: int) -> None:
         s = streams(seed, 0, method)
-        self.targets = place_targets(s.targets, scenario)
+        # static targets, or a drift's objects (sensed where they are at each scan's time)
+        truth, exclude = draw_truth(s.targets, scenario)
         starts = start_poses(scenario, s.jitter)
         n = starts.shape[0]
         self.sensing = [s.sensing] + [drone_sensing(seed, 0, method, d) for d in range(1, n)]
-        self.mission = Mission(scenario, method, self.targets, starts, planner_rng=s.planner,
-                               stop_epsilon=0.0)  # fmt: skip
+        self.mission = Mission(scenario, method, truth, starts, planner_rng=s.planner,
+                               stop_epsilon=0.0, belief_rng=s.belief, exclude=exclude)  # fmt: skip
+        self.targets = self.mission.targets
         w = world(scenario)
         self.simulator = Simulator(w.grid, w.truth)
         self.advice: dict[int, Plan] = {}  # the planner's plans asked for this step
@@ -117,8 +119,9 @@ class _Episode:
         gated = m.clear_of_zones(drone, plan)  # the stepper's safety gate (SPEC §11.3)
         replaced |= gated.action != plan.action
         plan = gated
-        scans = [self.simulator.scan(self.sensing[drone], x, y, m.targets)
-                 for x, y, _ in m.scan_poses(drone, plan)]  # fmt: skip
+        scans = [self.simulator.scan(self.sensing[drone], x, y, m.truth_at(t))
+                 for (x, y, _), t in zip(m.scan_poses(drone, plan), m.scan_times(drone, plan),
+                                         strict=True)]  # fmt: skip
         m.apply(drone, plan, scans)
         return replaced
 
