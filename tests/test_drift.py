@@ -516,3 +516,21 @@ def test_fixed_and_table_paths_read_as_documented():
     np.testing.assert_allclose(t.at(-5.0), [[0.0, 0.0]])  # held before
     np.testing.assert_allclose(t.at(50.0), [[10.0, 20.0]])  # and after (stranded)
     assert isinstance(model().draw(np.random.default_rng(0), 2, 10.0), LeewayPaths)
+
+
+@pytest.mark.parametrize("coordination", ["sequential", "independent"])
+def test_a_fleet_searches_for_a_drifting_object(coordination):
+    """Three drones: the POS over every drone's scans equals the oracle's, scan by scan in
+    the order flown; an independent fleet's drones each keep their own particles."""
+    d = small_drift(particles=300)
+    d["drone"]["count"] = 3
+    d["fleet"] = {"coordination": coordination}
+    sc = from_dict(d)
+    r = fly(sc, "bayes-drift", 5, 0, steps=15)
+    c = r.columns
+    scans = [(x, y, t) for x, y, t in zip(c["x_m"], c["y_m"], c["time_s"], strict=True)]
+    w = world(sc)
+    want = oracle.moving_pos(r.belief.initial, scans, w.true_curve, w.truth.max_range_m,
+                             w.truth.altitude_m)  # fmt: skip
+    # the fleet's row (each drone's row of a step) carries the POS after every drone's scan
+    np.testing.assert_allclose(c["pos"][2::3], want[2::3], rtol=1e-12, atol=1e-15)

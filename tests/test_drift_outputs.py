@@ -189,3 +189,22 @@ def test_the_learning_environment_flies_a_drift_mission_as_run():
     flown = env.unwrapped.episode.mission.result()
     for c in ("x_m", "y_m", "n_reports", "targets_detected", "pos"):
         np.testing.assert_array_equal(flown.columns[c], res.columns[c], err_msg=c)
+
+
+def test_a_drift_sweep_reports_the_objects_at_each_point(tmp_path):
+    grid = tmp_path / "sweep.toml"
+    grid.write_text('preset = "drift-piw"\nmethods = ["bayes-drift", "bayes-static"]\nruns = 4\n'
+                    '[set]\n"search.max_steps" = 30\n"drift.particles" = 300\n'
+                    '[axes]\n"drift.wind_ms" = [4.0, 12.0]\n')  # fmt: skip
+    out = tmp_path / "sweep"
+    r = cli("sweep", "--grid", str(grid), "--out", str(out), "--workers", "2", "--no-figures")
+    assert r.returncode == 0, r.stderr
+    report = (out / "report.md").read_text()
+    section = report.split("## Objects that drift at each point")[1].split("\n## ")[0]
+    lines = [x for x in section.splitlines() if x.startswith("| drift.wind_ms")]
+    assert len(lines) == 2 and all(x.count("predicted") == 2 for x in lines)
+    # the fraction at the 12 m/s point, by hand from the runs
+    sc = from_dict({"preset": "drift-piw", "search": {"max_steps": 30},
+                    "drift": {"particles": 300, "wind_ms": 12.0}})  # fmt: skip
+    found = sum(bool(fly(sc, "bayes-drift", 0, run).detected_k[0]) for run in range(4))
+    assert lines[1].split("|")[2].strip().lstrip("*").startswith(f"{found / 4:.2f} [")

@@ -192,12 +192,12 @@ def reward_for(scenario: Scenario, method: str) -> str:
 def make_belief(scenario: Scenario, method: str | Method) -> GridBelief:
     """The information state of ``method`` for ``scenario``, in its initial state.
 
-    A belief that models motion (``moving = True``: the particle beliefs) needs a ``[drift]``
-    scenario, and a drift scenario needs such a belief (the maps assume targets that stand
-    still, SPEC §12): either mismatch is one line."""
+    A belief that models motion (``capabilities().moving``: the particle beliefs) needs a
+    ``[drift]`` scenario, and a drift scenario needs such a belief (the maps assume targets
+    that stand still, SPEC §12): either mismatch is one line."""
     m = method if isinstance(method, Method) else parse_method(method)
     b = _BELIEFS[m.belief][0](scenario, m.name)
-    moving = bool(getattr(b, "moving", False))
+    moving = b.capabilities().moving
     if scenario.drift is not None and not moving:
         raise ConfigError("--method", f"belief {m.belief!r} assumes targets that stand still; "
                           "the scenario's objects drift ([drift])", m.name,

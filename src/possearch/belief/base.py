@@ -61,12 +61,18 @@ class Capabilities:
     range_bound : in addition, a scan's gain on a cell does not rise with range (its
         detection probability falls with range: Blackwell's garbling), so the compiled
         ``exact_bound`` bounds what a scan from anywhere within reach can add
+    moving : the belief models targets that move (SPEC §12): planners tell it each scan's
+        time and pose (``rewards_at(..., times)``, ``reward_of_scans(..., times, poses)``),
+        and the formulas of static targets do not hold for it (SPEC §11.2's bound: NaN;
+        a map's lanes over the whole area: the lawnmower flies the ensemble's region);
+        False: a map of targets that stand still, told nothing of time
     """
 
     compiled: bool
     reward: str
     submodular: bool = False
     range_bound: bool = False
+    moving: bool = False
 
     @property
     def uncertainty_bound(self) -> bool:
@@ -169,7 +175,7 @@ class GridBelief(ABC):
 
     def declare(self) -> Capabilities:
         """The belief's :class:`Capabilities` (override to declare more)."""
-        return Capabilities(self.form is not None, self.reward_kind)
+        return Capabilities(self.form is not None, self.reward_kind, moving=self.moving)
 
     @abstractmethod
     def params(self, ranges: NDArray[np.float64]) -> Params:
@@ -225,9 +231,12 @@ class GridBelief(ABC):
         """Per-cell uncertainty ``u`` of the map, 0 on inactive cells (bounds, figures)."""
         return np.where(self.grid.active, self.uncertainty(self.state), 0.0)
 
-    def predict(self, t0: float, t1: float) -> None:
+    def predict(self, t0: float, t1: float) -> tuple[NDArray[np.int64], NDArray[np.bool_]] | None:
         """What the belief would hold at time ``t1`` (s) of what it held at ``t0`` if the
-        targets moved (SPEC §11.1). Static targets: the identity, at no cost."""
+        targets moved (SPEC §11.1), and what that changed: the cells whose estimate flag
+        changed and their new flags, as :meth:`update_reports` returns them (estimates that
+        moved, appeared or vanished), so that the tracker follows. Static targets: the
+        identity, at no cost (None: nothing changed)."""
         return None
 
     @property

@@ -168,7 +168,7 @@ class ParticleBelief(GridBelief):
         return "checking"  # not a decrease of the map's uncertainty: no uncertainty bound
 
     def declare(self) -> Capabilities:
-        return Capabilities(False, "checking")
+        return Capabilities(False, "checking", moving=True)
 
     @property
     def mass(self) -> float:
@@ -197,10 +197,15 @@ class ParticleBelief(GridBelief):
         self.estimate_mask = mask
         self.n_estimates = len(self.located)
 
-    def predict(self, t0: float, t1: float) -> None:
-        """Read every particle at ``t1`` (SPEC §11.1, §12.3): the paths are the prediction."""
+    def predict(self, t0: float, t1: float) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """Read every particle at ``t1`` (SPEC §11.1, §12.3): the paths are the prediction.
+        Returns the cells whose estimate flag changed (located objects that drifted into
+        or out of a cell)."""
+        before = self.estimate_mask
         self.time = float(t1)
         self._read(self.time)
+        changed = np.flatnonzero(before != self.estimate_mask)
+        return changed.astype(np.int64), self.estimate_mask[changed]
 
     def positions(self, t: float | None = None) -> NDArray[np.float64]:
         """The particles' positions at ``t`` (default: the belief's time)."""

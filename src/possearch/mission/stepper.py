@@ -246,7 +246,9 @@ class Mission:
         """Bring the belief (and the drones' own maps) to time ``t`` (SPEC §11.1); a time
         before the belief's leaves it where it is."""
         if t > self.time:
-            self.belief.predict(self.time, t)
+            changed = self.belief.predict(self.time, t)
+            if changed is not None:  # estimates that moved, appeared or vanished
+                self.tracker.apply(*changed)
             if self.own is not None:
                 for b in self.own:
                     b.predict(self.time, t)

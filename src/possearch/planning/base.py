@@ -151,7 +151,7 @@ def scan_rewards(view: PlanView, ex, ey, admissible) -> NDArray[np.float64]:
     """The belief's reward of one scan at each end pose; a belief of moving targets is told
     the scans' times (a belief from outside that models none keeps its 0.3 signature)."""
     b = view.belief
-    if getattr(b, "moving", False):
+    if b.capabilities().moving:
         return b.rewards_at(ex, ey, admissible, scan_times(view))
     return b.rewards_at(ex, ey, admissible)
 
@@ -159,7 +159,7 @@ def scan_rewards(view: PlanView, ex, ey, admissible) -> NDArray[np.float64]:
 def sequence_reward(belief, scans, times, poses) -> float:
     """``reward_of_scans`` of a sequence, told the scans' times and poses when the belief
     models moving targets (one from outside that models none keeps its 0.3 signature)."""
-    if getattr(belief, "moving", False):
+    if belief.capabilities().moving:
         return float(belief.reward_of_scans(scans, times, poses))
     return float(belief.reward_of_scans(scans))
 
@@ -169,7 +169,7 @@ def transit_plan(view: PlanView, ex, ey, admissible) -> Plan | None:
     belief of moving targets whose best single scan is not worth it, the action towards the
     mass (as the greedy planner does); None otherwise (maps of static targets: at no cost)."""
     b = view.belief
-    if not getattr(b, "moving", False) or not np.any(admissible):
+    if not b.capabilities().moving or not np.any(admissible):
         return None
     times = scan_times(view)
     single = b.rewards_at(ex, ey, admissible, times)

@@ -179,3 +179,30 @@ def _write(ctx: StudyOutput) -> list[str]:
 register_writer(
     "experiment", "drift", _write, "detected.csv and fig6_detected.png (objects that drift)"
 )
+
+
+def sweep_section(data: Any) -> list[str]:
+    """A sweep's drift table: at every point, each method's fraction of the objects detected
+    by the end (exact 95 % band), the median time to first detection and the predicted POS
+    (highest fraction in bold)."""
+    out = ["## Objects that drift at each point (SPEC §12.6)\n"]
+    out.append("Fraction of the objects detected by the last step [exact 95 % band]; median "
+               "time to first detection (h; never: fewer than half were found); the mean POS "
+               "the belief predicted.\n")  # fmt: skip
+    out.append("| point | " + " | ".join(data.methods) + " |")
+    out.append("|---|" + "---|" * len(data.methods))
+    for p, d in enumerate(data.points):
+        texts, fractions = [], []
+        for m in data.methods:
+            c = curves(d, m)
+            steps, times = first_detections(d, m)
+            _, med, _ = quartiles(np.where(steps > 0, times / 3600.0, np.inf))
+            fractions.append(float(c["detected"][-1]))
+            when = _h(med) + ("" if _h(med) in ("never", "-") else " h")
+            texts.append(f"{c['detected'][-1]:.2f} [{c['lo'][-1]:.2f}, {c['hi'][-1]:.2f}], "
+                         f"median {when}, predicted {c['predicted'][-1]:.2f}")  # fmt: skip
+        best = int(np.argmax(fractions))
+        cells = [f"**{t}**" if i == best else t for i, t in enumerate(texts)]
+        out.append(f"| {data.labels[p] or 'the only point'} | " + " | ".join(cells) + " |")
+    out.append("")
+    return out

@@ -253,6 +253,10 @@ def write_sweep_report(data: SweepData, path: Path) -> None:
             add(f"| {data.labels[p] or 'the only point'} | {spacing:g} | {t:.0f} | {lo:.0f} | "
                 f"{hi:.0f} |")  # fmt: skip
     add("")
+    if data.points and data.points[0].scenario.drift is not None:
+        from possearch.report.drift import sweep_section
+
+        lines.extend(sweep_section(data))
     lines.extend(claims(data))
     atomic_write_text(path, "\n".join(lines) + "\n")
 
