@@ -111,6 +111,7 @@ bench: venv
 	$(BIN)/python benchmarks/warm_run.py
 	$(BIN)/python benchmarks/experiment_wall.py
 	$(BIN)/python benchmarks/mcts_budget.py
+	$(BIN)/python benchmarks/drift.py
 	$(BIN)/python benchmarks/airspace.py
 	$(BIN)/python benchmarks/performance.py
 

@@ -346,6 +346,12 @@ def test_locating_moves_the_mass_out_and_the_estimate_drifts():
     # the estimate drifts with its particles
     np.testing.assert_allclose(b.estimates_at(600.0)[0], e.weights @ e.paths.at(600.0))
     assert not np.allclose(b.estimates_at(600.0), b.estimates_at(0.0))
+    # predict says which cells the estimates left and entered
+    later = 3000.0
+    new_cell = int(GRID.active_cell_of(*b.estimates_at(later).T)[0])
+    assert new_cell != c
+    flipped, now = b.predict(b.time, later)
+    assert dict(zip(flipped.tolist(), now.tolist(), strict=True)) == {c: False, new_cell: True}
 
 
 def test_systematic_resampling_keeps_each_particle_floor_or_ceil():

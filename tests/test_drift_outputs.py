@@ -105,6 +105,7 @@ def test_the_experiment_reports_the_fraction_detected(tmp_path):
     assert r.returncode == 0, r.stderr
     det = rows(out / "detected.csv")
     assert len(det) == 40
+    assert not (out / "fig6_detected.png").exists()  # --no-figures
     report = (out / "report.md").read_text()
     assert "## Objects that drift" in report
     sc = from_dict({"preset": "drift-piw", "search": {"max_steps": 40},

@@ -40,12 +40,14 @@ class StudyOutput:
 
     out: Path
     data: Any
+    #: figures were asked for (``--no-figures``: False; a writer draws none then)
+    figures: bool = True
 
 
-def write_extra(kind: str, out: Path, data: Any) -> list[str]:
+def write_extra(kind: str, out: Path, data: Any, figures: bool = True) -> list[str]:
     """Every writer registered for ``kind``, after the built-in files of that kind."""
     written: list[str] = []
-    ctx = StudyOutput(out, data)
+    ctx = StudyOutput(out, data, figures)
     for w in writers(kind):
         written += w.write(ctx)
     return written

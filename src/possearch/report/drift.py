@@ -168,6 +168,8 @@ def _write(ctx: StudyOutput) -> list[str]:
         return []
     write_detected(data, ctx.out / "detected.csv")
     written = ["detected.csv"]
+    if not ctx.figures:
+        return written
     try:
         import matplotlib  # noqa: F401 - the optional [plot] extra
     except ImportError:

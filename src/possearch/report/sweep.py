@@ -323,7 +323,7 @@ def write_sweep_outputs(out: Path, figures: bool = True, checked: bool = False) 
             write_regret_csv(data, out / "regret.csv")
             write_sweep_report(data, out / "report.md")
             written = ["sweep.csv", "regret.csv", "report.md"]
-            written += write_extra("sweep", out, data)
+            written += write_extra("sweep", out, data, figures)
             if figures and all(len(d.runs) for d in data.points):
                 if plotting.available():
                     written += plotting.sweep_figures(*figure_inputs(data), out)

@@ -515,7 +515,7 @@ def _write_outputs(out: Path, figures: bool, time_axis: bool, checked: bool,
         written = ["mean_ospa.csv", "diff_ospa.csv", "mean_pos.csv", "diff_pos.csv", "steps.csv",
                    "report.md"]  # fmt: skip
         written += write_mean_maps(data, out)
-        written += write_extra("experiment", out, data)
+        written += write_extra("experiment", out, data, figures)
         if stepping is not None:
             helpers.remove(stepping)
             stepping.wait()
