@@ -35,10 +35,15 @@ def view_of(m, drone=0):
     return m.view(drone)
 
 
-def decision_time(sc, method: str, n: int) -> float:
+def decision_time(sc, method: str, n: int, near: bool = False) -> float:
+    """One decision's time; ``near``: the drone put on the ensemble's weighted mean (a
+    decision while searching, not in transit)."""
     from possearch.mission.stepper import Mission
 
     m = Mission(sc, method, None)
+    if near:
+        x, y = m.belief.weighted_mean(0.0)
+        m.poses[0, :2] = (x, y)
     m.begin_step()
     view = m.view(0)
     planner = m.planner
@@ -68,22 +73,24 @@ def main() -> int:
     paper = load_config("paper")
     drift = load_config("drift-piw")
     # -- decision, alternated
-    a, b = [], []
+    a, c, b = [], [], []
     for _ in range(args.repeats):
-        a.append(decision_time(drift, "bayes-drift", 20))
+        a.append(decision_time(drift, "bayes-drift", 20, near=True))
+        c.append(decision_time(drift, "bayes-drift", 20))
         b.append(decision_time(paper, "possibilistic", 20))
-    da, db = statistics.median(a), statistics.median(b)
-    print(f"decision: bayes-drift (5000 particles) {da * 1e3:.3f} ms, possibilistic (paper) "
-          f"{db * 1e3:.3f} ms: ratio {da / db:.2f} (goal <= 2)")  # fmt: skip
+    da, dc, db = statistics.median(a), statistics.median(c), statistics.median(b)
+    print(f"decision: bayes-drift (5000 particles) {da * 1e3:.3f} ms searching, {dc * 1e3:.3f} "
+          f"ms in transit; possibilistic (paper) {db * 1e3:.3f} ms: ratios {da / db:.2f} and "
+          f"{dc / db:.2f} (goal <= 2)")  # fmt: skip
     # -- scaling
     from possearch.mission.stepper import Mission
-    from possearch.world.sensor import Simulator
     from possearch.world.build import world
+    from possearch.world.sensor import Simulator
 
     print("particles, decision ms, per particle ns, update ms, per particle ns")
     for n in args.particles:
         sc = with_particles(drift, n)
-        dt = statistics.median(decision_time(sc, "bayes-drift", 5) for _ in range(3))
+        dt = statistics.median(decision_time(sc, "bayes-drift", 5, True) for _ in range(3))
         m = Mission(sc, "bayes-drift", None)
         b0 = m.belief
         sim = Simulator(m.grid, world(sc).truth)

@@ -14,7 +14,6 @@ import math
 import numpy as np
 
 from possearch._jit import njit
-from possearch.world._geometry import active_cell
 from possearch.world._tables import curve_value
 
 
@@ -34,11 +33,25 @@ def seen_range(px, py, c, x, y, g, radius, alt):
 
 @njit(cache=True)
 def particle_cells(pos, g):
-    """The active cell of every particle (-1: outside S or in an inactive cell)."""
+    """The active cell of every particle (-1: outside S or in an inactive cell), as
+    :func:`possearch.world._geometry.active_cell` (a point on the far edge belongs to the
+    last cell); written out with truncation for the floor (coordinates are >= 0 there)."""
     n = pos.shape[0]
     out = np.empty(n, dtype=np.int64)
+    width = g.nx * g.cell_m
+    height = g.ny * g.cell_m
+    s = g.cell_m
+    active = g.active
     for i in range(n):
-        out[i] = active_cell(pos[i, 0], pos[i, 1], g)
+        x = pos[i, 0]
+        y = pos[i, 1]
+        if not (0.0 <= x <= width and 0.0 <= y <= height):
+            out[i] = -1
+            continue
+        ix = min(int(x / s), g.nx - 1)
+        iy = min(int(y / s), g.ny - 1)
+        c = iy * g.nx + ix
+        out[i] = c if active[c] else -1
     return out
 
 
@@ -73,25 +86,45 @@ def update_particles(w, pos, cells, reported, x, y, g, radius, alt, form, ta, tb
 @njit(cache=True)
 def expected_detections(w, pos, cells, xs, ys, admissible, g, radius, alt, form, ta, tb):
     """Per pose: ``sum_i w_i D(r_i)`` over the particles its scan sees (SPEC §12.5's myopic
-    rule of search theory: the expected number of detections of the scan)."""
+    rule of search theory: the expected number of detections of the scan).
+
+    Particles outside, in a located object (weight 0) or farther than ``radius`` from every
+    pose are skipped once; for the others the poses are the inner loop (the particle's cell
+    centre computed once). A particle farther than ``radius`` from a pose has D = 0 there
+    whatever its cell."""
     m = xs.shape[0]
     out = np.zeros(m)
     n = w.shape[0]
-    for a in range(m):
-        if not admissible[a]:
+    r2 = radius * radius
+    alt2 = alt * alt
+    s = g.cell_m
+    live = np.flatnonzero(admissible)
+    if live.size == 0:
+        return out
+    x0 = xs[live].min() - radius
+    x1 = xs[live].max() + radius
+    y0 = ys[live].min() - radius
+    y1 = ys[live].max() + radius
+    for i in range(n):
+        px = pos[i, 0]
+        py = pos[i, 1]
+        c = cells[i]
+        wi = w[i]
+        if c < 0 or wi == 0.0 or px < x0 or px > x1 or py < y0 or py > y1:
             continue
-        total = 0.0
-        x = xs[a]
-        y = ys[a]
-        for i in range(n):
-            c = cells[i]
-            if c < 0 or w[i] == 0.0:
+        cx = (c % g.nx + 0.5) * s
+        cy = (c // g.nx + 0.5) * s
+        for a in live:
+            dx = px - xs[a]
+            dy = py - ys[a]
+            d2 = dx * dx + dy * dy + alt2
+            if d2 > r2:
                 continue
-            r = seen_range(pos[i, 0], pos[i, 1], c, x, y, g, radius, alt)
-            if r < 0.0 or r > radius:
-                continue
-            total += w[i] * curve_value(form, ta, tb, r)
-        out[a] = total
+            ex = cx - xs[a]
+            ey = cy - ys[a]
+            if ex * ex + ey * ey + alt2 > r2:
+                continue  # its cell is not in the sensing area
+            out[a] += wi * curve_value(form, ta, tb, math.sqrt(d2))
     return out
 
 
@@ -100,9 +133,14 @@ def scan_misses(miss, w, pos, cells, x, y, g, radius, alt, form, ta, tb):
     """``miss_i *= 1 - D(r_i)`` for each particle a scan from ``(x, y)`` sees (a sequence's
     reward: the mass detected at least once is ``sum_i w_i (1 - miss_i)``)."""
     n = w.shape[0]
+    r2 = radius * radius
     for i in range(n):
+        dx = pos[i, 0] - x
+        dy = pos[i, 1] - y
+        if dx * dx + dy * dy > r2 or w[i] == 0.0:
+            continue  # beyond the range: D = 0 whatever the cell
         c = cells[i]
-        if c < 0 or w[i] == 0.0:
+        if c < 0:
             continue
         r = seen_range(pos[i, 0], pos[i, 1], c, x, y, g, radius, alt)
         if r < 0.0 or r > radius:

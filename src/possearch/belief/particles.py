@@ -223,7 +223,7 @@ class ParticleBelief(GridBelief):
         total = self.mass
         if not total > 0.0:
             total = 1.0
-        x, y = self.w @ self.positions(t) / total
+        x, y = self.w @ self._read_at(t)[0] / total
         return float(x), float(y)
 
     def datum(self, t: float) -> tuple[float, float]:

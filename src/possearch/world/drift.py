@@ -45,6 +45,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.world._drift import leeway_at
+
 #: Leeway categories: (source key, description, downwind slope %, offset cm/s, std cm/s,
 #: right crosswind slope, offset, std, left crosswind slope, offset, std).
 #: Source: Allen & Plourde (1999), *Review of leeway: field experiments and implementation*,
@@ -104,6 +106,13 @@ class LeewayPaths:
         return seg @ signs
 
     def at(self, t: float) -> NDArray[np.float64]:
+        """Every path's position at ``t`` (compiled; :meth:`at_numpy` is the same in NumPy)."""
+        out = leeway_at(float(self.t0), self.x0, self.v, self.cw, self.jibes, float(t))
+        if self.walk_t.size:
+            out += interpolate(self.walk_t, self.walk, t)
+        return out
+
+    def at_numpy(self, t: float) -> NDArray[np.float64]:
         dt = t - self.t0
         out = self.x0 + self.v * dt + self.cw * self.signed_time(t)[:, None]
         if self.walk_t.size:
