@@ -26,6 +26,7 @@ import numpy as np
 from possearch.accounting import scan_spacings, sweep_width
 from possearch.belief import BayesMap, GridBelief, PossibilisticMap
 from possearch.belief.particles import ParticleBelief
+from possearch.belief.possible_drift import PossibilisticDrift
 from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.config.scenario import Scenario
 from possearch.errors import ConfigError
@@ -312,6 +313,45 @@ def _particles(which: str, frozen: bool) -> BeliefFactory:
     return factory
 
 
+def _mixture(sc: Scenario, name: str) -> GridBelief:
+    b = _particles("true", False)(sc, name)
+    assert isinstance(b, ParticleBelief)
+    b.mixture = True
+    return b
+
+
+def _possible_drift(sc: Scenario, name: str) -> GridBelief:
+    w = world(sc)
+    dr = sc.drift
+    if dr is None or w.drift is None:
+        raise ConfigError("drift", f"belief {name!r} needs a drifting object", None,
+                          "a [drift] table (SPEC §12.1), e.g. --preset drift-piw")  # fmt: skip
+    if w.drift.model is None or w.drift.table is not None:
+        raise ConfigError(
+            "drift.ensemble_file",
+            f"belief {name!r} draws its bank from the model's box",
+            dr.ensemble_file,
+            "no ensemble file (SPEC §12.4)",
+        )
+    k = w.knowledge
+    if not 0.0 < k.fa_lo:
+        raise ConfigError("sensor.false_alarm", f"belief {name!r} needs F_lo > 0", k.fa_lo,
+                          "a false-alarm interval inside (0, 1)")  # fmt: skip
+    return PossibilisticDrift(w.grid, k, w.band, tau_for(sc, name), sc.search.zeta, w.drift,
+                              dr.particles, sc.targets.count, dr.poss_reward,
+                              sc.planner.transit_below)  # fmt: skip
+
+
+register_belief(
+    "bayes-drift-mixture",
+    _mixture,
+    "bayes-drift on the drift box's bank, its members weighted equally (SPEC §12.4)",
+)
+register_belief(
+    "possibilistic-drift",
+    _possible_drift,
+    "possibilities per particle of the drift box's bank, the Pd band (SPEC §12.4)",
+)
 register_belief("bayes-drift", _particles("true", False),
                 "particles of the drift model, Bayes with the true Pd (SPEC §12.3)")  # fmt: skip
 register_belief("bayes-drift-mid", _particles("mid", False),

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from possearch._jit import njit
-from possearch.world._tables import curve_value
+from possearch.world._tables import band_bounds, curve_value
 
 
 @njit(cache=True)
@@ -146,3 +146,96 @@ def scan_misses(miss, w, pos, cells, x, y, g, radius, alt, form, ta, tb):
         if r < 0.0 or r > radius:
             continue
         miss[i] *= 1.0 - curve_value(form, ta, tb, r)
+
+
+@njit(cache=True)
+def update_possibility(pi, pos, cells, reported, x, y, g, radius, alt, form, ta, tb, f_lo,
+                       f_hi, combined):  # fmt: skip
+    """SPEC §12.4's update before the normalisation: each seen particle's possibility times
+    the largest, over the band and the false-alarm interval, of the cell-level likelihood
+    ratio of what the scan saw: a report ``D~_hi / F_lo`` (``D~ = D + F (1 - D)``, largest at
+    the lowest F), no report ``1 - D_lo`` (combined; the paper's model: ``(1 - D_lo) / (1 -
+    F_hi)``). ``form`` is the band's :class:`~possearch.world._tables.Mix`."""
+    n = pi.shape[0]
+    for i in range(n):
+        c = cells[i]
+        if c < 0 or pi[i] == 0.0:
+            continue
+        r = seen_range(pos[i, 0], pos[i, 1], c, x, y, g, radius, alt)
+        if r < 0.0:
+            continue
+        d_lo, d_hi = band_bounds(form, ta, tb, r) if r <= radius else (0.0, 0.0)
+        if reported[c]:
+            dt = d_hi + f_lo * (1.0 - d_hi) if combined else d_hi
+            pi[i] *= dt / f_lo
+        elif combined:
+            pi[i] *= 1.0 - d_lo
+        else:
+            pi[i] *= (1.0 - d_lo) / (1.0 - f_hi)
+
+
+@njit(cache=True)
+def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, radius, alt,
+                      form, ta, tb):  # fmt: skip
+    """Per pose and member: ``sum_i pi_i D_lo(r_i)`` over the member's particles the scan sees
+    (``form``: the band's lower curve); shape ``(n_poses, n_members)``."""
+    m = xs.shape[0]
+    out = np.zeros((m, n_members))
+    n = pi.shape[0]
+    r2 = radius * radius
+    alt2 = alt * alt
+    s = g.cell_m
+    live = np.flatnonzero(admissible)
+    if live.size == 0:
+        return out
+    x0 = xs[live].min() - radius
+    x1 = xs[live].max() + radius
+    y0 = ys[live].min() - radius
+    y1 = ys[live].max() + radius
+    for i in range(n):
+        px = pos[i, 0]
+        py = pos[i, 1]
+        c = cells[i]
+        wi = pi[i]
+        if c < 0 or wi == 0.0 or px < x0 or px > x1 or py < y0 or py > y1:
+            continue
+        cx = (c % g.nx + 0.5) * s
+        cy = (c // g.nx + 0.5) * s
+        k = member[i]
+        for a in live:
+            dx = px - xs[a]
+            dy = py - ys[a]
+            d2 = dx * dx + dy * dy + alt2
+            if d2 > r2:
+                continue
+            ex = cx - xs[a]
+            ey = cy - ys[a]
+            if ex * ex + ey * ey + alt2 > r2:
+                continue
+            out[a, k] += wi * curve_value(form, ta, tb, math.sqrt(d2))
+    return out
+
+
+@njit(cache=True)
+def cell_possibilities(pi, cells, n_cells):
+    """``(Pi1, c, pi0_c)``: per cell the largest ``pi`` of its particles; the cell ``c`` of the
+    largest ``pi`` (-1: none) and the largest ``pi`` outside ``c`` (SPEC §12.4's maps)."""
+    pi1 = np.zeros(n_cells)
+    best = -1.0
+    c = -1
+    for i in range(pi.shape[0]):
+        k = cells[i]
+        v = pi[i]
+        if k < 0 or v <= 0.0:
+            continue
+        if v > pi1[k]:
+            pi1[k] = v
+        if v > best:
+            best = v
+            c = k
+    second = 0.0
+    for i in range(pi.shape[0]):
+        k = cells[i]
+        if k >= 0 and k != c and pi[i] > second:
+            second = pi[i]
+    return pi1, c, second

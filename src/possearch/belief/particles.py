@@ -52,7 +52,7 @@ from possearch.belief._particles import (
 )
 from possearch.belief.base import Capabilities, GridBelief, Params
 from possearch.belief.bayes import binary_entropy
-from possearch.world.drift import DriftSource, Ensemble, FixedPaths
+from possearch.world.drift import DriftSource, Ensemble, FixedPaths, concat_paths
 from possearch.world.grid import Grid
 from possearch.world.sensor import Curve, SensorKnowledge, cell_detection, tabulate
 
@@ -85,9 +85,11 @@ class ParticleBelief(GridBelief):
     reward : ``detections`` or ``entropy``
     frozen : every particle held where it was at ``t_lkp`` (``bayes-static``)
     transit_below : the transit rule's threshold (SPEC §12.5)
+    mixture : ``particles`` paths of each member of the drift box's bank as one ensemble, the
+        members weighted equally (``bayes-drift-mixture``, SPEC §12.4)
     """
 
-    variables = ("P",)
+    variables: tuple[str, ...] = ("P",)
     #: the belief models motion: it needs a drift scenario (SPEC §12)
     moving = True
 
@@ -104,10 +106,10 @@ class ParticleBelief(GridBelief):
         reward: str = "detections",
         frozen: bool = False,
         transit_below: float = 1e-4,
+        mixture: bool = False,
     ) -> None:
-        super().__init__(
-            grid, np.zeros((1, grid.n_cells)), tau, tau, knowledge.max_range_m, knowledge.altitude_m
-        )
+        rows = np.zeros((len(self.variables), grid.n_cells))
+        super().__init__(grid, rows, tau, tau, knowledge.max_range_m, knowledge.altitude_m)
         f = float(knowledge.false_alarm)
         if not 0.0 < f < 1.0:
             raise ValueError(f"a particle belief needs 0 < F < 1 (got {f:g})")
@@ -124,6 +126,8 @@ class ParticleBelief(GridBelief):
         self.reward = reward
         self.frozen = frozen
         self.transit_below = float(transit_below)
+        #: ``bayes-drift-mixture``: ``particles`` paths of each member of the drift box's bank
+        self.mixture = bool(mixture)
         self.located: list[Located] = []
         self.resamplings = 0
         self.time = 0.0
@@ -146,9 +150,12 @@ class ParticleBelief(GridBelief):
         """Draw the particles from the belief's own stream (SPEC §12.3): paths valid to
         ``horizon_s``; ``exclude``: file trajectories taken by the truth."""
         none = np.zeros(0, dtype=np.int64)
-        base = self.source.particles(
-            rng, self.n_particles, horizon_s, none if exclude is None else exclude
-        )
+        if self.mixture:  # the bank as one ensemble, its members weighted equally (§12.4)
+            base = concat_paths(self.source.bank_particles(rng, self.n_particles, horizon_s))
+        else:
+            base = self.source.particles(
+                rng, self.n_particles, horizon_s, none if exclude is None else exclude
+            )
         if self.frozen:
             base = FixedPaths(base.at(self.source.t_lkp))
         self.rng = rng

@@ -444,6 +444,50 @@ class DriftConfig:
     diffusion_dt_s: float = field(
         default=600.0, metadata=rule(gt=0, le=86400, help="node spacing of the random walk")
     )
+    downwind_slope: float | None = field(
+        default=None,
+        metadata=rule(
+            ge=-100, le=100, help="downwind leeway slope, % of U (default: the category's)"
+        ),
+    )
+    crosswind_slope: float | None = field(
+        default=None,
+        metadata=rule(
+            ge=0, le=100, help="crosswind leeway slope magnitude, % of U (default: the category's)"
+        ),
+    )
+    # the drift box of possibilistic-drift and bayes-drift-mixture (SPEC §12.4): each pair
+    # given spans one dimension of the box; its members are its corners and its centre
+    current_lo_ms: tuple[float, ...] = field(
+        default=(), metadata=rule(ge=-10, le=10, help="box: lowest current [east, north]")
+    )
+    current_hi_ms: tuple[float, ...] = field(
+        default=(), metadata=rule(ge=-10, le=10, help="box: highest current [east, north]")
+    )
+    downwind_slope_lo: float | None = field(
+        default=None, metadata=rule(ge=-100, le=100, help="box: lowest downwind slope, %")
+    )
+    downwind_slope_hi: float | None = field(
+        default=None, metadata=rule(ge=-100, le=100, help="box: highest downwind slope, %")
+    )
+    crosswind_slope_lo: float | None = field(
+        default=None, metadata=rule(ge=0, le=100, help="box: lowest crosswind slope, %")
+    )
+    crosswind_slope_hi: float | None = field(
+        default=None, metadata=rule(ge=0, le=100, help="box: highest crosswind slope, %")
+    )
+    wind_lo_ms: float | None = field(
+        default=None, metadata=rule(ge=0, le=60, help="box: lowest wind speed, m/s")
+    )
+    wind_hi_ms: float | None = field(
+        default=None, metadata=rule(ge=0, le=60, help="box: highest wind speed, m/s")
+    )
+    wind_to_lo_deg: float | None = field(
+        default=None, metadata=rule(ge=-360, le=360, help="box: lowest wind direction (to)")
+    )
+    wind_to_hi_deg: float | None = field(
+        default=None, metadata=rule(ge=-360, le=360, help="box: highest wind direction (to)")
+    )
     particles: int = field(
         default=5000, metadata=rule(ge=1, le=10_000_000, help="the belief's sample paths")
     )
@@ -457,6 +501,14 @@ class DriftConfig:
             help="expected detections of the scan, or the expected entropy decrease (SPEC §12.5)",
         ),
     )
+    poss_reward: str = field(
+        default="detection",
+        metadata=rule(
+            choices=("detection", "epistemic"),
+            help="possibilistic-drift: the best member's pi-weighted lower detection "
+            "probability, or SPEC §4.3's epistemic reward on the cell maps (SPEC §12.4)",
+        ),
+    )
     ensemble_file: str | None = field(
         default=None, metadata=rule(help="CF trajectory netCDF (OpenDrift) instead of the model")
     )
@@ -467,6 +519,37 @@ class DriftConfig:
     truth_file: str | None = field(
         default=None, metadata=rule(help="an independent ensemble file for the truth")
     )
+
+
+@dataclass(frozen=True)
+class TruthDriftConfig:
+    """How the truth's drift differs from the belief's nominal one (SPEC §12.4's wrong-drift
+    regimes): each key given replaces the ``[drift]`` value for the truth alone."""
+
+    category: str | None = field(
+        default=None,
+        metadata=rule(
+            choices=("piw", "life-raft-db", "life-raft-nb", "none"),
+            help="the truth's leeway category",
+        ),
+    )
+    current_ms: tuple[float, ...] = field(
+        default=(), metadata=rule(ge=-10, le=10, help="the truth's current [east, north]")
+    )
+    current_sd_ms: float | None = field(default=None, metadata=rule(ge=0, le=10))
+    wind_ms: float | None = field(default=None, metadata=rule(ge=0, le=60))
+    wind_to_deg: float | None = field(default=None, metadata=rule(ge=-360, le=360))
+    downwind_slope: float | None = field(default=None, metadata=rule(ge=-100, le=100))
+    crosswind_slope: float | None = field(default=None, metadata=rule(ge=0, le=100))
+    leeway_sd_ms: float | None = field(default=None, metadata=rule(ge=0, le=10))
+    jibe_per_h: float | None = field(default=None, metadata=rule(ge=0, lt=1))
+
+
+@dataclass(frozen=True)
+class TruthConfig:
+    """The truth where it differs from what the searcher believes (SPEC §12.4)."""
+
+    drift: TruthDriftConfig = field(default_factory=TruthDriftConfig)
 
 
 @dataclass(frozen=True)
@@ -490,6 +573,7 @@ class Scenario:
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
     drift: DriftConfig | None = None
+    truth: TruthConfig | None = None
     name: str = field(default="custom", metadata=rule(help="scenario name"))
     description: str = field(default="", metadata=rule(help="free text"))
 

@@ -405,12 +405,71 @@ def _check_home(sc: Scenario, air: Any, home: tuple[float, float]) -> None:
         )  # fmt: skip
 
 
+def _check_box(dr: Any) -> None:
+    """The drift box of SPEC §12.4: each pair complete, lo <= hi, two current components."""
+    for lo_key, hi_key in (
+        ("current_lo_ms", "current_hi_ms"),
+        ("downwind_slope_lo", "downwind_slope_hi"),
+        ("crosswind_slope_lo", "crosswind_slope_hi"),
+        ("wind_lo_ms", "wind_hi_ms"),
+        ("wind_to_lo_deg", "wind_to_hi_deg"),
+    ):
+        lo, hi = getattr(dr, lo_key), getattr(dr, hi_key)
+        given_lo = lo is not None and lo != ()
+        given_hi = hi is not None and hi != ()
+        if given_lo != given_hi:
+            key = f"drift.{hi_key}" if given_lo else f"drift.{lo_key}"
+            raise ConfigError(key, "missing", None, f"both drift.{lo_key} and drift.{hi_key}")
+        if not given_lo:
+            continue
+        if isinstance(lo, tuple):
+            for key, v in ((lo_key, lo), (hi_key, hi)):
+                if len(v) != 2:
+                    raise ConfigError(f"drift.{key}", "not two components", list(v),
+                                      "[east, north] in m/s")  # fmt: skip
+            bad = [i for i in range(2) if lo[i] > hi[i]]
+        else:
+            bad = [0] if lo > hi else []
+        if bad:
+            raise ConfigError(f"drift.{lo_key}", f"above drift.{hi_key}",
+                              list(lo) if isinstance(lo, tuple) else lo,
+                              f"<= {list(hi) if isinstance(hi, tuple) else hi}")  # fmt: skip
+
+
 def _check_drift(sc: Scenario) -> None:
     """The ``[drift]`` table (SPEC §12.1): a last known position (or an ensemble file), a
-    current of two components, an object to search for; the files are read here."""
+    current of two components, an object to search for; the files are read here; the box
+    (SPEC §12.4) and the truth's overrides."""
     dr = sc.drift
+    if sc.truth is not None and dr is None:
+        raise ConfigError("truth.drift", "without a [drift] table", None,
+                          "the truth's overrides of a drift (SPEC §12.4)")  # fmt: skip
     if dr is None:
         return
+    _check_box(dr)
+    t = None if sc.truth is None else sc.truth.drift
+    if t is not None:
+        if t.current_ms and len(t.current_ms) != 2:
+            raise ConfigError("truth.drift.current_ms", "not two components", list(t.current_ms),
+                              "[east, north] in m/s")  # fmt: skip
+        given = [
+            k
+            for k in (
+                "category",
+                "current_sd_ms",
+                "wind_ms",
+                "wind_to_deg",
+                "downwind_slope",
+                "crosswind_slope",
+                "leeway_sd_ms",
+                "jibe_per_h",
+            )
+            if getattr(t, k) is not None
+        ] + (["current_ms"] if t.current_ms else [])
+        if given and dr.ensemble_file is not None:
+            raise ConfigError(f"truth.drift.{given[0]}", "with drift.ensemble_file",
+                              getattr(t, given[0]),
+                              "the model's drift (a file's truth is drift.truth_file)")  # fmt: skip
     if len(dr.current_ms) != 2:
         raise ConfigError("drift.current_ms", "not two components", list(dr.current_ms),
                           "[east, north] in m/s")  # fmt: skip

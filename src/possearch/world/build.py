@@ -31,7 +31,9 @@ from possearch.world.airspace import (
     grown_polygon_edges,
 )
 from possearch.world.drift import DriftSource
+from possearch.world.drift import bank as drift_bank
 from possearch.world.drift import model as drift_model
+from possearch.world.drift import truth_model as drift_truth
 from possearch.world.grid import Grid
 from possearch.world.motion import ActionSet
 from possearch.world.sensor import (
@@ -328,7 +330,9 @@ class World:
         if dr is None:
             return None
         if dr.ensemble_file is None:
-            return DriftSource(drift_model(dr, self.lkp_xy))
+            lkp = self.lkp_xy
+            return DriftSource(drift_model(dr, lkp), members=tuple(drift_bank(dr, lkp)),
+                               truth_model=drift_truth(dr, self.scenario.truth, lkp))  # fmt: skip
         from possearch.world.ensemble_file import read_ensemble
 
         key = "drift.ensemble_file"
@@ -338,7 +342,7 @@ class World:
         if dr.truth_file is not None:
             truth, _ = read_ensemble(dr.truth_file, "drift.truth_file", self.placement,
                                      dr.lkp_time_s, t0)  # fmt: skip
-        return DriftSource(None, table, truth, key, dr.ensemble_file)
+        return DriftSource(None, table, truth, file_key=key, file_path=dr.ensemble_file)
 
     def start_poses(self) -> NDArray[np.float64]:
         """Every drone's configured start ``(x_m, y_m, heading_rad)``, shape ``(N, 3)``."""

@@ -38,6 +38,7 @@ deactivated (stranded) keeps its last position.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -192,10 +193,13 @@ class Ensemble:
     def n(self) -> int:
         return self.base.n
 
+    #: a correction was added (a kick or a shift): until then ``at`` is the base's alone
+    corrected: bool = False
+
     def at(self, t: float) -> NDArray[np.float64]:
-        out = self.base.at(t) + self.d
-        moved = self.u.any(axis=1)
-        if moved.any():
+        out = self.base.at(t)
+        if self.corrected:
+            out += self.d
             out += self.u * np.maximum(t - self.tc, 0.0)[:, None]
         return out
 
@@ -206,17 +210,19 @@ class Ensemble:
     def take(self, idx: NDArray[np.int64]) -> Ensemble:
         idx = np.asarray(idx, dtype=np.int64)
         return Ensemble(self.base.take(idx), self.d[idx].copy(), self.u[idx].copy(),
-                        self.tc[idx].copy())  # fmt: skip
+                        self.tc[idx].copy(), self.corrected)  # fmt: skip
 
     def kick(self, idx: NDArray[np.int64], t: float, dv: NDArray[np.float64]) -> None:
         """From time ``t`` on, paths ``idx`` move by ``dv`` more (continuous at ``t``)."""
         self.d[idx] += self.u[idx] * np.maximum(t - self.tc[idx], 0.0)[:, None]
         self.tc[idx] = t
         self.u[idx] += dv
+        self.corrected = True
 
     def shift(self, idx: NDArray[np.int64], dx: NDArray[np.float64]) -> None:
         """Paths ``idx`` displaced by ``dx`` at every time (a frozen ensemble's jitter)."""
         self.d[idx] += dx
+        self.corrected = True
 
 
 @dataclass(frozen=True)
@@ -238,6 +244,18 @@ class DriftModel:
     jibe_per_h: float
     diffusivity: float
     diffusion_dt_s: float
+    #: the downwind slope (%) and the crosswind slopes' magnitude (%) in place of the
+    #: category's (None: the category's)
+    downwind_slope: float | None = None
+    crosswind_slope: float | None = None
+
+    def slopes(self) -> tuple[float, float, float]:
+        """``(a_d, a_right, a_left)``: the category's slopes, or the overrides."""
+        row = CATEGORIES[self.category]
+        a_d = row[2] if self.downwind_slope is None else float(self.downwind_slope)
+        if self.crosswind_slope is None:
+            return a_d, row[5], row[8]
+        return a_d, float(self.crosswind_slope), -float(self.crosswind_slope)
 
     @property
     def downwind(self) -> NDArray[np.float64]:
@@ -253,8 +271,8 @@ class DriftModel:
     def mean_velocity(self) -> NDArray[np.float64]:
         """The drift of an object with no perturbation, averaged over its two sides."""
         row = CATEGORIES[self.category]
-        a_d, b_d = row[2], row[3]
-        a_r, b_r, a_l, b_l = row[5], row[6], row[8], row[9]
+        a_d, a_r, a_l = self.slopes()
+        b_d, b_r, b_l = row[3], row[6], row[9]
         u = self.wind_ms
         dw = (a_d * u + b_d) / 100.0
         cw = 0.5 * ((a_r * u + b_r) + (a_l * u + b_l)) / 100.0
@@ -264,8 +282,9 @@ class DriftModel:
         """``n`` independent sample paths valid to time ``horizon_s`` (jibes drawn that far;
         the random walk's nodes reach it)."""
         row = CATEGORIES[self.category]
-        a_d, b_d, s_d = row[2], row[3], row[4]
-        a_r, b_r, s_r, a_l, b_l, s_l = row[5:11]
+        a_d, a_r, a_l = self.slopes()
+        b_d, s_d = row[3], row[4]
+        b_r, s_r, b_l, s_l = row[6], row[7], row[9], row[10]
         if self.leeway_sd_ms is not None:
             s_d = s_r = s_l = 100.0 * self.leeway_sd_ms
         u = self.wind_ms
@@ -312,6 +331,75 @@ class DriftModel:
         return nodes, walk
 
 
+#: the box's dimensions (SPEC §12.4): (name, the DriftModel field, lo key, hi key, index of a
+#: two-component key or None)
+BOX = (
+    ("current east", "current", "current_lo_ms", "current_hi_ms", 0),
+    ("current north", "current", "current_lo_ms", "current_hi_ms", 1),
+    ("downwind slope", "downwind_slope", "downwind_slope_lo", "downwind_slope_hi", None),
+    ("crosswind slope", "crosswind_slope", "crosswind_slope_lo", "crosswind_slope_hi", None),
+    ("wind speed", "wind_ms", "wind_lo_ms", "wind_hi_ms", None),
+    ("wind direction", "wind_to_deg", "wind_to_lo_deg", "wind_to_hi_deg", None),
+)
+
+
+def box_dimensions(cfg: Any) -> list[tuple[str, str, int | None, float, float]]:
+    """The box's dimensions of nonzero width: (name, field, component, lo, hi)."""
+    out = []
+    for name, fld, lo_key, hi_key, comp in BOX:
+        lo, hi = getattr(cfg, lo_key), getattr(cfg, hi_key)
+        if lo is None or hi is None or (isinstance(lo, tuple) and not lo):
+            continue
+        a, b = (lo[comp], hi[comp]) if comp is not None else (lo, hi)
+        if b > a:
+            out.append((name, fld, comp, float(a), float(b)))
+    return out
+
+
+def bank(cfg: Any, lkp: tuple[float, float]) -> list[DriftModel]:
+    """SPEC §12.4's bank: the nominal model moved to each corner of the box and to its
+    centre (the centre first); one member (the nominal) when the box has no width."""
+    import itertools
+
+    base = model(cfg, lkp)
+    dims = box_dimensions(cfg)
+    if not dims:
+        return [base]
+
+    def member(values: tuple[float, ...]) -> DriftModel:
+        kw: dict[str, Any] = {}
+        current = list(base.current)
+        for (_, fld, comp, _, _), v in zip(dims, values, strict=True):
+            if comp is not None:
+                current[comp] = v
+            else:
+                kw[fld] = v
+        kw["current"] = (float(current[0]), float(current[1]))
+        return dataclasses.replace(base, **kw)
+
+    centre = member(tuple(0.5 * (lo + hi) for _, _, _, lo, hi in dims))
+    corners = [member(c) for c in itertools.product(*[(lo, hi) for _, _, _, lo, hi in dims])]
+    return [centre, *corners]
+
+
+def truth_model(cfg: Any, truth: Any, lkp: tuple[float, float]) -> DriftModel | None:
+    """The truth's model where ``[truth.drift]`` overrides the belief's (None: no override)."""
+    if truth is None:
+        return None
+    t = truth.drift
+    kw: dict[str, Any] = {}
+    for key in ("category", "current_sd_ms", "wind_ms", "wind_to_deg", "downwind_slope",
+                "crosswind_slope", "leeway_sd_ms", "jibe_per_h"):  # fmt: skip
+        v = getattr(t, key)
+        if v is not None:
+            kw[{"current_sd_ms": "current_sd"}.get(key, key)] = v
+    if t.current_ms:
+        kw["current"] = (float(t.current_ms[0]), float(t.current_ms[1]))
+    if not kw:
+        return None
+    return dataclasses.replace(model(cfg, lkp), **kw)
+
+
 def model(cfg: Any, lkp: tuple[float, float]) -> DriftModel:
     """The :class:`DriftModel` of a ``[drift]`` table, the last known position given in the
     area's frame."""
@@ -329,6 +417,8 @@ def model(cfg: Any, lkp: tuple[float, float]) -> DriftModel:
         jibe_per_h=float(cfg.jibe_per_h),
         diffusivity=float(cfg.diffusivity_m2s),
         diffusion_dt_s=float(cfg.diffusion_dt_s),
+        downwind_slope=cfg.downwind_slope,
+        crosswind_slope=cfg.crosswind_slope,
     )
 
 
@@ -341,6 +431,10 @@ class DriftSource:
     model: DriftModel | None
     table: TablePaths | None = None
     truth_table: TablePaths | None = None
+    #: SPEC §12.4's bank (the box's centre, then its corners); the truth's own model when
+    #: ``[truth.drift]`` says how it differs (SPEC §12.4's wrong-drift regimes)
+    members: tuple[DriftModel, ...] = ()
+    truth_model: DriftModel | None = None
     #: the key and path that named the file (for one-line errors)
     file_key: str = "drift.ensemble_file"
     file_path: str = ""
@@ -379,8 +473,16 @@ class DriftSource:
         if self.table is not None:
             idx = np.sort(rng.choice(self.table.n, size=count, replace=False)).astype(np.int64)
             return Ensemble.of(self.table.take(idx)), idx
-        assert self.model is not None
-        return Ensemble.of(self.model.draw(rng, count, horizon_s)), none
+        m = self.truth_model if self.truth_model is not None else self.model
+        assert m is not None
+        return Ensemble.of(m.draw(rng, count, horizon_s)), none
+
+    def bank_particles(self, rng: np.random.Generator, n: int, horizon_s: float) -> list[Paths]:
+        """``n`` sample paths of each member of the bank (SPEC §12.4), in bank order."""
+        members = self.members or ((self.model,) if self.model is not None else ())
+        if not members:
+            raise ValueError("a bank needs the drift model (not an ensemble file)")
+        return [m.draw(rng, n, horizon_s) for m in members]
 
     def particles(
         self, rng: np.random.Generator, n: int, horizon_s: float, exclude: NDArray[np.int64]
@@ -395,3 +497,18 @@ class DriftSource:
         if n < keep.size:
             keep = np.sort(rng.choice(keep, size=n, replace=False)).astype(np.int64)
         return self.table.take(keep)
+
+
+def concat_paths(parts: list[Paths]) -> Paths:
+    """One ensemble of several members' paths, in order (a bank as one ensemble)."""
+    if len(parts) == 1:
+        return parts[0]
+    if not all(isinstance(p, LeewayPaths) for p in parts):
+        raise ValueError("only the model's paths are joined into a bank")
+    ps: list[LeewayPaths] = parts  # type: ignore[assignment]
+    k = max(p.jibes.shape[1] for p in ps)
+    jibes = np.concatenate([np.pad(p.jibes, ((0, 0), (0, k - p.jibes.shape[1])),
+                                   constant_values=np.inf) for p in ps])  # fmt: skip
+    return LeewayPaths(ps[0].t0, np.concatenate([p.x0 for p in ps]),
+                       np.concatenate([p.v for p in ps]), np.concatenate([p.cw for p in ps]),
+                       jibes, ps[0].walk_t, np.concatenate([p.walk for p in ps]))  # fmt: skip
