@@ -421,7 +421,8 @@ def test_a_drift_mission_scores_at_the_steps_time():
     # the accounting: POS of a moving object rises, never above 1; no static bound
     assert np.all(np.diff(c["pos"]) >= -1e-15) and c["pos"][-1] <= 1.0
     assert np.all(c["pos_lo"] <= c["pos"] + 1e-12) and np.all(c["pos"] <= c["pos_hi"] + 1e-12)
-    assert np.all(np.isnan(c["pos_bound"]))
+    # the moving-object bound at the last step (drift.bound_every = 100 > 40 steps)
+    assert np.all(np.isnan(c["pos_bound"][:-1])) and c["pos"][-1] <= c["pos_bound"][-1]
 
 
 def test_the_mission_pos_equals_the_oracle_over_the_initial_ensemble():
@@ -540,3 +541,177 @@ def test_a_fleet_searches_for_a_drifting_object(coordination):
                              w.truth.altitude_m)  # fmt: skip
     # the fleet's row (each drone's row of a step) carries the POS after every drone's scan
     np.testing.assert_allclose(c["pos"][2::3], want[2::3], rtol=1e-12, atol=1e-15)
+
+
+# -- issue 36: the drift box, possibilistic-drift, the mixture, wrong-drift truths ------------
+BOX = {"current_lo_ms": [0.09, -0.06], "current_hi_ms": [0.41, 0.26],
+       "downwind_slope_lo": 0.0, "downwind_slope_hi": 3.66}  # fmt: skip
+
+
+def test_the_bank_is_the_box_centre_and_corners():
+    sc = from_dict(small_drift(**BOX))
+    members = world(sc).drift.members
+    assert len(members) == 9  # three dimensions of nonzero width: 8 corners and the centre
+    c = members[0]
+    assert c.current == pytest.approx((0.25, 0.10)) and c.downwind_slope == pytest.approx(1.83)
+    corners = {(m.current, m.downwind_slope) for m in members[1:]}
+    assert corners == {((e, n), s) for e in (0.09, 0.41) for n in (-0.06, 0.26)
+                       for s in (0.0, 3.66)}  # fmt: skip
+    # a member's slope override moves its drift by the slope times the wind
+    base = members[0].mean_velocity()
+    moved = dataclasses_replace(members[0], downwind_slope=2.83).mean_velocity()
+    np.testing.assert_allclose(moved - base, [0.01 * 8.0, 0.0], atol=1e-12)
+
+
+def dataclasses_replace(m, **kw):
+    import dataclasses
+
+    return dataclasses.replace(m, **kw)
+
+
+def test_the_box_is_checked_in_one_line():
+    with pytest.raises(ConfigError, match="drift.current_hi_ms: missing"):
+        from_dict(small_drift(current_lo_ms=[0.1, 0.0]))
+    with pytest.raises(ConfigError, match="drift.downwind_slope_lo: above"):
+        from_dict(small_drift(downwind_slope_lo=2.0, downwind_slope_hi=1.0))
+    d = small_drift()
+    d["truth"] = {"drift": {"wind_to_deg": 120.0}}
+    from_dict(d)
+    paper = preset_dict("paper")
+    paper["truth"] = {"drift": {"wind_to_deg": 120.0}}
+    with pytest.raises(ConfigError, match="truth.drift: without a \\[drift\\] table"):
+        from_dict(paper)
+
+
+def poss_belief(box=True, n=300, f=(0.005, 0.01), band=((250.0, 60.0), (400.0, 100.0)), tau=1.0):
+    """A two-member bank on the small grid; ``tau = 1``: nothing is ever located, so that
+    every update can be compared whole."""
+    from possearch.belief.possible_drift import PossibilisticDrift
+    from possearch.world.drift import DriftSource
+    from possearch.world.sensor import Band
+
+    knowledge = SensorKnowledge(None, f[0], f[1], "combined", 600.0, 30.0)
+    m = model(lkp=(1500.0, 1500.0), lkp_sd_m=400.0, t_lkp=-600.0, current=(0.2, -0.1),
+              current_sd=0.1, wind_ms=6.0)  # fmt: skip
+    import dataclasses
+
+    members = (m, dataclasses.replace(m, current=(0.4, 0.1))) if box else (m,)
+    b_ = Band.from_pair(GaussianCurve(*band[0]), GaussianCurve(*band[1]))
+    b = PossibilisticDrift(GRID, knowledge, b_, tau, 0.8, DriftSource(m, members=members), n,
+                           1)  # fmt: skip
+    b.draw(np.random.default_rng(3), 4000.0)
+    return b, b_
+
+
+def test_the_possibilistic_update_equals_the_brute_force_oracle():
+    b, band = poss_belief()
+    assert b.w.size == 600 and b.n_members == 2
+    rng = np.random.default_rng(8)
+    t = 0.0
+    for _ in range(10):
+        t += 60.0
+        b.predict(b.time, t)
+        x, y = rng.uniform(900, 2100, 2)
+        cells, ranges = GRID.disk(x, y, 600.0, 30.0)
+        rep = np.sort(rng.choice(cells, size=min(2, cells.size), replace=False))
+        want = oracle.updated_possibilities(
+            b.w,
+            b.positions(),
+            GRID,
+            x,
+            y,
+            600.0,
+            30.0,
+            band.lo,
+            band.hi,
+            0.005,
+            0.01,
+            "combined",
+            rep,
+        )
+        b.update_reports(cells, ranges, rep, (x, y))
+        assert not b.located
+        np.testing.assert_allclose(b.w, want, rtol=1e-10, atol=1e-300)
+        assert b.w.max() == 1.0
+
+
+def test_a_zero_width_box_and_a_precise_curve_is_bayes_normalised_by_the_largest():
+    """SPEC §12.4: with no box and a precise Pd and F, pi_i = w_i / max w of bayes-drift."""
+    from possearch.world.drift import DriftSource
+
+    pb, _ = poss_belief(box=False, f=(0.01, 0.01), band=((300.0, 80.0), (300.0, 80.0)))
+    knowledge = SensorKnowledge(None, 0.01, None, "combined", 600.0, 30.0)
+    bb = ParticleBelief(GRID, knowledge, CURVE, 1.0, DriftSource(pb.source.model), 300, 1,
+                        0.0)  # fmt: skip
+    bb.draw(np.random.default_rng(3), 4000.0)
+    np.testing.assert_array_equal(bb.positions(0.0), pb.positions(0.0))  # the same draws
+    rng = np.random.default_rng(4)
+    for k in range(8):
+        for b in (pb, bb):
+            b.predict(b.time, 60.0 * (k + 1))
+        x, y = rng.uniform(1000, 2000, 2)
+        cells, ranges = GRID.disk(x, y, 600.0, 30.0)
+        rep = cells[:1] if k == 3 else np.zeros(0, dtype=np.int64)
+        for b in (pb, bb):
+            b.update_reports(cells, ranges, rep, (x, y))
+        assert not (pb.located or bb.located)
+        np.testing.assert_allclose(pb.w, bb.w / bb.w.max(), rtol=1e-12)
+
+
+def test_the_possibilistic_reward_is_the_best_members_mean_lower_detection():
+    b, band = poss_belief()
+    xs, ys = np.array([1300.0, 1800.0]), np.array([1400.0, 1600.0])
+    got = b.rewards_at(xs, ys, np.array([True, True]), np.array([60.0, 60.0]))
+    pos = b.positions(60.0)
+    for a in range(2):
+        per = []
+        for k in range(2):
+            sel = b.member == k
+            e = oracle.expected_detections(b.w[sel], pos[sel], GRID, xs[a], ys[a], 600.0, 30.0,
+                                           band.lo)  # fmt: skip
+            per.append(e / b.w[sel].sum())
+        assert got[a] == pytest.approx(max(per), rel=1e-12)
+    one = b.reward_of_scans([GRID.disk(xs[0], ys[0], 600.0, 30.0)], [60.0], [(xs[0], ys[0])])
+    assert one == pytest.approx(got[0], rel=1e-12)
+
+
+def test_the_mixture_is_the_bank_as_one_ensemble():
+    sc = from_dict(small_drift(particles=100, **BOX))
+    b = make_belief(sc, "bayes-drift-mixture")
+    b.draw(np.random.default_rng(2), 3000.0)
+    assert b.w.size == 900 and b.w.sum() == pytest.approx(1.0)
+    members = world(sc).drift.members
+    again = [m.draw(np.random.default_rng(2), 100, 3000.0) for m in members[:1]]
+    np.testing.assert_array_equal(b.positions(500.0)[:100], again[0].at(500.0))
+
+
+def test_the_truth_can_drift_otherwise_than_the_belief_believes():
+    d = small_drift()
+    d["truth"] = {"drift": {"wind_to_deg": 120.0, "current_ms": [0.0, 0.3]}}
+    sc = from_dict(d)
+    truth, _ = draw_truth(streams(1, 0, "bayes-drift").targets, sc)
+    plain, _ = draw_truth(streams(1, 0, "bayes-drift").targets, from_dict(small_drift()))
+    assert not np.allclose(truth.at(3600.0), plain.at(3600.0))
+    # the belief keeps the nominal drift
+    b1 = make_belief(sc, "bayes-drift")
+    b2 = make_belief(from_dict(small_drift()), "bayes-drift")
+    for b in (b1, b2):
+        b.draw(np.random.default_rng(0), 3000.0)
+    np.testing.assert_array_equal(b1.positions(1000.0), b2.positions(1000.0))
+    # the truth's model: the override's current, the belief's sd
+    tm = world(sc).drift.truth_model
+    assert tm.current == (0.0, 0.3) and tm.wind_to_deg == 120.0 and tm.current_sd == 0.08
+
+
+def test_a_drift_missions_bound_is_above_its_pos():
+    sc = from_dict(small_drift(particles=400, bound_every=10))
+    r = fly(sc, "bayes-drift", 3, 0)
+    c = r.columns
+    k = np.flatnonzero(np.isfinite(c["pos_bound"]))
+    assert (k + 1).tolist() == [10, 20, 30, 40]
+    assert np.all(c["pos"][k] <= c["pos_bound"][k] + 1e-12)
+    np.testing.assert_allclose(c["efficiency"][k], c["pos"][k] / c["pos_bound"][k])
+    assert np.all(np.diff(c["pos_bound"][k]) >= -1e-3)  # more effort, a higher bound
+    off = fly(from_dict(small_drift(particles=400, bound_every=0)), "bayes-drift", 3, 0)
+    assert np.all(np.isnan(off.columns["pos_bound"]))
+    np.testing.assert_array_equal(off.columns["pos"], c["pos"])  # the path is the same

@@ -49,7 +49,8 @@ def test_run_writes_the_truth_and_the_objects(tmp_path):
     first = float(targets[0]["detected_s"]) if targets[0]["detected_s"] != "nan" else None
     assert d["first_detection_s"] == [first]
     assert d["objects"] == 1 and d["particles"] == 5000 and d["source"] == "model (piw)"
-    assert summary["final"]["pos_bound"] is None  # no static bound for a moving object
+    # the moving-object bound (SPEC §12.6) at the last step, above the path's POS
+    assert summary["final"]["pos_bound"] >= summary["final"]["pos"]
     # the viewer's history holds the truth at every step
     h = np.load(out / "history.npz")
     assert h["truth"].shape == (61, 1, 2)

@@ -289,6 +289,15 @@ class SearchConfig:
         default="exact", metadata=rule(choices=("exact", "single"), help="Bayes reward")
     )
     tie_tolerance: float = field(default=1e-9, metadata=rule(ge=0, help="relative tie band"))
+    bound_every: int = field(
+        default=100,
+        metadata=rule(
+            ge=0,
+            le=MAX_STEPS,
+            help="the moving-object bound every this many steps "
+            "and at the last (0: never; SPEC §12.6)",
+        ),
+    )
     poss_reward: str = field(
         default="hypothesis",
         metadata=rule(
@@ -499,6 +508,15 @@ class DriftConfig:
         metadata=rule(
             choices=("detections", "entropy"),
             help="expected detections of the scan, or the expected entropy decrease (SPEC §12.5)",
+        ),
+    )
+    bound_every: int = field(
+        default=100,
+        metadata=rule(
+            ge=0,
+            le=MAX_STEPS,
+            help="the moving-object bound every this many steps "
+            "and at the last (0: never; SPEC §12.6)",
         ),
     )
     poss_reward: str = field(

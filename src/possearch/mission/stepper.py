@@ -195,6 +195,8 @@ class Mission:
         if drift is not None:
             initial = self.belief.initial  # type: ignore[attr-defined]
             self.accountant = DriftAccountant.for_world(w, initial, self.belief.assumed_curve)
+            self.accountant.last_steps = self.max_steps
+            self.accountant.BOUND_EVERY = scenario.drift.bound_every  # type: ignore[union-attr]
         else:
             self.accountant = Accountant.for_world(w, self.belief.assumed_curve)
         # a moving truth's positions at the start and at each step's time (SPEC §12.6)

@@ -120,3 +120,29 @@ def leeway_position(model, x0, c, e_d, e_c, right: bool, jibes, t: float) -> NDA
         p = p + (b - a) * (np.asarray(c) + dw * down + side * cw * rgt)
         side = -side
     return p
+
+
+def updated_possibilities(pi, pos, grid: Grid, x: float, y: float, radius: float, alt: float,
+                          lo_curve, hi_curve, f_lo: float, f_hi: float, model: str,
+                          report_cells) -> NDArray[np.float64]:  # fmt: skip
+    """SPEC §12.4's update particle by particle, normalised: each seen particle times the
+    largest over the band ``[lo, hi]`` and ``[F_lo, F_hi]`` of the scan's likelihood ratio,
+    found here by brute force over a grid of curves in the band and of F in its interval (the
+    ratio is monotone in both, so the grid's corners hold the largest value)."""
+    ranges, cells = _seen(grid, pos, x, y, radius, alt)
+    reported = set(int(c) for c in report_cells)
+    out = np.array(pi, dtype=np.float64)
+    for i, r in enumerate(ranges):
+        if r is None or out[i] == 0.0:
+            continue
+        lo = float(lo_curve(np.array([r]))[0]) if r <= radius else 0.0
+        hi = float(hi_curve(np.array([r]))[0]) if r <= radius else 0.0
+        best = 0.0
+        for d in np.linspace(lo, hi, 5):
+            for f in np.linspace(f_lo, f_hi, 5):
+                dt = 1.0 - (1.0 - d) * (1.0 - f) if model == "combined" else d
+                ratio = dt / f if int(cells[i]) in reported else (1.0 - dt) / (1.0 - f)
+                best = max(best, ratio)
+        out[i] *= best
+    top = out.max()
+    return out / top if top > 0 else out

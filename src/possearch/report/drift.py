@@ -207,4 +207,44 @@ def sweep_section(data: Any) -> list[str]:
         cells = [f"**{t}**" if i == best else t for i, t in enumerate(texts)]
         out.append(f"| {data.labels[p] or 'the only point'} | " + " | ".join(cells) + " |")
     out.append("")
+    out.extend(sweep_regrets(data))
+    return out
+
+
+def detected_by_end(d: Any, m: str) -> NDArray[np.float64]:
+    """Per paired run: the fraction of its objects detected by the last step."""
+    counts = {r["run"]: r["targets"].shape[0] for r in d.run_rows if r["method"] == m}
+    n = np.array([max(1, counts[r]) for r in d.runs], dtype=np.float64)
+    return d.metric[m]["targets_detected"][:, -1] / n
+
+
+def sweep_regrets(data: Any) -> list[str]:
+    """Each method's worst point (the lowest fraction detected by the end: the minimax
+    method has the highest) and its regret at each point, the best method's fraction there
+    minus its own, paired over runs with a 95 % t-band (SPEC §10.4)."""
+    from possearch.stats import mean_band
+
+    n_points = len(data.points)
+    frac = [{m: detected_by_end(d, m) for m in data.methods} for d in data.points]
+    out = ["Regret: the best method's fraction detected by the end at that point minus the "
+           "method's (paired over runs, 95 % band); worst case: the method's lowest fraction "
+           "over the points.\n"]  # fmt: skip
+    out.append("| method | worst case | at | " + " | ".join(
+        data.labels[p] or "the only point" for p in range(n_points)) + " |")  # fmt: skip
+    out.append("|---|---|---|" + "---|" * n_points)
+    worst: dict[str, float] = {}
+    for m in data.methods:
+        means = [float(frac[p][m].mean()) for p in range(n_points)]
+        at = int(np.argmin(means))
+        worst[m] = means[at]
+        cells = []
+        for p in range(n_points):
+            best = max(data.methods, key=lambda k: float(frac[p][k].mean()))
+            mean, lo, hi = mean_band((frac[p][best] - frac[p][m])[:, None])
+            cells.append(f"{mean[0]:+.2f} [{lo[0]:+.2f}, {hi[0]:+.2f}]")
+        out.append(f"| {m} | {worst[m]:.2f} | {data.labels[at] or 'the only point'} | "
+                   + " | ".join(cells) + " |")  # fmt: skip
+    minimax = max(data.methods, key=lambda m: worst[m])
+    out.append(f"\n**Minimax method** (the highest worst-case fraction detected): **{minimax}** "
+               f"({worst[minimax]:.2f}).\n")  # fmt: skip
     return out
