@@ -63,6 +63,40 @@ def with_particles(sc, n: int):
     return from_dict(d)
 
 
+def bound_time(sc) -> None:
+    """One solve of the moving-object bound over a 200-step mission's scans (5 000 particles)
+    from cold: the default sweeps, and 40."""
+    from possearch.accounting import DriftAccountant, brown_bound
+    from possearch.mission.batch import fly
+
+    seen = {}
+    original = DriftAccountant.row
+
+    def row(self):
+        seen["acc"] = self
+        return original(self)
+
+    DriftAccountant.row = row  # type: ignore[method-assign]
+    try:
+        from possearch.config.scenario import from_dict
+
+        d = sc.to_dict()
+        d["drift"]["bound_every"] = 0
+        fly(from_dict(d), "bayes-drift", 1, 0)
+    finally:
+        DriftAccountant.row = original  # type: ignore[method-assign]
+    mb = seen["acc"].moving
+    cells, z = np.stack(mb.cells), np.asarray(mb.z)
+    for passes in (mb.PASSES, 40):
+        f = np.zeros(cells.shape)
+        t0 = time.perf_counter()
+        value, upper = brown_bound(cells, mb.p, z, f, seen["acc"].grid.n_cells, passes, 0.0)
+        dt = time.perf_counter() - t0
+        print(f"bound: {cells.shape[1]} particles x {cells.shape[0]} periods, {passes} sweeps: "
+              f"{dt:.3f} s (goal <= 1 s); value {value:.4f}, bound {upper:.4f} (gap "
+              f"{(upper - value) / upper:.2%})")  # fmt: skip
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -82,6 +116,20 @@ def main() -> int:
     print(f"decision: bayes-drift (5000 particles) {da * 1e3:.3f} ms searching, {dc * 1e3:.3f} "
           f"ms in transit; possibilistic (paper) {db * 1e3:.3f} ms: ratios {da / db:.2f} and "
           f"{dc / db:.2f} (goal <= 2)")  # fmt: skip
+    # -- issue 36: possibilistic-drift with a bank of 9 members of 5 000 particles
+    from possearch.config.load import load_config as _lc
+
+    box = ["drift.current_lo_ms=[0.09,-0.06]", "drift.current_hi_ms=[0.41,0.26]",
+           "drift.downwind_slope_lo=-1.74", "drift.downwind_slope_hi=3.66"]  # fmt: skip
+    boxed = _lc("drift-piw", None, box)
+    p_, q_ = [], []
+    for _ in range(args.repeats):
+        p_.append(decision_time(boxed, "possibilistic-drift", 10, near=True))
+        q_.append(decision_time(drift, "bayes-drift", 10, near=True))
+    dp, dq = statistics.median(p_), statistics.median(q_)
+    print(f"decision: possibilistic-drift (9 x 5000) {dp * 1e3:.3f} ms, bayes-drift (5000) "
+          f"{dq * 1e3:.3f} ms, searching: ratio {dp / dq:.2f} (goal <= 3)")  # fmt: skip
+    bound_time(drift)
     # -- scaling
     from possearch.mission.stepper import Mission
     from possearch.world.build import world
