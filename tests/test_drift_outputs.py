@@ -210,3 +210,21 @@ def test_a_drift_sweep_reports_the_objects_at_each_point(tmp_path):
                     "drift": {"particles": 300, "wind_ms": 12.0}})  # fmt: skip
     found = sum(bool(fly(sc, "bayes-drift", 0, run).detected_k[0]) for run in range(4))
     assert lines[1].split("|")[2].strip().lstrip("*").startswith(f"{found / 4:.2f} [")
+
+
+def test_a_table_as_a_sweep_axis_reads_back_as_csv(tmp_path):
+    """A whole [truth.drift] table per level (JSON with commas) is one quoted CSV field."""
+    grid = tmp_path / "sweep.toml"
+    grid.write_text('preset = "drift-piw"\nmethods = ["bayes-drift", "bayes-drift-mixture"]\n'
+                    'runs = 2\n[set]\n"search.max_steps" = 20\n"drift.particles" = 100\n'
+                    '"drift.current_lo_ms" = [0.2, 0.05]\n"drift.current_hi_ms" = [0.3, 0.15]\n'
+                    '[axes]\n"truth.drift" = [{downwind_slope = 0.96},\n'
+                    '  {downwind_slope = 0.96, wind_to_deg = 120.0}]\n')  # fmt: skip
+    out = tmp_path / "sweep"
+    r = cli("sweep", "--grid", str(grid), "--out", str(out), "--workers", "2", "--no-figures")
+    assert r.returncode == 0, r.stderr
+    table = rows(out / "sweep.csv")
+    assert len(table) == 4
+    assert json.loads(table[-1]["truth.drift"]) == {"downwind_slope": 0.96, "wind_to_deg": 120.0}
+    assert table[-1]["method"] == "bayes-drift-mixture"
+    assert "Minimax method" in (out / "report.md").read_text()

@@ -81,10 +81,18 @@ def _axis_header(data: SweepData) -> list[str]:
 
 
 def _axis_values(data: SweepData, p: int) -> list[str]:
+    """The point's axis values as CSV fields (quoted as RFC 4180 says where a value holds a
+    comma or a quote: a whole table as an axis level is JSON with commas)."""
     out = []
     for a, i in zip(data.axes, data.levels[p], strict=True):
-        out += [_cell(v) for v in a["levels"][i]]
+        out += [_csv_field(_cell(v)) for v in a["levels"][i]]
     return out
+
+
+def _csv_field(text: str) -> str:
+    if any(ch in text for ch in ',"\n\r'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
 
 
 def _cell(v: Any) -> str:
