@@ -715,3 +715,19 @@ def test_a_drift_missions_bound_is_above_its_pos():
     off = fly(from_dict(small_drift(particles=400, bound_every=0)), "bayes-drift", 3, 0)
     assert np.all(np.isnan(off.columns["pos_bound"]))
     np.testing.assert_array_equal(off.columns["pos"], c["pos"])  # the path is the same
+
+
+@pytest.mark.parametrize("planner", ["greedy", "lookahead-2", "mcts", "lawnmower",
+                                     "expanding-square"])  # fmt: skip
+def test_every_planner_flies_the_box_beliefs(planner):
+    """possibilistic-drift and bayes-drift-mixture through the public interface only: every
+    planner plans on them, and the fleet's rules hold."""
+    d = small_drift(particles=60, **BOX)
+    d["search"]["max_steps"] = 6
+    d["planner"] = {"iterations": 30}
+    d["drone"]["count"] = 2
+    sc = from_dict(d)
+    for belief in ("possibilistic-drift", "bayes-drift-mixture"):
+        method = belief if planner == "greedy" else f"{belief}:{planner}"
+        r = fly(sc, method, 2, 0)
+        assert r.columns["k"].size == 12 and np.all(np.isfinite(r.columns["pos"]))
