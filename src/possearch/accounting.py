@@ -606,6 +606,27 @@ def _fill(q, z):
 
 
 @njit(cache=True)
+def _group(row, weights, slot, used, q):
+    """Sum ``weights`` by cell (``row``: each particle's cell, < 0 none) into ``q[:m]``, the
+    cells in ``used[:m]`` in order of first appearance; returns m. ``slot`` (all -1 on entry)
+    maps a cell to its place; the caller sets ``slot[used[:m]]`` back to -1 when done."""
+    m = 0
+    for i in range(row.shape[0]):
+        c = row[i]
+        if c < 0:
+            continue
+        k = slot[c]
+        if k < 0:
+            k = m
+            slot[c] = m
+            used[m] = c
+            q[m] = 0.0
+            m += 1
+        q[k] += weights[i]
+    return m
+
+
+@njit(cache=True)
 def brown_bound(cells, p, z, f, n_cells, passes, tol):
     """Brown's forward-and-backward iteration (Brown 1980, Oper. Res. 28(6)) for the largest
     ``sum_i p_i (1 - exp(-sum_s phi_s[cells[s, i]]))`` with each period's effort ``z[s]``
@@ -626,25 +647,16 @@ def brown_bound(cells, p, z, f, n_cells, passes, tol):
     slot = np.full(n_cells, -1, dtype=np.int64)
     used = np.empty(n, dtype=np.int64)
     q = np.empty(n)
+    g = np.empty(n)
     value = 0.0
     upper = 0.0
     for it in range(passes):
         forward = it % 2 == 0
         for step in range(n_s):
             s = step if forward else n_s - 1 - step
-            m = 0
             for i in range(n):
-                c = cells[s, i]
-                if c < 0:
-                    continue
-                k = slot[c]
-                if k < 0:
-                    k = m
-                    slot[c] = m
-                    used[m] = c
-                    q[m] = 0.0
-                    m += 1
-                q[k] += p[i] * math.exp(-(e[i] - f[s, i]))
+                g[i] = p[i] * math.exp(-(e[i] - f[s, i]))
+            m = _group(cells[s], g, slot, used, q)
             phi = _fill(q[:m], z[s])
             for i in range(n):
                 c = cells[s, i]
@@ -662,23 +674,14 @@ def brown_bound(cells, p, z, f, n_cells, passes, tol):
         for i in range(n):
             value += p[i] * (1.0 - math.exp(-e[i]))
         gap = 0.0
+        for i in range(n):
+            g[i] = p[i] * math.exp(-e[i])
         for s in range(n_s):
-            m = 0
             spent = 0.0
             for i in range(n):
-                c = cells[s, i]
-                if c < 0:
-                    continue
-                g = p[i] * math.exp(-e[i])
-                spent += g * f[s, i]
-                k = slot[c]
-                if k < 0:
-                    k = m
-                    slot[c] = m
-                    used[m] = c
-                    q[m] = 0.0
-                    m += 1
-                q[k] += g
+                if cells[s, i] >= 0:
+                    spent += g[i] * f[s, i]
+            m = _group(cells[s], g, slot, used, q)
             best = 0.0
             for k in range(m):
                 if q[k] > best:

@@ -204,8 +204,7 @@ def make_belief(scenario: Scenario, method: str | Method) -> GridBelief:
                           "the scenario's objects drift ([drift])", m.name,
                           "bayes-drift, bayes-drift-mid or bayes-static")  # fmt: skip
     if scenario.drift is None and moving:
-        raise ConfigError("drift", f"belief {m.belief!r} needs a drifting object", None,
-                          "a [drift] table (SPEC §12.1), e.g. --preset drift-piw")  # fmt: skip
+        raise _needs_drift(m.belief)
     return b
 
 
@@ -290,13 +289,17 @@ register_belief("bayes-lo", _bayes("lo"), "Bayes with the lower edge of the band
 register_belief("bayes-hi", _bayes("hi"), "Bayes with the upper edge of the band")
 
 
+def _needs_drift(name: str) -> ConfigError:
+    return ConfigError("drift", f"belief {name!r} needs a drifting object", None,
+                       "a [drift] table (SPEC §12.1), e.g. --preset drift-piw")  # fmt: skip
+
+
 def _particles(which: str, frozen: bool) -> BeliefFactory:
     def factory(sc: Scenario, name: str) -> GridBelief:
         w = world(sc)
         dr = sc.drift
         if dr is None or w.drift is None:
-            raise ConfigError("drift", f"belief {name!r} needs a drifting object", None,
-                              "a [drift] table (SPEC §12.1), e.g. --preset drift-piw")  # fmt: skip
+            raise _needs_drift(name)
         k = w.knowledge
         if not 0.0 < k.false_alarm < 1.0:
             raise ConfigError(
@@ -324,8 +327,7 @@ def _possible_drift(sc: Scenario, name: str) -> GridBelief:
     w = world(sc)
     dr = sc.drift
     if dr is None or w.drift is None:
-        raise ConfigError("drift", f"belief {name!r} needs a drifting object", None,
-                          "a [drift] table (SPEC §12.1), e.g. --preset drift-piw")  # fmt: skip
+        raise _needs_drift(name)
     if w.drift.model is None or w.drift.table is not None:
         raise ConfigError(
             "drift.ensemble_file",

@@ -84,48 +84,11 @@ def update_particles(w, pos, cells, reported, x, y, g, radius, alt, form, ta, tb
 
 
 @njit(cache=True)
-def expected_detections(w, pos, cells, xs, ys, admissible, g, radius, alt, form, ta, tb):
-    """Per pose: ``sum_i w_i D(r_i)`` over the particles its scan sees (SPEC §12.5's myopic
-    rule of search theory: the expected number of detections of the scan).
-
-    Particles outside, in a located object (weight 0) or farther than ``radius`` from every
-    pose are skipped once; for the others the poses are the inner loop (the particle's cell
-    centre computed once). A particle farther than ``radius`` from a pose has D = 0 there
-    whatever its cell."""
-    m = xs.shape[0]
-    out = np.zeros(m)
-    n = w.shape[0]
-    r2 = radius * radius
-    alt2 = alt * alt
-    s = g.cell_m
-    live = np.flatnonzero(admissible)
-    if live.size == 0:
-        return out
-    x0 = xs[live].min() - radius
-    x1 = xs[live].max() + radius
-    y0 = ys[live].min() - radius
-    y1 = ys[live].max() + radius
-    for i in range(n):
-        px = pos[i, 0]
-        py = pos[i, 1]
-        c = cells[i]
-        wi = w[i]
-        if c < 0 or wi == 0.0 or px < x0 or px > x1 or py < y0 or py > y1:
-            continue
-        cx = (c % g.nx + 0.5) * s
-        cy = (c // g.nx + 0.5) * s
-        for a in live:
-            dx = px - xs[a]
-            dy = py - ys[a]
-            d2 = dx * dx + dy * dy + alt2
-            if d2 > r2:
-                continue
-            ex = cx - xs[a]
-            ey = cy - ys[a]
-            if ex * ex + ey * ey + alt2 > r2:
-                continue  # its cell is not in the sensing area
-            out[a] += wi * curve_value(form, ta, tb, math.sqrt(d2))
-    return out
+def pose_box(xs, ys, live, radius):
+    """The box ``(x0, x1, y0, y1)`` of every point within ``radius`` of a live pose: a
+    particle outside it is seen by none of them."""
+    return (xs[live].min() - radius, xs[live].max() + radius, ys[live].min() - radius,
+            ys[live].max() + radius)  # fmt: skip
 
 
 @njit(cache=True)
@@ -177,8 +140,15 @@ def update_possibility(pi, pos, cells, reported, x, y, g, radius, alt, form, ta,
 @njit(cache=True)
 def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, radius, alt,
                       form, ta, tb):  # fmt: skip
-    """Per pose and member: ``sum_i pi_i D_lo(r_i)`` over the member's particles the scan sees
-    (``form``: the band's lower curve); shape ``(n_poses, n_members)``."""
+    """Per pose and member: ``sum_i pi_i D(r_i)`` over the member's particles the scan sees,
+    shape ``(n_poses, n_members)``: ``possibilistic-drift``'s sums with the band's lower
+    curve, and with one member (all ``member`` 0) and the weights the expected number of
+    detections of the scan of ``bayes-drift`` (SPEC §12.5's myopic rule of search theory).
+
+    Particles outside, in a located object (weight 0) or farther than ``radius`` from every
+    pose are skipped once; for the others the poses are the inner loop (the particle's cell
+    centre computed once). A particle farther than ``radius`` from a pose has D = 0 there
+    whatever its cell."""
     m = xs.shape[0]
     out = np.zeros((m, n_members))
     n = pi.shape[0]
@@ -188,10 +158,7 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
     live = np.flatnonzero(admissible)
     if live.size == 0:
         return out
-    x0 = xs[live].min() - radius
-    x1 = xs[live].max() + radius
-    y0 = ys[live].min() - radius
-    y1 = ys[live].max() + radius
+    x0, x1, y0, y1 = pose_box(xs, ys, live, radius)
     for i in range(n):
         px = pos[i, 0]
         py = pos[i, 1]

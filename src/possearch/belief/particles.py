@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.belief._particles import (
-    expected_detections,
+    member_detections,
     particle_cells,
     scan_misses,
     update_particles,
@@ -139,6 +139,7 @@ class ParticleBelief(GridBelief):
         self._cells = np.zeros(0, dtype=np.int64)
         self._reported = np.zeros(grid.n_cells, dtype=np.bool_)
         self._ahead: dict[float, tuple[NDArray[np.float64], NDArray[np.int64]]] = {}
+        self._one = np.zeros(0, dtype=np.int64)
 
     # -- the draws ------------------------------------------------------------------------
     def draw(
@@ -412,20 +413,12 @@ class ParticleBelief(GridBelief):
                 ]
                 continue
             form, ta, tb = self.table
-            out += expected_detections(
-                self.w,
-                pos,
-                cells,
-                ex,
-                ey,
-                sel,
-                self.grid.form,
-                self.max_range_m,
-                self.altitude_m,
-                form,
-                ta,
-                tb,
-            )
+            if self._one.size != self.w.size:
+                self._one = np.zeros(self.w.size, dtype=np.int64)  # one member: them all
+            sums = member_detections(self.w, pos, cells, self._one, 1, ex, ey, sel,
+                                     self.grid.form, self.max_range_m, self.altitude_m, form,
+                                     ta, tb)  # fmt: skip
+            out += sums[:, 0]
         return out
 
     def _seen(self, pos, cells, x: float, y: float) -> tuple[NDArray[np.int64], NDArray]:
@@ -502,6 +495,10 @@ class ParticleBelief(GridBelief):
         total = self.mass
         if not total > 0.0 or float(np.max(rewards, initial=0.0)) >= self.transit_below * total:
             return None
+        return self.means_at(times)
+
+    def means_at(self, times: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The weighted mean of the unlocated particles at each of ``times``, ``(n, 2)``."""
         out = np.empty((times.size, 2))
         for t in np.unique(times).tolist():
             out[times == t] = self.weighted_mean(t)

@@ -285,10 +285,7 @@ class PossibilisticDrift(ParticleBelief):
         below ``transit_below``: towards the pi-weighted mean of the bank."""
         if not self.w.any() or float(np.max(rewards, initial=0.0)) >= self.transit_below:
             return None
-        out = np.empty((times.size, 2))
-        for t in np.unique(times).tolist():
-            out[times == t] = self.weighted_mean(t)
-        return out
+        return self.means_at(times)
 
     def _maybe_resample(self) -> None:  # possibilities are not resampled
         return None
