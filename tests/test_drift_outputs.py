@@ -228,3 +228,19 @@ def test_a_table_as_a_sweep_axis_reads_back_as_csv(tmp_path):
     assert json.loads(table[-1]["truth.drift"]) == {"downwind_slope": 0.96, "wind_to_deg": 120.0}
     assert table[-1]["method"] == "bayes-drift-mixture"
     assert "Minimax method" in (out / "report.md").read_text()
+
+
+@pytest.mark.parametrize("args", [
+    ["run", "--preset", "drift-piw", "--method", "possibilistic"],
+    ["experiment", "--preset", "drift-piw", "--methods", "bayes-drift,bayes-true", "--runs", "2"],
+    ["run", "--preset", "paper", "--method", "bayes-drift"],
+    ["run", "--preset", "paper", "--method", "bayes-true:expanding-square"],
+    ["run", "--preset", "drift-piw", "--set", "drift.current_lo_ms=[0.3, 0.0]",
+     "--set", "drift.current_hi_ms=[0.2, 0.1]"],
+])  # fmt: skip
+def test_a_method_that_cannot_fly_the_drift_is_one_line_and_writes_nothing(tmp_path, args):
+    out = tmp_path / "out"
+    r = cli(*args, "--out", str(out))
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.startswith("error: ") and r.stderr.count("\n") == 1, r.stderr
+    assert not out.exists()

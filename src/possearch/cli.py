@@ -501,10 +501,11 @@ def check_waypoints(sc, steps: int, key: str) -> None:
 
 def cmd_run(a: argparse.Namespace) -> int:
     from possearch.files import own_directory
-    from possearch.methods import parse_method
+    from possearch.methods import check_fits, parse_method
 
     sc = load_scenario(a.preset, a.config, a.sets)
     method = parse_method(a.method).name
+    check_fits(sc, method)
     if a.steps is not None:
         check_waypoints(sc, a.steps, "--steps")
     _check_out(a.out, a.force)
@@ -570,11 +571,12 @@ def _painter(figures: bool, workers: int = 2):
 
 def cmd_plan(a: argparse.Namespace) -> int:
     from possearch.files import own_directory
-    from possearch.methods import parse_method
+    from possearch.methods import check_fits, parse_method
     from possearch.outputs.flightplan import require_placement
 
     sc = load_scenario(a.preset, a.config, a.sets)
     method = parse_method(a.method).name
+    check_fits(sc, method)
     require_placement(sc)  # before any flying
     if a.steps is not None:
         check_waypoints(sc, a.steps, "--steps")
@@ -656,11 +658,13 @@ def _execute(a: argparse.Namespace, call):
 
 def cmd_experiment(a: argparse.Namespace) -> int:
     from possearch.experiment.runner import run_experiment
-    from possearch.methods import parse_methods
+    from possearch.methods import check_fits, parse_methods
     from possearch.report.tables import write_outputs
 
     sc = load_scenario(a.preset, a.config, a.sets)
     methods = parse_methods(a.methods)
+    for m in methods:
+        check_fits(sc, m)
     _check_workers(a, a.runs * len(methods))  # at most; a resume has fewer
     steps = a.steps or sc.search.max_steps
 
@@ -824,10 +828,11 @@ def _token(path: Path | None) -> bytes | None:
 def cmd_live(a: argparse.Namespace) -> int:
     from possearch.files import own_directory
     from possearch.live.server import is_loopback
-    from possearch.methods import parse_method
+    from possearch.methods import check_fits, parse_method
 
     sc = load_scenario(a.preset, a.config, a.sets)
     method = parse_method(a.method).name
+    check_fits(sc, method)
     listen = _host_port("--listen", a.listen) if a.listen else None
     token = _token(a.token_file)
     if listen is not None and not is_loopback(listen[0]):
@@ -908,10 +913,11 @@ def _own_stdin() -> BinaryIO:
 
 def cmd_simulate(a: argparse.Namespace) -> int:
     from possearch.live.simulate import connect, simulate, spawn
-    from possearch.methods import parse_method
+    from possearch.methods import check_fits, parse_method
 
     sc = load_scenario(a.preset, a.config, a.sets)
     method = parse_method(a.method).name
+    check_fits(sc, method)
     if a.connect:
         link = connect(*_host_port("--connect", a.connect), _token(a.token_file))
     else:

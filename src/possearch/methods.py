@@ -202,10 +202,19 @@ def make_belief(scenario: Scenario, method: str | Method) -> GridBelief:
     if scenario.drift is not None and not moving:
         raise ConfigError("--method", f"belief {m.belief!r} assumes targets that stand still; "
                           "the scenario's objects drift ([drift])", m.name,
-                          "bayes-drift, bayes-drift-mid or bayes-static")  # fmt: skip
+                          "a belief of moving targets: bayes-drift, bayes-drift-mid, bayes-static, "
+                          "bayes-drift-mixture or possibilistic-drift")  # fmt: skip
     if scenario.drift is None and moving:
         raise _needs_drift(m.belief)
     return b
+
+
+def check_fits(scenario: Scenario, method: str | Method) -> None:
+    """Refuse, in one line and before anything is written, a method that cannot fly the
+    scenario (a map belief on a drift, a particle belief without one, the expanding square
+    without a datum): its belief and planner are built, and thrown away (nothing is drawn)."""
+    make_belief(scenario, method)
+    make_planner(scenario, method)
 
 
 def make_planner(scenario: Scenario, method: str | Method) -> Planner:
