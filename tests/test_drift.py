@@ -727,7 +727,33 @@ def test_every_planner_flies_the_box_beliefs(planner):
     d["planner"] = {"iterations": 30}
     d["drone"]["count"] = 2
     sc = from_dict(d)
-    for belief in ("possibilistic-drift", "bayes-drift-mixture"):
+    for belief in ("possibilistic-drift", "bayes-drift-mixture", "robust-drift"):
         method = belief if planner == "greedy" else f"{belief}:{planner}"
         r = fly(sc, method, 2, 0)
         assert r.columns["k"].size == 12 and np.all(np.isfinite(r.columns["pos"]))
+
+
+def test_robust_drift_maximises_the_worst_members_detections():
+    from possearch.belief.possible_drift import RobustDrift
+    from possearch.world.drift import DriftSource
+
+    m = model(lkp=(1500.0, 1500.0), lkp_sd_m=400.0, t_lkp=-600.0, current=(0.2, -0.1),
+              current_sd=0.1, wind_ms=6.0)  # fmt: skip
+    import dataclasses
+
+    members = (m, dataclasses.replace(m, current=(0.4, 0.1)))
+    knowledge = SensorKnowledge(None, 0.01, None, "combined", 600.0, 30.0)
+    b = RobustDrift(GRID, knowledge, CURVE, 0.8, DriftSource(m, members=members), 200, 1)
+    b.draw(np.random.default_rng(5), 4000.0)
+    assert b.w.size == 400 and b.mass == pytest.approx(1.0)  # each member holds one object
+    xs, ys = np.array([1300.0, 2000.0]), np.array([1400.0, 1500.0])
+    got = b.rewards_at(xs, ys, np.array([True, True]), np.array([60.0, 60.0]))
+    pos = b.positions(60.0)
+    for a in range(2):
+        per = [oracle.expected_detections(b.w[b.member == k], pos[b.member == k], GRID, xs[a],
+                                          ys[a], 600.0, 30.0, CURVE) for k in range(2)]  # fmt: skip
+        assert got[a] == pytest.approx(min(per), rel=1e-12)
+    one = b.reward_of_scans([GRID.disk(xs[1], ys[1], 600.0, 30.0)], [60.0], [(xs[1], ys[1])])
+    assert one == pytest.approx(got[1], rel=1e-12)
+    x, y = b.weighted_mean(0.0)
+    assert 1000.0 < x < 2500.0 and 1000.0 < y < 2500.0  # the members' mean, not scaled

@@ -26,7 +26,7 @@ import numpy as np
 from possearch.accounting import scan_spacings, sweep_width
 from possearch.belief import BayesMap, GridBelief, PossibilisticMap
 from possearch.belief.particles import ParticleBelief
-from possearch.belief.possible_drift import PossibilisticDrift
+from possearch.belief.possible_drift import PossibilisticDrift, RobustDrift
 from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.config.scenario import Scenario
 from possearch.errors import ConfigError
@@ -203,7 +203,7 @@ def make_belief(scenario: Scenario, method: str | Method) -> GridBelief:
         raise ConfigError("--method", f"belief {m.belief!r} assumes targets that stand still; "
                           "the scenario's objects drift ([drift])", m.name,
                           "a belief of moving targets: bayes-drift, bayes-drift-mid, bayes-static, "
-                          "bayes-drift-mixture or possibilistic-drift")  # fmt: skip
+                          "bayes-drift-mixture, possibilistic-drift or robust-drift")  # fmt: skip
     if scenario.drift is None and moving:
         raise _needs_drift(m.belief)
     return b
@@ -353,6 +353,35 @@ def _possible_drift(sc: Scenario, name: str) -> GridBelief:
                               sc.planner.transit_below)  # fmt: skip
 
 
+def _robust_drift(sc: Scenario, name: str) -> GridBelief:
+    w = world(sc)
+    dr = sc.drift
+    if dr is None or w.drift is None:
+        raise _needs_drift(name)
+    if w.drift.model is None or w.drift.table is not None:
+        raise ConfigError(
+            "drift.ensemble_file",
+            f"belief {name!r} draws its bank from the model's box",
+            dr.ensemble_file,
+            "no ensemble file (SPEC §12.4)",
+        )
+    k = w.knowledge
+    if not 0.0 < k.false_alarm < 1.0:
+        raise ConfigError(
+            "sensor.false_alarm",
+            "a particle belief needs 0 < F < 1",
+            k.false_alarm,
+            "a false-alarm probability strictly inside (0, 1)",
+        )
+    return RobustDrift(w.grid, k, w.true_curve, tau_for(sc, name), w.drift, dr.particles,
+                       sc.targets.count, sc.planner.transit_below)  # fmt: skip
+
+
+register_belief(
+    "robust-drift",
+    _robust_drift,
+    "Gamma-maximin on the drift box's bank: the worst member's detections (§12.4)",
+)
 register_belief(
     "bayes-drift-mixture",
     _mixture,

@@ -128,6 +128,8 @@ class ParticleBelief(GridBelief):
         self.transit_below = float(transit_below)
         #: ``bayes-drift-mixture``: ``particles`` paths of each member of the drift box's bank
         self.mixture = bool(mixture)
+        #: the cells' mass is the weights' sum times this (``robust-drift``: 1 / members)
+        self.mass_scale = 1.0
         self.located: list[Located] = []
         self.resamplings = 0
         self.time = 0.0
@@ -196,6 +198,8 @@ class ParticleBelief(GridBelief):
         g = self.grid
         ok = self._cells >= 0
         m = np.bincount(self._cells[ok], weights=self.w[ok], minlength=g.n_cells)
+        if self.mass_scale != 1.0:
+            m = m * self.mass_scale  # type: ignore[assignment]
         self.state[0] = -np.expm1(-m)
         self.u_sum = float(np.sum(binary_entropy(self.state[0, g.active])))
         mask = np.zeros(g.n_cells, dtype=bool)
@@ -228,7 +232,7 @@ class ParticleBelief(GridBelief):
 
     def weighted_mean(self, t: float) -> tuple[float, float]:
         """The unlocated ensemble's weighted mean position at ``t`` (the datum)."""
-        total = self.mass
+        total = float(np.sum(self.w))
         if not total > 0.0:
             total = 1.0
         x, y = self.w @ self._read_at(t)[0] / total
@@ -316,6 +320,8 @@ class ParticleBelief(GridBelief):
         """Locate an object in each scanned cell whose probability exceeds tau."""
         ok = self._cells >= 0
         m = np.bincount(self._cells[ok], weights=self.w[ok], minlength=self.grid.n_cells)
+        if self.mass_scale != 1.0:
+            m = m * self.mass_scale  # type: ignore[assignment]
         p = -np.expm1(-m[cells])
         hit = cells[p > self.tau]
         for c in hit.tolist():

@@ -293,3 +293,76 @@ class PossibilisticDrift(ParticleBelief):
     def copy(self) -> PossibilisticDrift:
         other = super().copy()
         return other  # type: ignore[return-value]
+
+
+class RobustDrift(ParticleBelief):
+    """``robust-drift`` (SPEC §12.4): the imprecise-probability answer to the same box,
+    Gamma-maximin. The bank of :class:`PossibilisticDrift`, each member a Bayes ensemble of
+    its own (§12.3's update; each member's weights sum to ``count``), and the action that
+    maximises the *smallest* over the members of the expected detections of its scan (the
+    action best in the worst case of the box). *Our rules where the spec is silent*: the cell
+    map, the locating and the transit read the members' average (the equal-weights mixture's
+    mass, ``sum w / members``); the members are not resampled (a member's weights would mix
+    with another's)."""
+
+    def __init__(self, grid: Grid, knowledge: SensorKnowledge, curve, tau: float,
+                 source: DriftSource, particles: int, count: int,
+                 transit_below: float = 1e-4) -> None:  # fmt: skip
+        super().__init__(grid, knowledge, curve, tau, source, particles, count, 0.0,
+                         "detections", False, transit_below)  # fmt: skip
+        self.member = np.zeros(0, dtype=np.int64)
+        self.n_members = 1
+
+    def draw(self, rng: np.random.Generator, horizon_s: float,
+             exclude: NDArray[np.int64] | None = None) -> None:  # fmt: skip
+        parts = self.source.bank_particles(rng, self.n_particles, horizon_s)
+        self.n_members = len(parts)
+        self.mass_scale = 1.0 / self.n_members
+        self.member = np.repeat(np.arange(self.n_members), [p.n for p in parts])
+        self.rng = rng
+        self.ens = Ensemble.of(concat_paths(parts))
+        self.initial = self.ens
+        self.w = np.full(self.ens.n, self.count / self.n_particles)  # each member: count
+        self.located = []
+        self._read(self.time)
+
+    @property
+    def mass(self) -> float:
+        return float(np.sum(self.w)) * self.mass_scale
+
+    def rewards_at(self, ex, ey, admissible, times=None):
+        """The smallest over the members of the scan's expected detections."""
+        ex = np.ascontiguousarray(ex, dtype=np.float64)
+        ey = np.ascontiguousarray(ey, dtype=np.float64)
+        admissible = np.ascontiguousarray(admissible, dtype=np.bool_)
+        when = np.full(ex.shape, self.time) if times is None else np.asarray(times, float)
+        out = np.zeros(ex.shape[0])
+        form, ta, tb = self.table
+        for t in np.unique(when[admissible]).tolist():
+            sel = admissible & (when == t)
+            pos, cells = self._read_at(t)
+            sums = member_detections(self.w, pos, cells, self.member, self.n_members, ex, ey,
+                                     sel, self.grid.form, self.max_range_m, self.altitude_m,
+                                     form, ta, tb)  # fmt: skip
+            out[sel] = np.min(sums[sel], axis=1)
+        return out
+
+    def reward_of_scans(self, scans, times=None, poses=None) -> float:
+        """The smallest over the members of the mass detected at least once."""
+        miss = np.ones(self.w.size)
+        form, ta, tb = self.table
+        g = self.grid.form
+        for j, (cells, _) in enumerate(scans):
+            t = self.time if times is None else float(times[j])
+            pos, pcells = self._read_at(t)
+            if poses is not None:
+                x, y = float(poses[j][0]), float(poses[j][1])
+            else:
+                x, y = self.grid.cell_centre(np.asarray(cells[:1]))[0]
+            scan_misses(miss, self.w, pos, pcells, x, y, g, self.max_range_m,
+                        self.altitude_m, form, ta, tb)  # fmt: skip
+        got = np.bincount(self.member, weights=self.w * (1.0 - miss), minlength=self.n_members)
+        return float(np.min(got))
+
+    def _maybe_resample(self) -> None:  # members are not resampled (see the class)
+        return None
