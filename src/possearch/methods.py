@@ -212,9 +212,16 @@ def make_belief(scenario: Scenario, method: str | Method) -> GridBelief:
 def check_fits(scenario: Scenario, method: str | Method) -> None:
     """Refuse, in one line and before anything is written, a method that cannot fly the
     scenario (a map belief on a drift, a particle belief without one, the expanding square
-    without a datum): its belief and planner are built, and thrown away (nothing is drawn)."""
-    make_belief(scenario, method)
-    make_planner(scenario, method)
+    without a datum): its belief and planner are built, and thrown away (nothing is drawn).
+    Only a :class:`ConfigError` is raised here; any other failure of a factory (a belief from
+    outside that fails) is left to the runs, which report it as theirs."""
+    try:
+        make_belief(scenario, method)
+        make_planner(scenario, method)
+    except ConfigError:
+        raise
+    except Exception:  # noqa: BLE001 - reported by the runs that fly it, in one line each
+        return
 
 
 def make_planner(scenario: Scenario, method: str | Method) -> Planner:
