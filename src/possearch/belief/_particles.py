@@ -159,6 +159,10 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
     if live.size == 0:
         return out
     x0, x1, y0, y1 = pose_box(xs, ys, live, radius)
+    n_live = live.size
+    lx = xs[live]  # the live poses, contiguous
+    ly = ys[live]
+    acc = np.zeros((n_live, n_members))
     for i in range(n):
         px = pos[i, 0]
         py = pos[i, 1]
@@ -169,17 +173,20 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
         cx = (c % g.nx + 0.5) * s
         cy = (c // g.nx + 0.5) * s
         k = member[i]
-        for a in live:
-            dx = px - xs[a]
-            dy = py - ys[a]
+        for j in range(n_live):
+            dx = px - lx[j]
+            dy = py - ly[j]
             d2 = dx * dx + dy * dy + alt2
             if d2 > r2:
                 continue
-            ex = cx - xs[a]
-            ey = cy - ys[a]
+            ex = cx - lx[j]
+            ey = cy - ly[j]
             if ex * ex + ey * ey + alt2 > r2:
                 continue
-            out[a, k] += wi * curve_value(form, ta, tb, math.sqrt(d2))
+            acc[j, k] += wi * curve_value(form, ta, tb, math.sqrt(d2))
+    for j in range(n_live):
+        for k in range(n_members):
+            out[live[j], k] = acc[j, k]
     return out
 
 
