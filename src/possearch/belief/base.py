@@ -357,7 +357,8 @@ class GridBelief(ABC):
     ) -> NDArray[np.float64] | None:
         """Where to fly when no action is worth its scan (SPEC §12.5): a point per action
         ``(n_actions, 2)`` (the planner takes the admissible action whose end pose is nearest
-        its point), or None (the default: fly the best reward)."""
+        its point), or None (the default: fly the best reward). Asked only of beliefs whose
+        :meth:`capabilities` say ``moving``."""
         return None
 
     def datum(self, t: float) -> tuple[float, float] | None:

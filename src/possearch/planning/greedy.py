@@ -34,7 +34,7 @@ class GreedyPlanner:
             rewards, every_scan = _multi_scan_rewards(view)
             admissible = admissible & every_scan
             n_ok = int(np.count_nonzero(admissible))
-        if n_ok:
+        if n_ok and view.belief.capabilities().moving:  # a map of static targets: no transit
             goal = view.belief.transit_goal(np.where(admissible, rewards, 0.0), scan_times(view))
             if goal is not None:  # nothing worth a scan in reach: fly towards the mass
                 return Plan(transit(view, goal, ex, ey, admissible), n_ok)
