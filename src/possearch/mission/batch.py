@@ -116,9 +116,13 @@ def run_mission(
                 mission.hold(i)
                 continue
             plan = mission.plan(i)
-            scans = [simulator.scan(rngs[i], x, y, mission.truth_at(t))
-                     for (x, y, _), t in zip(mission.scan_poses(i, plan),
-                                             mission.scan_times(i, plan), strict=True)]  # fmt: skip
+            poses = mission.scan_poses(i, plan)
+            if mission.truth is None:  # targets that stand still
+                scans = [simulator.scan(rngs[i], x, y, mission.targets) for x, y, _ in poses]
+            else:  # a drifting truth, sensed where it is at each scan's time (SPEC §12.2)
+                scans = [simulator.scan(rngs[i], x, y, mission.truth_at(t))
+                         for (x, y, _), t in zip(poses, mission.scan_times(i, plan),
+                                                 strict=True)]  # fmt: skip
             mission.apply(i, plan, scans)
         mission.end_step()
     return mission.result()
