@@ -25,8 +25,6 @@ import numpy as np
 
 from possearch.accounting import scan_spacings, sweep_width
 from possearch.belief import BayesMap, GridBelief, PossibilisticMap
-from possearch.belief.particles import ParticleBelief
-from possearch.belief.possible_drift import PossibilisticDrift, RobustDrift
 from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.config.scenario import Scenario
 from possearch.errors import ConfigError
@@ -312,6 +310,8 @@ def _needs_drift(name: str) -> ConfigError:
 
 def _particles(which: str, frozen: bool) -> BeliefFactory:
     def factory(sc: Scenario, name: str) -> GridBelief:
+        from possearch.belief.particles import ParticleBelief  # drift missions only
+
         w = world(sc)
         dr = sc.drift
         if dr is None or w.drift is None:
@@ -334,12 +334,13 @@ def _particles(which: str, frozen: bool) -> BeliefFactory:
 
 def _mixture(sc: Scenario, name: str) -> GridBelief:
     b = _particles("true", False)(sc, name)
-    assert isinstance(b, ParticleBelief)
-    b.mixture = True
+    b.mixture = True  # type: ignore[attr-defined]
     return b
 
 
 def _possible_drift(sc: Scenario, name: str) -> GridBelief:
+    from possearch.belief.possible_drift import PossibilisticDrift  # drift missions only
+
     w = world(sc)
     dr = sc.drift
     if dr is None or w.drift is None:
@@ -361,6 +362,8 @@ def _possible_drift(sc: Scenario, name: str) -> GridBelief:
 
 
 def _robust_drift(sc: Scenario, name: str) -> GridBelief:
+    from possearch.belief.possible_drift import RobustDrift  # drift missions only
+
     w = world(sc)
     dr = sc.drift
     if dr is None or w.drift is None:
