@@ -338,9 +338,9 @@ def _mixture(sc: Scenario, name: str) -> GridBelief:
     return b
 
 
-def _possible_drift(sc: Scenario, name: str) -> GridBelief:
-    from possearch.belief.possible_drift import PossibilisticDrift  # drift missions only
-
+def _bank_of(sc: Scenario, name: str):
+    """The world and the ``[drift]`` table of a belief on the box's bank (SPEC §12.4): a
+    drift of the model, not of a file (one line otherwise)."""
     w = world(sc)
     dr = sc.drift
     if dr is None or w.drift is None:
@@ -352,6 +352,13 @@ def _possible_drift(sc: Scenario, name: str) -> GridBelief:
             dr.ensemble_file,
             "no ensemble file (SPEC §12.4)",
         )
+    return w, dr
+
+
+def _possible_drift(sc: Scenario, name: str) -> GridBelief:
+    from possearch.belief.possible_drift import PossibilisticDrift  # drift missions only
+
+    w, dr = _bank_of(sc, name)
     k = w.knowledge
     if not 0.0 < k.fa_lo:
         raise ConfigError("sensor.false_alarm", f"belief {name!r} needs F_lo > 0", k.fa_lo,
@@ -364,17 +371,7 @@ def _possible_drift(sc: Scenario, name: str) -> GridBelief:
 def _robust_drift(sc: Scenario, name: str) -> GridBelief:
     from possearch.belief.possible_drift import RobustDrift  # drift missions only
 
-    w = world(sc)
-    dr = sc.drift
-    if dr is None or w.drift is None:
-        raise _needs_drift(name)
-    if w.drift.model is None or w.drift.table is not None:
-        raise ConfigError(
-            "drift.ensemble_file",
-            f"belief {name!r} draws its bank from the model's box",
-            dr.ensemble_file,
-            "no ensemble file (SPEC §12.4)",
-        )
+    w, dr = _bank_of(sc, name)
     k = w.knowledge
     if not 0.0 < k.false_alarm < 1.0:
         raise ConfigError(

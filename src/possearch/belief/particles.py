@@ -470,8 +470,15 @@ class ParticleBelief(GridBelief):
         """A sequence of scans: the expected mass detected at least once,
         ``sum_i w_i (1 - prod_s (1 - D(r_is)))``, each scan on the particles read at its time;
         without poses, each particle's cell's range from the scan's sensing area."""
+        miss = self.sequence_misses(scans, times, poses, self.table, self.curve)
+        return float(np.dot(self.w, 1.0 - miss))
+
+    def sequence_misses(self, scans, times, poses, table, curve) -> NDArray[np.float64]:
+        """Per particle: ``prod_s (1 - D(r_is))`` over a sequence of scans (the curve ``curve``
+        with its compiled ``table``), each on the particles read at the scan's time; without
+        poses, each particle's cell's range from the scan's sensing area stands in."""
         miss = np.ones(self.w.size)
-        form, ta, tb = self.table
+        form, ta, tb = table
         g = self.grid.form
         for j, (cells, ranges) in enumerate(scans):
             t = self.time if times is None else float(times[j])
@@ -487,8 +494,8 @@ class ParticleBelief(GridBelief):
             s = slot[pcells[ok]]
             idx = ok[s >= 0]
             r = np.asarray(ranges, dtype=np.float64)[s[s >= 0]]
-            miss[idx] *= 1.0 - np.where(r <= self.max_range_m, self.curve(r), 0.0)
-        return float(np.dot(self.w, 1.0 - miss))
+            miss[idx] *= 1.0 - np.where(r <= self.max_range_m, curve(r), 0.0)
+        return miss
 
     def transit_goal(
         self, rewards: NDArray[np.float64], times: NDArray[np.float64]

@@ -40,7 +40,6 @@ from numpy.typing import NDArray
 from possearch.belief._particles import (
     cell_possibilities,
     member_detections,
-    scan_misses,
     update_possibility,
 )
 from possearch.belief.base import Capabilities
@@ -212,18 +211,7 @@ class PossibilisticDrift(ParticleBelief):
     def reward_of_scans(self, scans, times=None, poses=None) -> float:
         """The largest over members of the pi-weighted mass detected at least once by the
         sequence, on the lower curve, per the member's total pi."""
-        miss = np.ones(self.w.size)
-        form, ta, tb = self.lo_table
-        g = self.grid.form
-        for j, (cells, _) in enumerate(scans):
-            t = self.time if times is None else float(times[j])
-            pos, pcells = self._read_at(t)
-            if poses is not None:
-                x, y = float(poses[j][0]), float(poses[j][1])
-            else:
-                x, y = self.grid.cell_centre(np.asarray(cells[:1]))[0]
-            scan_misses(miss, self.w, pos, pcells, x, y, g, self.max_range_m,
-                        self.altitude_m, form, ta, tb)  # fmt: skip
+        miss = self.sequence_misses(scans, times, poses, self.lo_table, self.band.lo)
         got = np.bincount(self.member, weights=self.w * (1.0 - miss), minlength=self.n_members)
         return float(np.max(got / np.maximum(self._member_sums(), 1e-300)))
 
@@ -349,18 +337,7 @@ class RobustDrift(ParticleBelief):
 
     def reward_of_scans(self, scans, times=None, poses=None) -> float:
         """The smallest over the members of the mass detected at least once."""
-        miss = np.ones(self.w.size)
-        form, ta, tb = self.table
-        g = self.grid.form
-        for j, (cells, _) in enumerate(scans):
-            t = self.time if times is None else float(times[j])
-            pos, pcells = self._read_at(t)
-            if poses is not None:
-                x, y = float(poses[j][0]), float(poses[j][1])
-            else:
-                x, y = self.grid.cell_centre(np.asarray(cells[:1]))[0]
-            scan_misses(miss, self.w, pos, pcells, x, y, g, self.max_range_m,
-                        self.altitude_m, form, ta, tb)  # fmt: skip
+        miss = self.sequence_misses(scans, times, poses, self.table, self.curve)
         got = np.bincount(self.member, weights=self.w * (1.0 - miss), minlength=self.n_members)
         return float(np.min(got))
 
