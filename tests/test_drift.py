@@ -242,6 +242,19 @@ def test_bad_ensemble_files_are_one_line(tmp_path):
     with pytest.raises(ConfigError, match="before its last scan") as e:
         fly(sc, "bayes-drift", 0, steps=200)
     assert "\n" not in str(e.value)
+    # a file whose dimensions are out of proportion is refused before anything is read
+    huge = tmp_path / "huge.nc"
+    with netCDF4.Dataset(huge, "w") as ds:
+        ds.createDimension("trajectory", 200_000)
+        ds.createDimension("time", 300)
+        ds.createVariable("time", "f8", ("time",)).units = "seconds since 2026-01-01"
+        for k in ("lon", "lat"):
+            ds.createVariable(k, "f4", ("trajectory", "time"))  # never filled: a few bytes
+    d = file_dict()
+    d["drift"]["ensemble_file"] = str(huge)
+    with pytest.raises(ConfigError, match="out of proportion") as e:
+        from_dict(d)
+    assert "\n" not in str(e.value)
     rect = preset_dict("drift-piw")
     rect["drift"] = {"ensemble_file": short}
     with pytest.raises(ConfigError, match="needs the area on the Earth"):

@@ -24,6 +24,10 @@ from numpy.typing import NDArray
 from possearch.errors import ConfigError
 from possearch.world.drift import TablePaths
 
+#: the most positions (trajectories x times) an ensemble file may hold: read whole, in
+#: float64 with its projection, 5e7 positions are about 2 GB at the peak
+MAX_VALUES = 50_000_000
+
 
 def _epoch_seconds(units: str, key: str, path: str) -> float:
     """The epoch of ``seconds since YYYY-MM-DD[ HH:MM:SS]`` in POSIX seconds."""
@@ -106,6 +110,15 @@ def read_ensemble(path: str, key: str, frame: Any, lkp_time_s: float, t0: float 
                 f"{time_v.ndim} dimensions",
                 path,
                 "lon, lat of shape (trajectory, time) and time (time)",
+            )
+        values = int(lon_v.shape[0]) * int(lon_v.shape[1])
+        if values > MAX_VALUES:  # read whole below: refused before a byte is read
+            raise ConfigError(
+                key,
+                f"{lon_v.shape[0]} trajectories x {lon_v.shape[1]} times "
+                "is out of proportion to a search",
+                path,
+                f"at most {MAX_VALUES:.0e} positions (fewer elements or times)",
             )
         if lon_v.dimensions[1] != time_v.dimensions[0]:
             raise ConfigError(
