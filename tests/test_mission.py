@@ -132,6 +132,35 @@ def test_hermite_table_reproduces_eq18_to_rounding():
     np.testing.assert_array_equal(t[:, 0], gaussian_pd(np.arange(t.shape[0]) * 1.6, 3000, 800))
 
 
+def test_cubic_form_is_the_hermite_interpolant_to_a_few_ulps():
+    # fast_table restates each Hermite interval as its cubic in Horner form, read with
+    # d * (1/h): the same polynomial, so the two agree to rounding (1e-15 absolute on values
+    # <= 1), at nodes, mid-nodes, random ranges and beyond the last node (clamped alike);
+    # a Mix of two Hermite curves becomes a Mix of two Cubics with the same weight
+    from possearch.world._tables import Cubic, Mix, fast_table
+    from possearch.world.sensor import EnvelopeCurve
+
+    c = GaussianCurve(875.0, 230.0)
+    table = tabulate(c, 2500.0)
+    fast = fast_table(table)
+    assert isinstance(fast.form, Cubic) and fast.ta.shape == (table.ta.shape[0] - 1, 4)
+    h = table.form.h
+    nodes = np.arange(table.ta.shape[0]) * h
+    r = np.concatenate([nodes, nodes[:-1] + h / 2, [0.0, 2500.0, 2600.0, 1e6],
+                        np.random.default_rng(2).uniform(0, 2500, 20_000)])  # fmt: skip
+    slow = _evaluate(table.form, table.ta, table.tb, r)
+    got = _evaluate(fast.form, fast.ta, fast.tb, r)
+    assert np.max(np.abs(got - slow)) < 1e-15
+    band = tabulate(EnvelopeCurve(c, GaussianCurve(700.0, 300.0), "min"), 2500.0)
+    fb = fast_table(band)
+    assert isinstance(fb.form, Mix) and isinstance(fb.form.a, Cubic) and fb.form.w == 0.0
+    got = _evaluate(fb.form, fb.ta, fb.tb, r)
+    assert np.max(np.abs(got - _evaluate(band.form, band.ta, band.tb, r))) < 1e-15
+    inside = r <= 2500.0  # beyond the table's last node both forms hold its value
+    want = np.minimum(gaussian_pd(r, 875.0, 230.0), gaussian_pd(r, 700.0, 300.0))
+    assert np.max(np.abs(got - want)[inside]) < 1e-13
+
+
 def test_user_callable_curve_is_sampled_for_the_compiled_path():
     # any callable runs compiled: sampled at 100 001 ranges, linear in between; for a smooth
     # curve the error is at most h^2/8 max|D''| = (0.1 m)^2/8 * 1/2000^2 ~ 3e-10

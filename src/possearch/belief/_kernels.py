@@ -32,6 +32,7 @@ from possearch._jit import njit, overload, types
 from possearch._splitmix import next_uniform
 from possearch.world._geometry import box, buffers, gather
 from possearch.world._tables import (
+    Cubic,
     Hermite,
     Linear,
     Mix,
@@ -50,7 +51,7 @@ class BayesForm(NamedTuple):
     the reward (:func:`possearch.belief.bayes.reward_table`), or None to evaluate ``pd``.
     """
 
-    pd: Hermite | Linear | Mix
+    pd: Hermite | Linear | Cubic | Mix
     fa: float
     hf: float  # h(F)
     combined: bool

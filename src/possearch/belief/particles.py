@@ -52,6 +52,7 @@ from possearch.belief._particles import (
 )
 from possearch.belief.base import Capabilities, GridBelief, Params
 from possearch.belief.bayes import binary_entropy
+from possearch.world._tables import fast_table
 from possearch.world.drift import DriftSource, Ensemble, FixedPaths, concat_paths
 from possearch.world.grid import Grid
 from possearch.world.sensor import Curve, SensorKnowledge, cell_detection, tabulate
@@ -118,7 +119,9 @@ class ParticleBelief(GridBelief):
         self.f = f
         self.combined = knowledge.combined
         table = tabulate(curve, self.max_range_m)
-        self.table = (table.form, table.ta, table.tb)
+        self.table = (table.form, table.ta, table.tb)  # the update's
+        fast = fast_table(table)  # the rewards' (the same curve, faster to read)
+        self.reward_table = (fast.form, fast.ta, fast.tb)
         self.source = source
         self.n_particles = int(particles)
         self.count = int(count)
@@ -394,6 +397,19 @@ class ParticleBelief(GridBelief):
         self._ahead[t] = out
         return out
 
+    def _scan_groups(self, ex, ey, admissible, times):
+        """The poses as contiguous arrays, each admissible pose's scan time (default: the
+        belief's time) and, per distinct time in increasing order, ``(time, mask)``."""
+        ex = np.ascontiguousarray(ex, dtype=np.float64)
+        ey = np.ascontiguousarray(ey, dtype=np.float64)
+        admissible = np.ascontiguousarray(admissible, dtype=np.bool_)
+        if times is None:
+            when = np.full(ex.shape, self.time)
+            return ex, ey, when, [(self.time, admissible)] if admissible.any() else []
+        when = np.asarray(times, dtype=np.float64)
+        distinct = sorted(set(when[admissible].tolist()))
+        return ex, ey, when, [(t, admissible & (when == t)) for t in distinct]
+
     def rewards_at(
         self,
         ex: NDArray[np.float64],
@@ -404,13 +420,9 @@ class ParticleBelief(GridBelief):
         """The reward of one scan at each pose ``(ex[a], ey[a])`` made at ``times[a]``
         (default: the belief's time), on the belief read at that time; 0 where not
         admissible."""
-        ex = np.ascontiguousarray(ex, dtype=np.float64)
-        ey = np.ascontiguousarray(ey, dtype=np.float64)
-        admissible = np.ascontiguousarray(admissible, dtype=np.bool_)
-        when = np.full(ex.shape, self.time) if times is None else np.asarray(times, float)
+        ex, ey, _, groups = self._scan_groups(ex, ey, admissible, times)
         out = np.zeros(ex.shape[0])
-        for t in np.unique(when[admissible]).tolist():
-            sel = admissible & (when == t)
+        for t, sel in groups:
             pos, cells = self._read_at(t)
             if self.reward == "entropy":
                 out[sel] = [
@@ -418,7 +430,7 @@ class ParticleBelief(GridBelief):
                     for x, y in zip(ex[sel].tolist(), ey[sel].tolist(), strict=True)
                 ]
                 continue
-            form, ta, tb = self.table
+            form, ta, tb = self.reward_table
             if self._one.size != self.w.size:
                 self._one = np.zeros(self.w.size, dtype=np.int64)  # one member: them all
             sums = member_detections(self.w, pos, cells, self._one, 1, ex, ey, sel,
@@ -470,7 +482,7 @@ class ParticleBelief(GridBelief):
         """A sequence of scans: the expected mass detected at least once,
         ``sum_i w_i (1 - prod_s (1 - D(r_is)))``, each scan on the particles read at its time;
         without poses, each particle's cell's range from the scan's sensing area."""
-        miss = self.sequence_misses(scans, times, poses, self.table, self.curve)
+        miss = self.sequence_misses(scans, times, poses, self.reward_table, self.curve)
         return float(np.dot(self.w, 1.0 - miss))
 
     def sequence_misses(self, scans, times, poses, table, curve) -> NDArray[np.float64]:

@@ -44,6 +44,7 @@ from possearch.belief._particles import (
 )
 from possearch.belief.base import Capabilities
 from possearch.belief.particles import Located, ParticleBelief
+from possearch.world._tables import fast_table
 from possearch.world.drift import DriftSource, Ensemble, concat_paths
 from possearch.world.grid import Grid
 from possearch.world.sensor import Band, SensorKnowledge, tabulate
@@ -75,7 +76,7 @@ class PossibilisticDrift(ParticleBelief):
         r = self.max_range_m
         bt = tabulate(band.mid, r)  # the band as a Mix: band_bounds reads (lo, hi)
         self.band_table = (bt.form, bt.ta, bt.tb)
-        lo = tabulate(band.lo, r)
+        lo = fast_table(tabulate(band.lo, r))  # read by the rewards only
         self.lo_table = (lo.form, lo.ta, lo.tb)
         self.f_lo = float(knowledge.fa_lo)
         self.f_hi = float(knowledge.fa_hi)  # type: ignore[arg-type]
@@ -188,10 +189,7 @@ class PossibilisticDrift(ParticleBelief):
         return np.bincount(self.member, weights=self.w, minlength=self.n_members).astype(float)
 
     def rewards_at(self, ex, ey, admissible, times=None):
-        ex = np.ascontiguousarray(ex, dtype=np.float64)
-        ey = np.ascontiguousarray(ey, dtype=np.float64)
-        admissible = np.ascontiguousarray(admissible, dtype=np.bool_)
-        when = np.full(ex.shape, self.time) if times is None else np.asarray(times, float)
+        ex, ey, when, groups = self._scan_groups(ex, ey, admissible, times)
         out = np.zeros(ex.shape[0])
         if self.poss_reward == "epistemic":
             for a in np.flatnonzero(admissible).tolist():
@@ -199,8 +197,7 @@ class PossibilisticDrift(ParticleBelief):
             return out
         denom = np.maximum(self._member_sums(), 1e-300)
         form, ta, tb = self.lo_table
-        for t in np.unique(when[admissible]).tolist():
-            sel = admissible & (when == t)
+        for t, sel in groups:
             pos, cells = self._read_at(t)
             sums = member_detections(self.w, pos, cells, self.member, self.n_members, ex, ey,
                                      sel, self.grid.form, self.max_range_m, self.altitude_m,
@@ -320,14 +317,10 @@ class RobustDrift(ParticleBelief):
 
     def rewards_at(self, ex, ey, admissible, times=None):
         """The smallest over the members of the scan's expected detections."""
-        ex = np.ascontiguousarray(ex, dtype=np.float64)
-        ey = np.ascontiguousarray(ey, dtype=np.float64)
-        admissible = np.ascontiguousarray(admissible, dtype=np.bool_)
-        when = np.full(ex.shape, self.time) if times is None else np.asarray(times, float)
+        ex, ey, _, groups = self._scan_groups(ex, ey, admissible, times)
         out = np.zeros(ex.shape[0])
-        form, ta, tb = self.table
-        for t in np.unique(when[admissible]).tolist():
-            sel = admissible & (when == t)
+        form, ta, tb = self.reward_table
+        for t, sel in groups:
             pos, cells = self._read_at(t)
             sums = member_detections(self.w, pos, cells, self.member, self.n_members, ex, ey,
                                      sel, self.grid.form, self.max_range_m, self.altitude_m,
@@ -337,7 +330,7 @@ class RobustDrift(ParticleBelief):
 
     def reward_of_scans(self, scans, times=None, poses=None) -> float:
         """The smallest over the members of the mass detected at least once."""
-        miss = self.sequence_misses(scans, times, poses, self.table, self.curve)
+        miss = self.sequence_misses(scans, times, poses, self.reward_table, self.curve)
         got = np.bincount(self.member, weights=self.w * (1.0 - miss), minlength=self.n_members)
         return float(np.min(got))
 

@@ -9,13 +9,13 @@ import numpy as np
 
 from possearch._jit import njit
 from possearch.world._geometry import active_cell
-from possearch.world._tables import Hermite, Linear, Mix, curve_value
+from possearch.world._tables import Cubic, Hermite, Linear, Mix, curve_value
 
 
 class TruthForm(NamedTuple):
     """The true sensor as the kernel takes it."""
 
-    pd: Hermite | Linear | Mix
+    pd: Hermite | Linear | Cubic | Mix
     false_alarm: float
     max_range: float
     altitude: float

@@ -10,6 +10,10 @@ records hold no arrays.
   is at most ``h**4/384 max|D''''| <= 1.4/384 (h/sigma)**4 < 6e-14``: rounding level.
 - :class:`Linear`: a user table ``(range, Pd)``, linear and flat at both ends, as
   ``np.interp``.
+- :class:`Cubic`: the same interpolant as a Hermite table's first column pair, stored as
+  each interval's cubic in Horner form and read with ``d * (1 / h)``: equal to the Hermite
+  value within a few ulps (tested), about 1.7x faster to evaluate (the particle beliefs'
+  rewards read it for every particle a candidate scan sees; ``benchmarks/drift.py``).
 - :class:`Mix`: ``(1 - w) min(a, b) + w max(a, b)`` of two forms: ``w = 0`` the lower
   curve, ``1`` the upper, ``1/2`` the point-wise mid-point (SPEC §2.1), any other ``w``
   the mixture family of SPEC §10.4.
@@ -49,6 +53,13 @@ class Linear(NamedTuple):
     points: int
 
 
+class Cubic(NamedTuple):
+    """Row ``i`` holds ``(c0, c1, c2, c3)`` of ``p(u) = c0 + u (c1 + u (c2 + u c3))`` on the
+    interval ``[i h, (i + 1) h]``, ``u`` the position in it; ``inv_h = 1 / h``."""
+
+    inv_h: float
+
+
 #: the array that stands in for a form's missing second (or third) array
 NO_ARRAY = np.zeros((1, 1))
 
@@ -56,15 +67,15 @@ NO_ARRAY = np.zeros((1, 1))
 class Mix(NamedTuple):
     """``(1 - w) min(a, b) + w max(a, b)`` point-wise; arrays ``(ta, tb)`` of a and b."""
 
-    a: Hermite | Linear
-    b: Hermite | Linear
+    a: Hermite | Linear | Cubic
+    b: Hermite | Linear | Cubic
     w: float
 
 
 class CurveTable(NamedTuple):
     """A curve's compiled form and its arrays (``tb`` is :data:`NO_ARRAY` unless a Mix)."""
 
-    form: Hermite | Linear | Mix
+    form: Hermite | Linear | Cubic | Mix
     ta: NDArray[np.float64]
     tb: NDArray[np.float64]
 
@@ -94,6 +105,40 @@ def hermite_at_midnodes(t: NDArray[np.float64], col: int) -> NDArray[np.float64]
     """The interpolant of column pair ``col`` at every mid-node (where it errs most)."""
     # at u = 1/2 the basis is (1/2, 1/8, 1/2, -1/8)
     return 0.5 * (t[:-1, col] + t[1:, col]) + 0.125 * (t[:-1, col + 1] - t[1:, col + 1])
+
+
+def cubic_table(h: float, table: NDArray[np.float64]) -> tuple[Cubic, NDArray[np.float64]]:
+    """The :class:`Cubic` of a Hermite table's first column pair (nodes every ``h``)."""
+    f0, m0, f1, m1 = table[:-1, 0], table[:-1, 1], table[1:, 0], table[1:, 1]
+    c2 = -3.0 * f0 - 2.0 * m0 + 3.0 * f1 - m1
+    c3 = 2.0 * f0 + m0 - 2.0 * f1 + m1
+    return Cubic(1.0 / h), np.ascontiguousarray(np.column_stack([f0, m0, c2, c3]))
+
+
+def fast_table(table: CurveTable) -> CurveTable:
+    """``table`` with each Hermite part as its :class:`Cubic` (a Linear part unchanged): the
+    form the particle beliefs' rewards read."""
+
+    def one(form, t):
+        if isinstance(form, Hermite):
+            return cubic_table(form.h, t)
+        return form, t
+
+    if isinstance(table.form, Mix):
+        fa, ta = one(table.form.a, table.ta)
+        fb, tb = one(table.form.b, table.tb)
+        return CurveTable(Mix(fa, fb, table.form.w), ta, tb)
+    form, ta = one(table.form, table.ta)
+    return CurveTable(form, ta, table.tb)
+
+
+@njit(cache=True)
+def cubic_value(inv_h, t, d):
+    """A :class:`Cubic` at range ``d`` (clamped at the last node, as the Hermite form)."""
+    x = d * inv_h
+    i = min(int(x), t.shape[0] - 1)
+    u = min(x - i, 1.0)
+    return ((t[i, 3] * u + t[i, 2]) * u + t[i, 1]) * u + t[i, 0]
 
 
 @njit(cache=True)
@@ -164,12 +209,14 @@ def _single_value(form, t, d):
         return lambda form, t, d: hermite_value(form.h, t, d)
     if _is(form, Linear):
         return lambda form, t, d: linear_value(t, d)
+    if _is(form, Cubic):
+        return lambda form, t, d: cubic_value(form.inv_h, t, d)
     return None
 
 
 @overload(curve_value, inline="always")
 def _curve_value(form, ta, tb, d):
-    if _is(form, Hermite) or _is(form, Linear):
+    if _is(form, Hermite) or _is(form, Linear) or _is(form, Cubic):
         return lambda form, ta, tb, d: single_value(form, ta, d)
     if _is(form, Mix):
 
