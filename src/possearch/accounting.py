@@ -217,21 +217,33 @@ def scan_truth_band(m_true, m_lo, m_hi, cells, ranges, q, tform, tta, ttb, bform
     """One scan on the true curve and the band at once (one call: a call's argument typing
     costs about what 100 cells do): updates the three miss maps on ``cells`` (slant ranges
     ``ranges``) and returns ``(gain of POS true, of POS_lo, of POS_hi, the effort put on the
-    cells, the effort put outside the area)`` (:func:`outside_effort`)."""
+    cells, the effort put outside the area)`` (:func:`outside_effort`).
+
+    The curves are read in one pass each, then summed in a third: reading the three tables
+    in one loop ran 2x slower here (measured, ``benchmarks/accounting.py``); the values and
+    the order of every sum are the same."""
+    n = cells.shape[0]
+    dv = np.empty(n)
+    lov = np.empty(n)
+    hiv = np.empty(n)
+    for j in range(n):
+        dv[j] = curve_value(tform, tta, ttb, ranges[j])
+    for j in range(n):
+        lov[j], hiv[j] = band_bounds(bform, bta, btb, ranges[j])
     g_true = 0.0
     g_lo = 0.0
     g_hi = 0.0
     spent = 0.0
-    for j in range(cells.shape[0]):
+    for j in range(n):
         c = cells[j]
-        r = ranges[j]
         w = q[c]
-        d = curve_value(tform, tta, ttb, r)
+        d = dv[j]
         if d > 0.0:
             g_true += w * m_true[c] * d
             m_true[c] *= 1.0 - d
             spent -= math.log1p(-min(d, 1.0 - 1e-12))
-        lo, hi = band_bounds(bform, bta, btb, r)
+        lo = lov[j]
+        hi = hiv[j]
         if lo > 0.0:
             g_lo += w * m_lo[c] * lo
             m_lo[c] *= 1.0 - lo
@@ -243,18 +255,25 @@ def scan_truth_band(m_true, m_lo, m_hi, cells, ranges, q, tform, tta, ttb, bform
 
 
 @njit(cache=True)
-def scan_curve(miss, cells, ranges, q, form, ta, tb):
+def scan_curve(miss, cells, ranges, q, form, ta, tb, effort):
     """One scan on one curve (a Bayes belief's, or any curve without the fast pair):
-    updates its miss map and returns ``(gain of POS, the effort put on the cells)``."""
+    updates its miss map and returns ``(gain of POS, the effort put on the cells)`` (the
+    curve read in a pass of its own, as :func:`scan_truth_band`; the effort only when
+    ``effort``, else 0: a logarithm per cell is most of the call)."""
+    n = cells.shape[0]
+    dv = np.empty(n)
+    for j in range(n):
+        dv[j] = curve_value(form, ta, tb, ranges[j])
     gain = 0.0
     spent = 0.0
-    for j in range(cells.shape[0]):
+    for j in range(n):
         c = cells[j]
-        d = curve_value(form, ta, tb, ranges[j])
+        d = dv[j]
         if d > 0.0:
             gain += q[c] * miss[c] * d
             miss[c] *= 1.0 - d
-            spent -= math.log1p(-min(d, 1.0 - 1e-12))
+            if effort:
+                spent -= math.log1p(-min(d, 1.0 - 1e-12))
     return gain, spent
 
 
@@ -377,7 +396,7 @@ class Accountant:
             self.effort += spent
             self.outside += outside
         for i, t in self.singles:
-            gain, spent = scan_curve(m[i], cells, ranges, q, t.form, t.ta, t.tb)
+            gain, spent = scan_curve(m[i], cells, ranges, q, t.form, t.ta, t.tb, i == 0)
             pos[i] += gain
             if i == 0:
                 self.effort += spent
