@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import beta
 
 from possearch.files import atomic_write_text
 from possearch.outputs.registry import StudyOutput, register_writer
@@ -25,6 +24,8 @@ from possearch.report.accounting import first_detections, quartiles
 
 def clopper_pearson(k: NDArray[np.float64], n: int, level: float = 0.95):
     """The exact binomial interval of ``k`` successes in ``n`` trials (arrays of k)."""
+    from scipy.stats import beta  # 0.4 s to import: only a drift report pays it
+
     a = (1.0 - level) / 2.0
     k = np.asarray(k, dtype=np.float64)
     lo = np.where(k > 0, beta.ppf(a, k, n - k + 1), 0.0)
