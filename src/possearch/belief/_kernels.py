@@ -606,6 +606,52 @@ def pose_rewards(form, ta, tb, tt, state, g, radius, alt, ex, ey, admissible):
     return out
 
 
+def gain_of_terms(form, state, c, t1, t2):  # pragma: no cover - compiled overloads only
+    """:func:`cell_gain` of cell ``c`` given its :func:`reward_terms` ``(t1, t2)``."""
+    raise NotImplementedError
+
+
+@overload(gain_of_terms, inline="always")
+def _gain_of_terms(form, state, c, t1, t2):
+    if _is(form, BayesForm):
+        return lambda form, state, c, t1, t2: bayes_gain(state[0, c], t1, t2, form.fa, form.hf,
+                                                         form.zeta, form.exact)  # fmt: skip
+    if _is(form, PossForm):
+
+        def poss(form, state, c, t1, t2):
+            if form.checking:
+                return possibilistic_checking(state[0, c], state[1, c], t1, t2, form.f1, form.f0)
+            return possibilistic_gain(state[0, c], state[1, c], t1, t2, form.f1, form.f0,
+                                      form.zeta)  # fmt: skip
+
+        return poss
+    return None
+
+
+@njit(cache=True)
+def pose_rewards_split(form, ta, tb, tt, state, g, radius, alt, ex, ey, admissible):
+    """:func:`pose_rewards` for the beliefs whose gain reads :func:`reward_terms` (Bayes and
+    the paper's possibilistic maps): per pose, the sensor's terms of every cell in one pass,
+    then the gains in a second, in the same order (the same sums to the last bit; the
+    table reads and the gain's branches in one loop ran about 1.2x slower)."""
+    n = ex.shape[0]
+    out = np.zeros(n)
+    cells, ranges = buffers(g, radius)
+    t1 = np.empty(cells.shape[0])
+    t2 = np.empty(cells.shape[0])
+    for a in range(n):
+        if not admissible[a]:
+            continue
+        m = gather(ex[a], ey[a], g, radius, alt, cells, ranges)
+        for j in range(m):
+            t1[j], t2[j] = reward_terms(form, ta, tb, tt, ranges[j])
+        total = 0.0
+        for j in range(m):
+            total += gain_of_terms(form, state, cells[j], t1[j], t2[j])
+        out[a] = total
+    return out
+
+
 @njit(cache=True)
 def mark_reports(cells, report_cells):
     """True where ``cells[j]`` is in ``report_cells`` (both sorted, distinct): a merge."""

@@ -39,7 +39,14 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.belief._kernels import apply_report_cells, apply_scan, pose_rewards
+from possearch.belief._kernels import (
+    BayesForm,
+    PossForm,
+    apply_report_cells,
+    apply_scan,
+    pose_rewards,
+    pose_rewards_split,
+)
 from possearch.world.grid import Grid
 
 Params = tuple[NDArray[np.float64], ...]
@@ -268,7 +275,8 @@ class GridBelief(ABC):
             return self.numpy_rewards(ex, ey, admissible)
         form, ta, tb, tt = self.form
         g = self.grid.form
-        sums = pose_rewards(
+        kernel = pose_rewards_split if isinstance(form, (BayesForm, PossForm)) else pose_rewards
+        sums = kernel(
             form, ta, tb, tt, self.state, g, self.max_range_m, self.altitude_m, ex, ey, admissible
         )
         return sums / self.n_active

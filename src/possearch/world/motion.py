@@ -92,11 +92,19 @@ class ActionSet:
         """End pose of every action, arrays of shape ``(len(self),)``.
 
         The same operations as :func:`coordinated_turn`, with the pose-independent half
-        angle and chord of each action computed once per speed.
+        angle and chord of each action computed once per speed. The last pose's answer is
+        kept: a step asks for it three times (the planner, the simulator's scan poses, the
+        stepper's move); callers must not write into the arrays.
         """
+        key = (x, y, theta, speed)
+        last = self.__dict__.get("_last_end")
+        if last is not None and last[0] == key:
+            return last[1]  # type: ignore[no-any-return]
         half, chord = self.turn_constants(float(speed))
         mid = theta + half
-        return x + chord * np.cos(mid), y + chord * np.sin(mid), theta + 2.0 * half
+        out = (x + chord * np.cos(mid), y + chord * np.sin(mid), theta + 2.0 * half)
+        self.__dict__["_last_end"] = (key, out)
+        return out
 
     def orbit_radii(self, speed: float) -> tuple[float, float]:
         """Radii of the tightest left and right turns, ``v / |omega|`` (inf without one)."""
