@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
 
 from possearch._jit import njit
 
@@ -42,6 +41,8 @@ def ospa(
         sub = cost
         if not (near_r.all() and near_c.all()):
             sub = cost[np.ix_(np.nonzero(near_r)[0], np.nonzero(near_c)[0])]
+        from scipy.optimize import linear_sum_assignment  # 0.1 s to import: on first use
+
         r, c = linear_sum_assignment(sub)
         total = float(sub[r, c].sum())
         paired = r.size
