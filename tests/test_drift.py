@@ -153,6 +153,29 @@ def test_a_kick_is_continuous_and_moves_on_from_then():
     np.testing.assert_allclose(moved[2], [300.0, -400.0], atol=1e-9)
 
 
+def test_read_is_at_and_the_grids_active_cell_bit_for_bit():
+    # the compiled one-pass read the particle beliefs use equals NumPy's at() followed by
+    # the grid's own active_cell_of, to the last bit, before and after corrections, for
+    # particles inside, outside S, on the far edge and in a masked cell
+    mask = np.ones((10, 12), dtype=bool)
+    mask[0, 3] = mask[4, 9] = False
+    g = Grid(12, 10, 1000.0, mask)
+    m = model(lkp=(6000.0, 5000.0), lkp_sd_m=4000.0)
+    e = Ensemble.of(m.draw(np.random.default_rng(6), 400, 5000.0))
+    e.base.x0[0] = (12_000.0, 10_000.0)  # on the far corner at t0 (then it drifts)
+    for t in (-10_800.0, 0.0, 1234.5):
+        for step in range(3):
+            pos, cells = e.read(t, g.form)
+            want = e.at(t)
+            assert np.array_equal(pos, want)
+            assert np.array_equal(cells, g.active_cell_of(want[:, 0], want[:, 1]))
+            if step == 0:
+                e.kick(np.arange(0, 400, 3), 500.0, np.full((134, 2), 0.4))
+            elif step == 1:
+                e.shift(np.arange(1, 400, 5), np.full((80, 2), -250.0))
+    assert (cells == -1).any() and (cells >= 0).any()
+
+
 # -- ensemble files (OpenDrift's Leeway, committed with the script that made them) -------------
 def file_dict() -> dict:
     d = preset_dict("drift-piw")

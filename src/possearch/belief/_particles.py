@@ -32,30 +32,6 @@ def seen_range(px, py, c, x, y, g, radius, alt):
 
 
 @njit(cache=True)
-def particle_cells(pos, g):
-    """The active cell of every particle (-1: outside S or in an inactive cell), as
-    :func:`possearch.world._geometry.active_cell` (a point on the far edge belongs to the
-    last cell); written out with truncation for the floor (coordinates are >= 0 there)."""
-    n = pos.shape[0]
-    out = np.empty(n, dtype=np.int64)
-    width = g.nx * g.cell_m
-    height = g.ny * g.cell_m
-    s = g.cell_m
-    active = g.active
-    for i in range(n):
-        x = pos[i, 0]
-        y = pos[i, 1]
-        if not (0.0 <= x <= width and 0.0 <= y <= height):
-            out[i] = -1
-            continue
-        ix = min(int(x / s), g.nx - 1)
-        iy = min(int(y / s), g.ny - 1)
-        c = iy * g.nx + ix
-        out[i] = c if active[c] else -1
-    return out
-
-
-@njit(cache=True)
 def update_particles(w, pos, cells, reported, x, y, g, radius, alt, form, ta, tb, f, combined):
     """Multiply each seen particle's weight by the cell-level likelihood ratio of the scan
     from ``(x, y)`` (eqs. 1-3 per particle): ``D~ / F`` in a reported cell,

@@ -46,7 +46,6 @@ from numpy.typing import NDArray
 
 from possearch.belief._particles import (
     member_detections,
-    particle_cells,
     scan_misses,
     update_particles,
 )
@@ -144,6 +143,7 @@ class ParticleBelief(GridBelief):
         self._cells = np.zeros(0, dtype=np.int64)
         self._reported = np.zeros(grid.n_cells, dtype=np.bool_)
         self._ahead: dict[float, tuple[NDArray[np.float64], NDArray[np.int64]]] = {}
+        self._ahead_of: Ensemble | None = None  # the ensemble whose reads _ahead holds
         self._one = np.zeros(0, dtype=np.int64)
 
     # -- the draws ------------------------------------------------------------------------
@@ -190,10 +190,7 @@ class ParticleBelief(GridBelief):
 
     # -- the map at the belief's time ---------------------------------------------------------
     def _read(self, t: float) -> None:
-        assert self.ens is not None
-        self._ahead = {}
-        self._pos = self.ens.at(t)
-        self._cells = particle_cells(self._pos, self.grid.form)
+        self._pos, self._cells = self._lookup(t)
         self._refresh()
 
     def _refresh(self) -> None:
@@ -376,24 +373,31 @@ class ParticleBelief(GridBelief):
         self.ens = ens
         self.w = np.full(n, total / n)
         self.resamplings += 1
-        self._ahead = {}
-        self._pos = ens.at(self.time)
-        self._cells = particle_cells(self._pos, self.grid.form)
+        self._pos, self._cells = self._lookup(self.time)
 
     # -- the rewards --------------------------------------------------------------------------
     def _read_at(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        """The particles' positions and cells at ``t`` (kept for the planner's few scan
-        times until the belief changes)."""
+        """The particles' positions and cells at ``t`` (the belief's own at its time)."""
         if t == self.time:
             return self._pos, self._cells
+        return self._lookup(t)
+
+    def _lookup(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """The ensemble read at ``t``, kept while the ensemble is the same object: the paths
+        do not depend on the weights, so a scan's update keeps the reads and the next
+        decision finds the time it scored one action ahead (a resampling makes a new
+        ensemble, and a new cache: a copy of the belief sharing the old one keeps it).
+        At most about 2e6 particle reads are kept (64 times of 5 000 particles)."""
+        assert self.ens is not None
+        if self._ahead_of is not self.ens:
+            self._ahead = {}
+            self._ahead_of = self.ens
         hit = self._ahead.get(t)
         if hit is not None:
             return hit
-        assert self.ens is not None
-        pos = self.ens.at(t)
-        out = (pos, particle_cells(pos, self.grid.form))
-        if len(self._ahead) > 64:
-            self._ahead.clear()
+        out = self.ens.read(t, self.grid.form)
+        if len(self._ahead) >= max(4, min(64, 2_000_000 // max(1, self.ens.n))):
+            self._ahead = {}  # a new dict: a copy that shares the old one keeps it
         self._ahead[t] = out
         return out
 

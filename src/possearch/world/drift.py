@@ -46,7 +46,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.world._drift import leeway_at
+from possearch.world._drift import correct_and_locate, leeway_at
 
 #: Leeway categories: (source key, description, downwind slope %, offset cm/s, std cm/s,
 #: right crosswind slope, offset, std, left crosswind slope, offset, std).
@@ -202,6 +202,14 @@ class Ensemble:
             out += self.d
             out += self.u * np.maximum(t - self.tc, 0.0)[:, None]
         return out
+
+    def read(self, t: float, g: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """:meth:`at` and each position's active cell on the grid form ``g`` (-1: none),
+        the corrections and the cells in one compiled pass (a particle belief reads its
+        ensemble at every scan time)."""
+        out = self.base.at(t)
+        cells = correct_and_locate(out, self.d, self.u, self.tc, float(t), self.corrected, g)
+        return out, cells
 
     def velocity(self, t: float, dt: float = 60.0) -> NDArray[np.float64]:
         """Each path's mean velocity over ``[t, t + dt]`` (m/s)."""
