@@ -4,8 +4,10 @@
 
 - **decision**: one greedy decision of ``bayes-drift`` (5 000 particles, the drift-piw preset,
   the belief read at each action's scan time) against one of ``possibilistic`` on the paper
-  grid (the paper preset), as the median of ``--repeats`` x 20 decisions each, alternated;
-  goal: at most 2x;
+  grid (the paper preset), as the median of ``--repeats`` x 20 decisions each, alternated
+  (the same view again: the ensemble's reads are kept); and **in missions**: the planner's
+  mean time per decision over whole missions of each (seeds 1-5; each decision reads the
+  ensemble at its scan times as a mission does), alternated; goal: at most 2x;
 - **scaling**: a bayes-drift decision and a scan's update for 1 000 to 100 000 particles
   (linear in the particles is the goal): time per particle;
 - **set-up**: drawing 5 000 sample paths of the built-in model, and reading the committed
@@ -55,6 +57,32 @@ def decision_time(sc, method: str, n: int, near: bool = False) -> float:
     return (time.perf_counter() - t0) / n
 
 
+def in_missions(sc, method: str, seeds=range(1, 6)) -> float:
+    """The planner's mean time per decision over whole missions (the method's planner class
+    timed around its ``plan``)."""
+    from possearch.mission.batch import fly
+    from possearch.mission.stepper import Mission
+
+    fly(sc, method, 0, 0, 20)  # compiled and warm
+    cls = type(Mission(sc, method, None).planner)
+    orig = cls.plan
+    spent: list[float] = []
+
+    def plan(self, view, rng):
+        t = time.perf_counter()
+        out = orig(self, view, rng)
+        spent.append(time.perf_counter() - t)
+        return out
+
+    cls.plan = plan  # type: ignore[method-assign]
+    try:
+        for s in seeds:
+            fly(sc, method, s, 0)
+    finally:
+        cls.plan = orig  # type: ignore[method-assign]
+    return statistics.mean(spent)
+
+
 def with_particles(sc, n: int):
     from possearch.config.scenario import from_dict
 
@@ -65,7 +93,7 @@ def with_particles(sc, n: int):
 
 def bound_time(sc) -> None:
     """One solve of the moving-object bound over a 200-step mission's scans (5 000 particles)
-    from cold: the default sweeps, and 40."""
+    from cold (the kernel warm): the default sweeps, and 40."""
     from possearch.accounting import DriftAccountant, brown_bound
     from possearch.mission.batch import fly
 
@@ -87,6 +115,8 @@ def bound_time(sc) -> None:
         DriftAccountant.row = original  # type: ignore[method-assign]
     mb = seen["acc"].moving
     cells, z = np.stack(mb.cells), np.asarray(mb.z)
+    brown_bound(cells[:2, :10], mb.p[:10], z[:2], np.zeros((2, 10)), seen["acc"].grid.n_cells,
+                1, 0.0)  # compiled (or loaded) before the clock starts  # fmt: skip
     for passes in (mb.PASSES, 40):
         f = np.zeros(cells.shape)
         t0 = time.perf_counter()
@@ -116,6 +146,13 @@ def main() -> int:
     print(f"decision: bayes-drift (5000 particles) {da * 1e3:.3f} ms searching, {dc * 1e3:.3f} "
           f"ms in transit; possibilistic (paper) {db * 1e3:.3f} ms: ratios {da / db:.2f} and "
           f"{dc / db:.2f} (goal <= 2)")  # fmt: skip
+    ma, mb = [], []
+    for _ in range(max(1, args.repeats // 2)):
+        ma.append(in_missions(drift, "bayes-drift"))
+        mb.append(in_missions(paper, "possibilistic"))
+    da, db = statistics.median(ma), statistics.median(mb)
+    print(f"decision in missions (mean over 5 whole missions each): bayes-drift {da * 1e3:.3f} "
+          f"ms, possibilistic (paper) {db * 1e3:.3f} ms: ratio {da / db:.2f} (goal <= 2)")  # fmt: skip
     # -- issue 36: possibilistic-drift with a bank of 9 members of 5 000 particles
     from possearch.config.load import load_config as _lc
 

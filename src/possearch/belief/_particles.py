@@ -139,6 +139,11 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
     lx = xs[live]  # the live poses, contiguous
     ly = ys[live]
     acc = np.zeros((n_live, n_members))
+    # within sure2 of a pose (slant, squared) a particle's cell centre is in the sensing
+    # area whatever the cell: its horizontal distance is at most the particle's plus half a
+    # cell's diagonal (with a margin far above rounding); the cell test is skipped there
+    inner = math.sqrt(max(r2 - alt2, 0.0)) - 0.5 * math.sqrt(2.0) * s * (1.0 + 1e-6)
+    sure2 = inner * inner + alt2 if inner > 0.0 else -1.0
     for i in range(n):
         px = pos[i, 0]
         py = pos[i, 1]
@@ -155,10 +160,11 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
             d2 = dx * dx + dy * dy + alt2
             if d2 > r2:
                 continue
-            ex = cx - lx[j]
-            ey = cy - ly[j]
-            if ex * ex + ey * ey + alt2 > r2:
-                continue
+            if d2 > sure2:
+                ex = cx - lx[j]
+                ey = cy - ly[j]
+                if ex * ex + ey * ey + alt2 > r2:
+                    continue
             acc[j, k] += wi * curve_value(form, ta, tb, math.sqrt(d2))
     for j in range(n_live):
         for k in range(n_members):
