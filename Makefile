@@ -14,7 +14,7 @@ UV_VERSION := 0.13.15
 PYTHON_VERSIONS ?= 3.11 3.12 3.13
 PYTEST_WORKERS ?= auto
 
-.PHONY: reproduce test lint bench venv clean browser lock test-latest test-pythons
+.PHONY: reproduce test lint bench venv clean browser lock test-latest test-pythons docs
 
 $(BIN)/python:
 	$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "possearch needs Python 3.11 or newer")'
@@ -50,6 +50,13 @@ test: venv browser
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/mypy src
 	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS)
+
+## docs: the documentation site into site/ (MkDocs, Material theme, offline), warnings as
+## errors; the configuration reference is generated from the schema first
+docs: venv
+	$(BIN)/python docs/gen_config_reference.py
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
+	@echo "the site is in site/ (open site/index.html)"
 
 lint: venv
 	$(BIN)/ruff check src tests benchmarks

@@ -1,4 +1,5 @@
-"""The README's Python example runs as written."""
+"""The README's and the documentation pages' examples run as written; the commits they
+name beside a results directory are the commits that made it."""
 
 import matplotlib
 
@@ -7,10 +8,10 @@ from tests.helpers import ROOT
 
 def test_readme_python_example_runs(tmp_path, monkeypatch):
     matplotlib.use("Agg")
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    text = (ROOT / "docs" / "getting-started.md").read_text(encoding="utf-8")
     code = text.split("## Python\n\n```python\n")[1].split("```")[0]
     monkeypatch.chdir(tmp_path)
-    exec(compile(code, "README.md", "exec"), {})
+    exec(compile(code, "getting-started.md", "exec"), {})
     assert (tmp_path / "mission.png").stat().st_size > 10_000
 
 
@@ -26,12 +27,13 @@ def test_the_readmes_name_the_commit_each_result_was_made_at():
         for c in re.findall(r"\(commit ([0-9a-f]{7,40})\)", report.read_text(encoding="utf-8")):
             made.setdefault(top, set()).add(c)
     assert made
-    readmes = [ROOT / "README.md", *(ROOT / "docs" / "results").rglob("README.md")]
+    readmes = [ROOT / "README.md", *(ROOT / "docs").rglob("*.md")]
+    readmes = [r for r in readmes if r.name != "report.md"]
     checked = 0
     for readme in readmes:
         for para in readme.read_text(encoding="utf-8").split("\n\n"):
-            dirs = set(re.findall(r"docs/results/([\w-]+)/", para))
-            if readme.parent != ROOT:
+            dirs = set(re.findall(r"(?:docs/|\.\./|^|[(\[`])results/([\w-]+)/", para))
+            if (ROOT / "docs" / "results") in readme.parents:
                 dirs.add(readme.relative_to(ROOT / "docs" / "results").parts[0])
             earlier = set(re.findall(r"0\.2's, made at commit ([0-9a-f]{7,40})", para))
             for commit in set(re.findall(r"at commit ([0-9a-f]{7,40})", para)) - earlier:
@@ -41,9 +43,8 @@ def test_the_readmes_name_the_commit_each_result_was_made_at():
     assert checked >= 1
 
 
-def _section(title: str) -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    return text.split(f"## {title}\n")[1].split("\n## ")[0]
+def _section(page: str) -> str:
+    return (ROOT / "docs" / page).read_text(encoding="utf-8")
 
 
 def test_readme_live_walk_through_answers_as_shown(tmp_path):
@@ -54,7 +55,7 @@ def test_readme_live_walk_through_answers_as_shown(tmp_path):
     import subprocess
     import sys
 
-    sec = _section("Live missions, MAVLink and a learning environment (0.3)")
+    sec = _section("tutorials/live.md")
     command = sec.split("```sh\n")[1].split("```")[0].split()
     lines = sec.split("```jsonl\n")[1].split("```")[0]
     shown = sec.split("```text\n")[1].split("```")[0].splitlines()
@@ -81,7 +82,7 @@ def test_readme_live_walk_through_answers_as_shown(tmp_path):
 
 
 def test_readme_rl_example_runs():
-    sec = _section("Live missions, MAVLink and a learning environment (0.3)")
+    sec = _section("tutorials/live.md")
     code = sec.split("```python\n")[1].split("```")[0]
     assert len(code.strip().splitlines()) == 5
-    exec(compile(code, "README.md", "exec"), {})
+    exec(compile(code, "live.md", "exec"), {})
