@@ -151,8 +151,9 @@ def main() -> int:
         ma.append(in_missions(drift, "bayes-drift"))
         mb.append(in_missions(paper, "possibilistic"))
     da, db = statistics.median(ma), statistics.median(mb)
-    print(f"decision in missions (mean over 5 whole missions each): bayes-drift {da * 1e3:.3f} "
-          f"ms, possibilistic (paper) {db * 1e3:.3f} ms: ratio {da / db:.2f} (goal <= 2)")  # fmt: skip
+    print(f"decision in missions (mean over 5 whole missions each): bayes-drift "
+          f"{da * 1e3:.3f} ms, possibilistic (paper) {db * 1e3:.3f} ms: ratio {da / db:.2f} "
+          "(goal <= 2)")  # fmt: skip
     # -- issue 36: possibilistic-drift with a bank of 9 members of 5 000 particles
     from possearch.config.load import load_config as _lc
 
