@@ -534,7 +534,11 @@ class ParticleBelief(GridBelief):
         return out
 
     def copy(self) -> ParticleBelief:
+        """A snapshot: its weights, maps and random stream (a copy of the generator: the
+        copy's resampling draws what the original's would, and leaves the original's stream
+        where it is)."""
         other = copy.copy(self)
+        other.rng = copy.deepcopy(self.rng)
         other.state = self.state.copy()
         other.estimate_mask = self.estimate_mask.copy()
         other.w = self.w.copy()

@@ -168,8 +168,8 @@ class Mission:
             self.belief.draw(rng, self.horizon_s, exclude)  # type: ignore[attr-defined]
         # independent coordination: each drone plans on a map of its own scans (SPEC §10.5)
         self.own = (
-            [self.belief.copy() if drift is not None else make_belief(scenario, m)
-             for _ in range(n)]
+            [self._own_copy(i) if drift is not None else make_belief(scenario, m)
+             for i in range(n)]
             if fleet.coordination == "independent" and n > 1
             else None
         )  # fmt: skip
@@ -235,6 +235,13 @@ class Mission:
             self.budget = float(d.endurance_s) - float(d.reserve_s)
 
     # -- the state ------------------------------------------------------------------------------
+    def _own_copy(self, drone: int) -> GridBelief:
+        """Drone ``drone``'s own particle belief (independent coordination): the fleet's
+        ensemble, with a random stream of its own spawned from the fleet belief's."""
+        b = self.belief.copy()
+        b.rng = self.belief.rng.spawn(1)[0]  # type: ignore[attr-defined]
+        return b
+
     @property
     def n_drones(self) -> int:
         return int(self.poses.shape[0])

@@ -14,6 +14,11 @@ format is one function and one call::
 
     register_writer("mission", "kml", write_kml, "the path as KML")
 
+A package adds writers without touching possearch through the entry-point group
+``possearch.writers``: ``name = "module:object"``, the object a :class:`Writer` or a tuple
+``(kind, description, function)``; they are loaded the first time the writers of a kind are
+asked for, after the built-in ones, and a name already registered is kept.
+
 Writers run in registration order. The mission's files are built-in writers
 (:mod:`possearch.outputs.mission`); an experiment's and a sweep's built-in tables, report and
 figures are written by :func:`possearch.report.tables.write_outputs` and
@@ -81,6 +86,34 @@ def unregister_writer(kind: str, name: str) -> None:
     _WRITERS[kind].pop(name, None)
 
 
+_ENTRY_POINTS_LOADED = False
+
+
+def _load_entry_points() -> None:
+    """The writers installed packages declare (group ``possearch.writers``), once."""
+    global _ENTRY_POINTS_LOADED
+    if _ENTRY_POINTS_LOADED:
+        return
+    _ENTRY_POINTS_LOADED = True
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group="possearch.writers"):
+        obj = ep.load()
+        w = obj if isinstance(obj, Writer) else None
+        if w is None:
+            try:
+                kind, description, write = obj
+            except (TypeError, ValueError):
+                raise ValueError(f"entry point possearch.writers {ep.name} = {ep.value}: a "
+                                 "Writer or (kind, description, function)") from None  # fmt: skip
+            w = Writer(kind, ep.name, write, description)
+        if w.kind not in KINDS:
+            raise ValueError(f"entry point possearch.writers {ep.name}: kind {w.kind!r}, "
+                             f"one of {', '.join(KINDS)}")  # fmt: skip
+        _WRITERS[w.kind].setdefault(ep.name, w)
+
+
 def writers(kind: str) -> list[Writer]:
-    """The writers of ``kind``, in registration order."""
+    """The writers of ``kind``, in registration order (the installed packages' after)."""
+    _load_entry_points()
     return list(_WRITERS[kind].values())

@@ -1,0 +1,147 @@
+"""possearch.testing's conformance suites on every built-in belief, planner and mission
+writer, and on a package from outside (a belief, a planner and a writer, each in its own
+file, registered by entry points) installed into a temporary directory."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from possearch import methods
+from possearch.outputs.registry import writers
+from possearch.testing import check_belief, check_planner, check_writer
+
+methods._load_entry_points()
+import possearch.outputs.mission  # noqa: E402,F401 - registers the mission writers
+
+BELIEFS = sorted(n for n in methods.belief_names() if not n.startswith("_"))
+# the deeper look-aheads are the same code as lookahead-3 with a longer horizon (minutes)
+PLANNERS = sorted(n for n in methods.planner_names()
+                  if not n.startswith("_") and n not in ("lookahead-4", "lookahead-5"))  # fmt: skip
+
+
+@pytest.mark.parametrize("name", BELIEFS)
+def test_every_builtin_belief_passes_the_suite(name):
+    passed = set(check_belief(methods._BELIEFS[name][0]))
+    want = {"public face", "maps in range", "rewards", "copy is independent", "update",
+            "deterministic", "sequence reward", "predict", "flies with greedy",
+            "flies with lookahead-2", "flies with mcts", "flies with lawnmower"}  # fmt: skip
+    assert want <= passed, want - passed
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_every_builtin_planner_passes_the_suite(name):
+    assert check_planner(methods._PLANNERS[name][0])
+
+
+@pytest.mark.parametrize("name", [w.name for w in writers("mission")])
+def test_every_builtin_mission_writer_passes_the_suite(name):
+    (w,) = [w for w in writers("mission") if w.name == name]
+    assert check_writer("mission", w.write) == ["writes the files it names", "deterministic"]
+
+
+def test_the_suites_catch_a_broken_belief_and_planner():
+    # a suite that cannot fail is no suite: a belief whose copy shares its maps, a planner
+    # that flies out of the area and one that returns no Plan are each refused by name
+    from possearch.belief import BayesMap
+    from possearch.planning.base import Plan
+    from possearch.world.build import world
+
+    class Shared(BayesMap):
+        def copy(self):
+            return self  # not a copy: its updates change the original
+
+    def shared(sc, name):
+        w = world(sc)
+        return Shared(w.grid, w.knowledge, w.band.hi, prior=w.prior_interval)
+
+    with pytest.raises(AssertionError, match="copy"):
+        check_belief(shared)
+
+    class Outward:
+        def plan(self, view, rng):
+            import numpy as np
+
+            ex, _, _ = view.actions.end_poses(view.x, view.y, view.theta, view.speed)
+            return Plan(int(np.argmax(ex)), 1)  # the farthest east, out of S at the edge
+
+    with pytest.raises(AssertionError, match="admissible"):
+        check_planner(lambda sc, name: Outward())
+
+    class Lazy:
+        def plan(self, view, rng):
+            return 3
+
+    with pytest.raises(AssertionError, match="plan"):
+        check_planner(lambda sc, name: Lazy())
+
+    def careless(ctx):
+        (ctx.out / "a.txt").write_text("a")
+        (ctx.out / "b.txt").write_text("b")
+        return ["a.txt"]  # wrote two, named one
+
+    with pytest.raises(AssertionError, match="files"):
+        check_writer("mission", careless)
+
+
+def outside_files() -> dict[str, str]:
+    """The outside package's files, as docs/extending.md shows them (code blocks titled with
+    the file's path): the guide is the package the test installs."""
+    import re
+
+    from tests.helpers import ROOT
+
+    text = (ROOT / "docs" / "extending.md").read_text(encoding="utf-8")
+    files = dict(re.findall(r'```\w+ title="([^"]+)"\n(.*?)```', text, flags=re.S))
+    files["outside/__init__.py"] = ""
+    return files
+
+
+@pytest.mark.slow
+def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
+    src = tmp_path / "pkg"
+    files = outside_files()
+    assert {"pyproject.toml", "outside/belief.py", "outside/planner.py",
+            "outside/writer.py"} <= set(files)  # fmt: skip
+    for rel, text in files.items():
+        p = src / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text, encoding="utf-8")
+    site = tmp_path / "site"
+    pip = [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-index",
+           "--no-build-isolation", "--target", str(site), str(src)]  # fmt: skip
+    r = subprocess.run(pip, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    env = {"PYTHONPATH": str(site)}
+    check = textwrap.dedent("""
+        from possearch import methods
+        from possearch.outputs.registry import writers
+        from possearch.testing import check_belief, check_planner, check_writer
+        import possearch.outputs.mission
+        methods._load_entry_points()
+        b = check_belief(methods._BELIEFS["outside-bayes"][0])
+        p = check_planner(methods._PLANNERS["eastward"][0])
+        (w,) = [w for w in writers("mission") if w.name == "path-txt"]
+        check_writer("mission", w.write)
+        print(len(b), len(p))
+        """)
+    import os
+
+    full = dict(os.environ, **env)
+    r = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True,
+                       timeout=600, env=full)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.split() == ["12", "2"]
+    # the command line picks all three up, without touching possearch
+    for planner in ("greedy", "lookahead-2", "mcts", "lawnmower", "eastward"):
+        out = tmp_path / f"run-{planner}"
+        r = subprocess.run([sys.executable, "-m", "possearch", "run", "--preset", "paper",
+                            "--method", f"outside-bayes:{planner}", "--steps", "15",
+                            "--out", str(out), "--quiet", "--no-figures"],
+                           capture_output=True, text=True, timeout=600, env=full)  # fmt: skip
+        assert r.returncode == 0, (planner, r.stderr[-2000:])
+        lines = (out / "path.txt").read_text().splitlines()
+        assert len(lines) == 15
