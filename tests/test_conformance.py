@@ -104,8 +104,8 @@ def outside_files() -> dict[str, str]:
 def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
     src = tmp_path / "pkg"
     files = outside_files()
-    assert {"pyproject.toml", "outside/belief.py", "outside/planner.py",
-            "outside/writer.py"} <= set(files)  # fmt: skip
+    assert {"pyproject.toml", "outside/belief.py", "outside/planner.py", "outside/writer.py",
+            "outside/kernels.py", "outside/compiled.py"} <= set(files)  # fmt: skip
     for rel, text in files.items():
         p = src / rel
         p.parent.mkdir(parents=True, exist_ok=True)
@@ -123,10 +123,15 @@ def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
         import possearch.outputs.mission
         methods._load_entry_points()
         b = check_belief(methods._BELIEFS["outside-bayes"][0])
+        c = check_belief(methods._BELIEFS["outside-constant"][0])
         p = check_planner(methods._PLANNERS["eastward"][0])
         (w,) = [w for w in writers("mission") if w.name == "path-txt"]
         check_writer("mission", w.write)
-        print(len(b), len(p))
+        from possearch import load_config
+        sc = load_config("paper")
+        belief = methods.make_belief(sc, "outside-constant")
+        assert belief.capabilities().compiled and belief.compiled() is not None
+        print(len(b), len(c), len(p))
         """)
     import os
 
@@ -134,14 +139,17 @@ def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
     r = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True,
                        timeout=600, env=full)  # fmt: skip
     assert r.returncode == 0, r.stderr[-3000:]
-    assert r.stdout.split() == ["12", "2"]
+    assert r.stdout.split() == ["12", "12", "2"]
     # the command line picks all three up, without touching possearch
-    for planner in ("greedy", "lookahead-2", "mcts", "lawnmower", "eastward"):
-        out = tmp_path / f"run-{planner}"
+    runs = [("outside-bayes", p) for p in ("greedy", "lookahead-2", "mcts", "lawnmower",
+                                           "eastward")]  # fmt: skip
+    runs += [("outside-constant", p) for p in ("greedy", "lookahead-2", "mcts")]
+    for belief, planner in runs:
+        out = tmp_path / f"run-{belief}-{planner}"
         r = subprocess.run([sys.executable, "-m", "possearch", "run", "--preset", "paper",
-                            "--method", f"outside-bayes:{planner}", "--steps", "15",
+                            "--method", f"{belief}:{planner}", "--steps", "15",
                             "--out", str(out), "--quiet", "--no-figures"],
                            capture_output=True, text=True, timeout=600, env=full)  # fmt: skip
-        assert r.returncode == 0, (planner, r.stderr[-2000:])
+        assert r.returncode == 0, (belief, planner, r.stderr[-2000:])
         lines = (out / "path.txt").read_text().splitlines()
         assert len(lines) == 15

@@ -953,11 +953,11 @@ def _seq_scan(form, ta, tb, tt, state, w, level, apply):
             return chain_scan(form, ta, tb, tt, state, w, level, apply)
 
         return bayes
-    if _is(form, PossForm) or _is(form, ProfileForm):
-        return lambda form, ta, tb, tt, state, w, level, apply: chain_scan(
-            form, ta, tb, tt, state, w, level, apply
-        )
-    return None
+    # every other record (the paper's maps, profiles, a belief from outside): the hypothesis
+    # chain on its own cell_gain / cell_update overloads
+    return lambda form, ta, tb, tt, state, w, level, apply: chain_scan(
+        form, ta, tb, tt, state, w, level, apply
+    )
 
 
 @overload(seq_undo)
@@ -971,9 +971,7 @@ def _seq_undo(form, state, w, level):
                 chain_undo(state, w, level)
 
         return bayes
-    if _is(form, PossForm) or _is(form, ProfileForm):
-        return lambda form, state, w, level: chain_undo(state, w, level)
-    return None
+    return lambda form, state, w, level: chain_undo(state, w, level)
 
 
 def exact_bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):  # pragma: no cover
@@ -989,7 +987,28 @@ def _exact_bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
     rise with range, a cell's information falls with range (the farther channel is a
     garbling of the nearer one: Blackwell)."""
     if not _is(form, BayesForm):
-        return lambda form, ta, tb, tt, state, g, radius, alt, x, y, reach: 0.0
+        # any other record: the same bound from its own cell_gain (planners use it only when
+        # the belief declares submodular and range_bound: a cell's gain then falls with range)
+        def generic(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
+            ix0, iy0, sx, sy = box(x, y, g, radius + reach)
+            s = g.cell_m
+            total = 0.0
+            for oy in range(sy):
+                iy = iy0 + oy
+                dy = (iy + 0.5) * s - y
+                for ox in range(sx):
+                    ix = ix0 + ox
+                    c = iy * g.nx + ix
+                    if not g.active[c]:
+                        continue
+                    dx = (ix + 0.5) * s - x
+                    dh = max(0.0, math.sqrt(dx * dx + dy * dy) - reach)
+                    r = math.sqrt(dh * dh + alt * alt)
+                    if r <= radius:
+                        total += cell_gain(form, ta, tb, tt, state, c, r)
+            return total
+
+        return generic
 
     def bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
         ix0, iy0, sx, sy = box(x, y, g, radius + reach)
@@ -1060,8 +1079,6 @@ def _tree_scan(form, ta, tb, tt, state, w, level, apply, rs):
             return chain_scan(form, ta, tb, tt, state, w, level, apply)
 
         return bayes
-    if _is(form, PossForm) or _is(form, ProfileForm):
-        return lambda form, ta, tb, tt, state, w, level, apply, rs: chain_scan(
-            form, ta, tb, tt, state, w, level, apply
-        )
-    return None
+    return lambda form, ta, tb, tt, state, w, level, apply, rs: chain_scan(
+        form, ta, tb, tt, state, w, level, apply
+    )
