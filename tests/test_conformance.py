@@ -7,6 +7,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -153,3 +154,14 @@ def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
         assert r.returncode == 0, (belief, planner, r.stderr[-2000:])
         lines = (out / "path.txt").read_text().splitlines()
         assert len(lines) == 15
+    # the drivers' specialisations for the outside record were not written to possearch's
+    # cache (an index holding them could not be read where the package is not installed)
+    import possearch
+
+    pkg = Path(possearch.__file__).parent
+    for index in pkg.rglob("*.nbi"):
+        assert b"outside.kernels" not in index.read_bytes(), index
+    r = subprocess.run([sys.executable, "-m", "possearch", "run", "--preset", "paper",
+                        "--steps", "5", "--out", str(tmp_path / "plain"), "--quiet",
+                        "--no-figures"], capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]

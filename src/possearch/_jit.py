@@ -11,20 +11,17 @@ once per process). Any change to any kernel file then recompiles every kernel, t
 direction; functions of other packages keep numba's behaviour.
 
 A compiled belief from outside passes its own record (a NamedTuple defined in its package)
-to possearch's drivers, which inline its overloads (``cell_gain`` ...). A driver's cache entry
-for a signature that holds such a record is keyed, besides, by a hash of the file that defines
-the record's class and of the kernel modules the installed packages name in the entry-point
-group ``possearch.kernels`` (``name = "module"``; read, not imported): when they change, those
-entries are compiled again, and possearch's own entries are untouched (no other process's
-cache is invalidated by an outside package being installed or not). The cache directories are
-numba's own (``__pycache__`` beside the source, else the user-wide cache, or
-``NUMBA_CACHE_DIR`` when it is set).
+to possearch's drivers, which inline its overloads (``cell_gain`` ...). Such a specialisation
+is **not cached**: numba's index of a function pickles every signature it holds, so one entry
+with a record from another package would make the index unreadable wherever that package is
+not installed (every possearch process there would fail to load the function). The drivers
+are compiled for it in each process instead (seconds, once per process), and possearch's own
+entries stay what they are, whatever is installed beside it.
 """
 
 from __future__ import annotations
 
 import hashlib
-import sys
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -52,25 +49,6 @@ def package_stamp() -> str:
     return h.hexdigest()
 
 
-@lru_cache(maxsize=1)
-def outside_kernel_files() -> tuple[tuple[str, Path], ...]:
-    """``(module, file)`` of each kernel module installed packages declare in the entry-point
-    group ``possearch.kernels`` (the module is found, not imported: its parent package is); a
-    module that cannot be found is left out (its own import fails where it is used)."""
-    import importlib.util
-    from importlib.metadata import entry_points
-
-    out = []
-    for ep in sorted(entry_points(group="possearch.kernels"), key=lambda e: e.value):
-        try:
-            spec = importlib.util.find_spec(ep.value)
-        except (ImportError, ValueError):
-            continue
-        if spec is not None and spec.origin and spec.origin.endswith(".py"):
-            out.append((ep.value, Path(spec.origin)))
-    return tuple(out)
-
-
 def _outside_records(sig: Any) -> list[type]:
     """The record classes from outside possearch a signature holds (NamedTuples, nested)."""
     found: list[type] = []
@@ -86,16 +64,6 @@ def _outside_records(sig: Any) -> list[type]:
     for t in sig if isinstance(sig, tuple) else getattr(sig, "args", ()):
         visit(t)
     return found
-
-
-def _outside_stamp(records: list[type]) -> str:
-    h = hashlib.sha256()
-    files = {Path(sys.modules[c.__module__].__file__ or "") for c in records
-             if c.__module__ in sys.modules}  # fmt: skip
-    files |= {p for _, p in outside_kernel_files()}
-    for data in sorted(f.read_bytes() for f in files if f.is_file()):  # contents, not paths
-        h.update(data + b"\0")
-    return h.hexdigest()
 
 
 def _inside(py_file: str) -> bool:
@@ -122,28 +90,34 @@ def _locator(base: type) -> type:
     return PackageLocator
 
 
-def _install_index_key() -> None:
-    """possearch's functions: a signature that holds a record from outside is keyed by
-    :func:`_outside_stamp` too."""
+def _install_outside_rule() -> None:
+    """possearch's functions: a signature that holds a record from outside is neither loaded
+    from the cache nor saved to it (see the module's docstring)."""
     cache_cls = caching.Cache
-    if getattr(cache_cls._index_key, "_possearch", False):
+    if getattr(cache_cls.load_overload, "_possearch", False):
         return
-    original = cache_cls._index_key
+    load, save = cache_cls.load_overload, cache_cls.save_overload
 
-    def _index_key(self: Any, sig: Any, codegen: Any) -> Any:
-        key = original(self, sig, codegen)
-        if type(self._impl.locator).__name__.startswith("Possearch"):
-            records = _outside_records(sig)
-            if records:
-                key = (*key, ("outside", _outside_stamp(records)))
-        return key
+    def ours(self: Any) -> bool:
+        return type(self._impl.locator).__name__.startswith("Possearch")
 
-    _index_key._possearch = True  # type: ignore[attr-defined]
-    cache_cls._index_key = _index_key  # type: ignore[method-assign]
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+        if ours(self) and _outside_records(sig):
+            return None
+        return load(self, sig, target_context)
+
+    def save_overload(self: Any, sig: Any, data: Any) -> None:
+        if ours(self) and _outside_records(sig):
+            return
+        save(self, sig, data)
+
+    load_overload._possearch = True  # type: ignore[attr-defined]
+    cache_cls.load_overload = load_overload  # type: ignore[method-assign]
+    cache_cls.save_overload = save_overload  # type: ignore[method-assign]
 
 
 def _install() -> None:
-    _install_index_key()
+    _install_outside_rule()
     impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
     if any(getattr(c, "__name__", "").startswith("Possearch") for c in impl._locator_classes):
         return
