@@ -94,7 +94,7 @@ def with_particles(sc, n: int):
 def bound_time(sc) -> None:
     """One solve of the moving-object bound over a 200-step mission's scans (5 000 particles)
     from cold (the kernel warm): the default sweeps, and 40."""
-    from possearch.accounting import DriftAccountant, brown_bound
+    from possearch.accounting_drift import DriftAccountant, brown_bound
     from possearch.mission.batch import fly
 
     seen = {}

@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from possearch.accounting import Allocation, MovingBound, brown_bound
+from possearch.accounting import Allocation
+from possearch.accounting_drift import MovingBound, brown_bound
 
 
 def objective(cells, p, phis):

@@ -403,3 +403,29 @@ def test_planner_stream_is_its_own():
     assert targets.shape == (8, 2)
     res = run_mission(from_dict(small_dict()), "bayes-true", targets, a.sensing, steps=2)
     assert res.n_steps == 2
+
+
+def test_the_house_no_module_over_700_lines_no_cli_function_over_80():
+    """Issue 38's house rules: every module under 700 lines, and the command line thin (no
+    function of ``possearch.cli`` over 80 lines)."""
+    src = ROOT / "src" / "possearch"
+    big = {str(p.relative_to(src)): n for p in src.rglob("*.py")
+           if (n := len(p.read_text(encoding="utf-8").splitlines())) > 700}  # fmt: skip
+    assert not big, big
+    long = {}
+    for p in (src / "cli").glob("*.py"):
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FunctionDef) and node.end_lineno - node.lineno + 1 >= 80:
+                long[f"{p.name}:{node.name}"] = node.end_lineno - node.lineno + 1
+    assert not long, long
+
+
+def test_the_reports_and_the_outputs_do_not_import_each_other_both_ways():
+    """``outputs/`` (the mission's files) may use ``report/`` (its figures and the viewer's
+    history); ``report/`` reaches the writers' registry through the leaf
+    :mod:`possearch.writers`, never ``possearch.outputs``."""
+    src = ROOT / "src"
+    for p in (src / "possearch" / "report").rglob("*.py"):
+        mod = ".".join(p.relative_to(src).with_suffix("").parts)
+        bad = {d for d in _imports(p, mod) if d.startswith("possearch.outputs")}
+        assert not bad, (mod, bad)

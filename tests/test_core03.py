@@ -340,7 +340,7 @@ PROBE = textwrap.dedent(
     from possearch.world.motion import ActionSet
     from possearch.world.sensor import GaussianCurve, SensorKnowledge
     # one lookahead-2 decision on a tiny Bayes map: the compiled search driver of
-    # planning/_search.py with the Bayes overloads of belief/_kernels.py inlined
+    # planning/_search.py with the Bayes overloads of belief/_bayes_kernels.py inlined
     g = Grid(8, 8, 100.0)
     b = BayesMap(g, SensorKnowledge(None, 0.01, max_range_m=300.0), GaussianCurve(150.0, 60.0))
     acts = ActionSet((-0.05, 0.0, 0.05), (10.0,), 0.0)
@@ -366,7 +366,7 @@ def _probe(tree: Path) -> dict:
 @pytest.mark.slow
 def test_a_changed_belief_kernel_recompiles_the_planning_drivers(tmp_path):
     # a copy of the package whose __pycache__ holds numba's cache; the lookahead driver in
-    # planning/_search.py inlines the belief's overloads from belief/_kernels.py
+    # planning/_search.py inlines the belief's overloads from belief/_bayes_kernels.py
     tree = tmp_path / "tree"
     shutil.copytree(SRC, tree / "src" / "possearch",
                     ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
@@ -374,7 +374,7 @@ def test_a_changed_belief_kernel_recompiles_the_planning_drivers(tmp_path):
     assert first["misses"] >= 1 and first["hits"] == 0  # compiled, then cached
     again = _probe(tree)
     assert again["hits"] >= 1 and again["misses"] == 0  # loaded from the cache
-    kernels = tree / "src" / "possearch" / "belief" / "_kernels.py"
+    kernels = tree / "src" / "possearch" / "belief" / "_bayes_kernels.py"
     kernels.write_text(kernels.read_text() + "\n# an edit of the belief kernels only\n")
     after = _probe(tree)
     assert after["misses"] >= 1 and after["hits"] == 0  # the dependent driver recompiled

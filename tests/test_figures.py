@@ -21,6 +21,7 @@ pytest.importorskip("matplotlib")
 from possearch.cli import main  # noqa: E402
 from possearch.report import (
     plotting,  # noqa: E402
+    plotting_studies,  # noqa: E402
     tables,  # noqa: E402
 )
 
@@ -98,6 +99,7 @@ def caught(tmp_path_factory) -> Caught:
     c = Caught()
     mp = pytest.MonkeyPatch()
     mp.setattr(plotting, "save", c.save)
+    mp.setattr(plotting_studies, "save", c.save)  # the studies' figures save through it too
     try:
         out = tmp_path_factory.mktemp("nine")
         code = main(["experiment", "--preset", "paper", "--methods", ",".join(METHODS),
@@ -106,7 +108,9 @@ def caught(tmp_path_factory) -> Caught:
         assert code == 0
         data = tables.load(out / "exp")  # the report draws in a forked child: draw here
         try:
-            plotting.experiment_figures(data, plotting.experiment_paths(data), out / "exp")
+            plotting_studies.experiment_figures(
+                data, plotting_studies.experiment_paths(data), out / "exp"
+            )
         finally:
             data.store.close()
         axes = [{"name": "sensor.band_position", "levels": [(0.0,), (0.5,), (1.0,)]},
@@ -117,7 +121,7 @@ def caught(tmp_path_factory) -> Caught:
         regret = {m: np.abs(v - v.min()) for m, v in final.items()}
         winners = [METHODS[p % len(METHODS)] for p in range(len(levels))]
         (out / "sweep").mkdir()
-        plotting.sweep_figures(axes, levels, METHODS, final, regret, winners, out / "sweep")
+        plotting_studies.sweep_figures(axes, levels, METHODS, final, regret, winners, out / "sweep")
     finally:
         mp.undo()
     return c

@@ -264,7 +264,7 @@ def test_run_writes_the_band_possibility_of_shared(tmp_path):
 
 # -- the shared map's refresh visits only what it has seen (issue 26) ---------------------------
 def test_add_ones_rounds_as_the_loop_of_additions_does():
-    from possearch.belief._kernels import add_ones
+    from possearch.belief._profile_kernels import add_ones
 
     rng = np.random.default_rng(11)
     starts = [0.0, 0.3, 1.0, 2.5, 1023.75, 2047.9999999999998, 4095.123456789, 1e6 + 0.1]

@@ -22,6 +22,7 @@ entries stay what they are, whatever is installed beside it.
 from __future__ import annotations
 
 import hashlib
+import pickle
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -116,8 +117,31 @@ def _install_outside_rule() -> None:
     cache_cls.save_overload = save_overload  # type: ignore[method-assign]
 
 
+def _install_readable_index() -> None:
+    """possearch's cache indexes: one that cannot be unpickled (it names a class that moved,
+    or a package no longer installed) is an empty index, compiled again and overwritten,
+    where numba would raise from deep inside its cache (and fail every command)."""
+    cls = caching.IndexDataCacheFile
+    if getattr(cls._load_index, "_possearch", False):
+        return
+    original = cls._load_index
+
+    def _load_index(self: Any) -> Any:
+        try:
+            return original(self)
+        except (AttributeError, ImportError, EOFError, ValueError, pickle.UnpicklingError):
+            stamp = getattr(self, "_source_stamp", None)
+            if isinstance(stamp, tuple) and stamp[:1] == ("possearch",):
+                return {}
+            raise
+
+    _load_index._possearch = True  # type: ignore[attr-defined]
+    cls._load_index = _load_index  # type: ignore[method-assign]
+
+
 def _install() -> None:
     _install_outside_rule()
+    _install_readable_index()
     impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
     if any(getattr(c, "__name__", "").startswith("Possearch") for c in impl._locator_classes):
         return

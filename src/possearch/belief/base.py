@@ -39,9 +39,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch.belief._forms import BayesForm, PossForm
 from possearch.belief._kernels import (
-    BayesForm,
-    PossForm,
     apply_report_cells,
     apply_scan,
     pose_rewards,

@@ -11,7 +11,8 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.belief._kernels import BayesForm
+from possearch.belief._bayes_kernels import bayes_gain  # noqa: F401 - BayesForm's overloads
+from possearch.belief._forms import BayesForm
 from possearch.belief.base import Capabilities, GridBelief, Params
 from possearch.world._tables import (
     NO_ARRAY,

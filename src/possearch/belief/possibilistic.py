@@ -10,7 +10,8 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.belief._kernels import PossForm
+from possearch.belief._forms import PossForm
+from possearch.belief._poss_kernels import band_detection  # noqa: F401 - PossForm's overloads
 from possearch.belief.base import GridBelief, Params
 from possearch.world._tables import (
     HERMITE_NODES_PER_SIGMA,

@@ -42,7 +42,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
-from possearch.belief._kernels import ProfileForm, shared_refresh
+from possearch.belief._forms import ProfileForm
+from possearch.belief._profile_kernels import shared_refresh
 from possearch.belief.base import CompiledBelief, GridBelief, Params
 from possearch.belief.possibilistic import band_form, interval_possibilities, pair_table
 from possearch.world._tables import (

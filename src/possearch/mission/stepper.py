@@ -37,7 +37,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.accounting import Accountant, DriftAccountant
+from possearch.accounting import Accountant
+from possearch.accounting_drift import DriftAccountant
 from possearch.belief.base import GridBelief
 from possearch.config.schema import Scenario
 from possearch.errors import ConfigError

@@ -43,13 +43,13 @@ from possearch.config.schema import Scenario
 from possearch.files import atomic_target, atomic_write_text
 from possearch.methods import parse_method, tau_for
 from possearch.mission.batch import fly
-from possearch.outputs.registry import register_writer, writers
 from possearch.provenance import git_commit
 from possearch.records import STEP_COLUMNS, MissionResult, estimate_cells, presence_layers
 from possearch.report.viewer import MissionHistory
 from possearch.version import __version__
 from possearch.world.build import world
 from possearch.world.endurance import BLOCKED, PHASES, RETURN
+from possearch.writers import register_writer, writers
 
 
 class MissionRecorder:

@@ -18,8 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.files import atomic_write_text
-from possearch.outputs.registry import StudyOutput, register_writer
 from possearch.report.accounting import first_detections, quartiles
+from possearch.writers import StudyOutput, register_writer
 
 
 def clopper_pearson(k: NDArray[np.float64], n: int, level: float = 0.95):

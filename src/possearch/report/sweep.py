@@ -20,12 +20,12 @@ from numpy.typing import NDArray
 from possearch.accounting import sweep_widths
 from possearch.experiment.store import Store
 from possearch.files import atomic_write_text, own_directory
-from possearch.outputs.registry import write_extra
-from possearch.report import plotting
+from possearch.report import plotting, plotting_studies
 from possearch.report.tables import ExperimentData, load, open_store
 from possearch.stats import mean_band, significant
 from possearch.world.build import world
 from possearch.world.sensor import Curve, range_grid
+from possearch.writers import write_extra
 
 #: the fixed-curve Bayes methods and the band curve each one assumes
 FIXED_CURVE = {"bayes-lo": "lo", "bayes-mid": "mid", "bayes-hi": "hi"}
@@ -312,7 +312,7 @@ def claims(data: SweepData) -> list[str]:
 
 
 def figure_inputs(data: SweepData) -> tuple[Any, Any, Any, Any, Any, Any]:
-    """What :func:`possearch.report.plotting.sweep_figures` draws, as plain arrays."""
+    """What :func:`possearch.report.plotting_studies.sweep_figures` draws, as plain arrays."""
     n = len(data.points)
     final = {m: np.array([_band(data.final[p][m]) for p in range(n)]) for m in data.methods}
     reg = {m: np.array([regret(data, p, m) for p in range(n)]) for m in data.methods}
@@ -334,7 +334,7 @@ def write_sweep_outputs(out: Path, figures: bool = True, checked: bool = False) 
             written += write_extra("sweep", out, data, figures)
             if figures and all(len(d.runs) for d in data.points):
                 if plotting.available():
-                    written += plotting.sweep_figures(*figure_inputs(data), out)
+                    written += plotting_studies.sweep_figures(*figure_inputs(data), out)
                 else:
                     written.append("(figures skipped: pip install 'possearch[plot]')")
             return written

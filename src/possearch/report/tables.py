@@ -24,11 +24,11 @@ from possearch.errors import ExperimentError
 from possearch.experiment.store import DB_NAME, IDENTITY_KEYS, Store
 from possearch.files import atomic_target, atomic_write_text, own_directory
 from possearch.methods import tau_for
-from possearch.outputs.registry import write_extra
 from possearch.records import STEP_COLUMNS, presence_layers, unpack_layers
-from possearch.report import accounting, drift, plotting
+from possearch.report import accounting, drift, plotting, plotting_studies
 from possearch.stats import mean_band, on_time_grid
 from possearch.world.build import world
+from possearch.writers import write_extra
 
 CHECKPOINTS = (50, 100, 150, 220)
 #: the per-step columns the report reads
@@ -571,21 +571,21 @@ def _draw_beside(data: ExperimentData, out: Path, time_axis: bool) -> Any:
     used across the fork), so on two cores the report costs about what its slower half
     costs. Without ``fork`` (not Linux) they are drawn here, in turn.
     """
-    paths = plotting.experiment_paths(data)
+    paths = plotting_studies.experiment_paths(data)
     over_time = time_bands(data) if time_axis else None
     if "fork" not in multiprocessing.get_all_start_methods():
-        plotting.experiment_figures(data, paths, out, over_time)
+        plotting_studies.experiment_figures(data, paths, out, over_time)
         return None
-    return _fork_beside(plotting.experiment_figures, (data, paths, out, over_time),
+    return _fork_beside(plotting_studies.experiment_figures, (data, paths, out, over_time),
                         "drawing the figures")  # fmt: skip
 
 
 def _paint(painter: Any, data: ExperimentData, out: Path, time_axis: bool) -> Any:
     """The figures sent to a painter's process (the arrays, without the database)."""
-    paths = plotting.experiment_paths(data)
+    paths = plotting_studies.experiment_paths(data)
     over_time = time_bands(data) if time_axis else None
     bare = replace(data, store=None)  # type: ignore[arg-type]  # the figures read no database
-    return painter.submit(plotting.experiment_figures, bare, paths, out,
+    return painter.submit(plotting_studies.experiment_figures, bare, paths, out,
                           over_time)  # fmt: skip
 
 
