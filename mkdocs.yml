@@ -60,6 +60,7 @@ nav:
   - How-to and guides:
       - Configuration: guides/configuration.md
       - Configuration reference: reference/configuration.md
+      - Presets: reference/presets.md
       - Planners: guides/planners.md
       - Several drones: guides/fleets.md
       - Search theory (POS, effort, the optimum): guides/search-theory.md

@@ -1,7 +1,8 @@
 """Write docs/reference/configuration.md from the schema (every key, its default, unit, rule
-and meaning), so the reference cannot drift from the code.
+and meaning) and docs/reference/presets.md from the presets, so the reference cannot drift
+from the code.
 
-    python docs/gen_config_reference.py [OUT]
+    python docs/gen_config_reference.py [DIR]
 
 ``make docs`` runs it before building the site; ``tests/test_docs.py`` checks that the
 committed page is what it writes.
@@ -130,11 +131,52 @@ def page() -> str:
     return "\n".join(lines) + "\n"
 
 
+def flat(d: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def presets_page() -> str:
+    """Every preset and sweep: its description, and each key where it differs from
+    ``paper`` (the reference scenario, shown whole by ``possearch config --preset paper``)."""
+    from possearch.config.presets import SWEEPS, preset_dict, preset_names
+
+    base = flat(preset_dict("paper"))
+    lines = [
+        "# Presets",
+        "",
+        "The built-in scenarios (`--preset NAME` for `run`, `plan`, `experiment`, `live` and",
+        "`simulate`) and sweeps (`possearch sweep --preset NAME`). `paper` is the reference:",
+        "`possearch config --preset paper` prints it whole, as TOML that `--config` reads back;",
+        "each other preset is listed by the keys where it differs, beside `paper`'s value.",
+        "Generated from `possearch.config.presets` by `docs/gen_config_reference.py`.",
+        "",
+    ]
+    for name in preset_names():
+        d = preset_dict(name)
+        lines += [f"## `{name}`", "", str(d.get("description", "")), ""]
+        if name == "paper":
+            continue
+        diff = {k: v for k, v in flat(d).items() if base.get(k) != v and k != "description"}
+        if diff:
+            lines += ["| key | value | `paper` |", "|---|---|---|"]
+            for k, v in sorted(diff.items()):
+                lines.append(f"| `{k}` | {v} | {base.get(k, '-')} |")
+            lines.append("")
+    for name, sw in SWEEPS.items():
+        lines += [f"## sweep `{name}`", "", str(sw.get("description", "")), ""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
 def main() -> int:
-    out = (
-        Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "docs" / "reference" / "configuration.md"
-    )
-    out.write_text(page(), encoding="utf-8")
+    ref = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "docs" / "reference"
+    (ref / "configuration.md").write_text(page(), encoding="utf-8")
+    (ref / "presets.md").write_text(presets_page(), encoding="utf-8")
     return 0
 
 

@@ -18,11 +18,15 @@ TUTORIALS = sorted((ROOT / "docs" / "tutorials").glob("*.md"))
 
 
 def test_the_configuration_reference_is_generated_from_the_schema(tmp_path):
-    out = tmp_path / "configuration.md"
-    subprocess.run([sys.executable, str(ROOT / "docs" / "gen_config_reference.py"), str(out)],
-                   check=True)  # fmt: skip
+    subprocess.run([sys.executable, str(ROOT / "docs" / "gen_config_reference.py"),
+                    str(tmp_path)], check=True)  # fmt: skip
+    for name in ("configuration.md", "presets.md"):
+        committed = (ROOT / "docs" / "reference" / name).read_text(encoding="utf-8")
+        got = (tmp_path / name).read_text(encoding="utf-8")
+        assert got == committed, f"{name}: run python docs/gen_config_reference.py"
     committed = (ROOT / "docs" / "reference" / "configuration.md").read_text(encoding="utf-8")
-    assert out.read_text(encoding="utf-8") == committed, "run: python docs/gen_config_reference.py"
+    presets = (ROOT / "docs" / "reference" / "presets.md").read_text(encoding="utf-8")
+    assert "## `drift-piw`" in presets and "| `drift.lkp_y_m` | 30000.0" in presets
     # every section of a scenario and a few keys a user looks for, with default and unit
     for key in ("area.cell_size_m", "sensor.false_alarm", "drift.wind_ms", "truth.drift.wind_ms",
                 "planner.transit_below"):  # fmt: skip
