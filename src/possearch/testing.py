@@ -26,23 +26,23 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["check_belief", "check_planner", "check_writer", "small_scenario"]
+__all__ = ["check_belief", "check_planner", "check_writer", "small_dict", "small_scenario"]
 
 #: the planners a belief must fly with (short budgets: the check is about the interface)
 PLANNERS = ("greedy", "lookahead-2", "mcts", "lawnmower")
 
 
-def small_scenario(moving: bool = False) -> Any:
-    """A small, fast scenario: the paper's on 20 km x 18 km with its curves x 0.4 and 8
-    targets (the tests' own), or drift-piw on 30 km x 30 km with the person in the water 8 km
-    north of the drone and 1 000 particles; 40 steps, mcts with 200 iterations."""
+def small_dict(moving: bool = False) -> dict[str, Any]:
+    """A small, fast scenario as plain data: the paper's on 20 km x 18 km with its curves x
+    0.4 and 8 targets (possearch's own tests fly it), or drift-piw on 30 km x 30 km with the
+    person in the water 8 km north of the drone and 1 000 particles; 40 steps."""
     import copy
 
-    from possearch.config.load import from_dict
     from possearch.config.presets import preset_dict
 
     if not moving:
         d = copy.deepcopy(preset_dict("paper"))
+        d["name"] = "small"
         d["area"].update(width_m=20_000.0, height_m=18_000.0)
         d["targets"].update(count=8, corner_m=5_000.0)
         d["sensor"].update(max_range_m=4_000.0)
@@ -52,11 +52,19 @@ def small_scenario(moving: bool = False) -> Any:
         d["drone"].update(start_x_m=10_000.0, start_y_m=0.0, speed_mps=20.0)
     else:
         d = copy.deepcopy(preset_dict("drift-piw"))
+        d["name"] = "small-drift"
         d["area"].update(width_m=30_000.0, height_m=30_000.0)
         d["drone"].update(start_x_m=15_000.0, start_y_m=0.0)
         d["drift"].update(lkp_x_m=15_000.0, lkp_y_m=8_000.0, lkp_sd_m=1_500.0, particles=1000)
-    d["name"] = "check"
     d["search"].update(max_steps=40)
+    return d
+
+
+def small_scenario(moving: bool = False) -> Any:
+    """:func:`small_dict` as a scenario, mcts with 200 iterations (the suites' budget)."""
+    from possearch.config.load import from_dict
+
+    d = small_dict(moving)
     d.setdefault("planner", {})["iterations"] = 200
     return from_dict(d)
 

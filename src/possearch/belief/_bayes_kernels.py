@@ -14,12 +14,12 @@ from possearch.belief._forms import BayesForm
 from possearch.belief._kernels import (
     _field,
     _is,
+    bound_gain,
     cell_gain,
     cell_presence,
     cell_update,
     chain_scan,
     chain_undo,
-    exact_bound,
     exact_mode,
     gain_of_terms,
     reward_terms,
@@ -27,7 +27,6 @@ from possearch.belief._kernels import (
     seq_undo,
     tree_scan,
 )
-from possearch.world._geometry import box
 from possearch.world._tables import cell_probability, curve_value, hermite_basis, hermite_column
 
 
@@ -243,38 +242,16 @@ def _seq_undo(form, state, w, level):
     return bayes
 
 
-@overload(exact_bound)
-def _exact_bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
-    """Bayes: the most one scan from anywhere within ``reach`` (horizontal) of ``(x, y)``
-    can bring: every cell it may see, at the least range it may see it from, on the map
-    before the sequence. Valid because the joint information is submodular in the scans
-    (they are independent given the cell) and, for a detection probability that does not
-    rise with range, a cell's information falls with range (the farther channel is a
-    garbling of the nearer one: Blackwell)."""
+@overload(bound_gain, inline="always")
+def _bound_gain(form, ta, tb, tt, state, c, r):
     if not _is(form, BayesForm):
         return None
 
-    def bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
-        ix0, iy0, sx, sy = box(x, y, g, radius + reach)
-        s = g.cell_m
-        total = 0.0
-        for oy in range(sy):
-            iy = iy0 + oy
-            dy = (iy + 0.5) * s - y
-            for ox in range(sx):
-                ix = ix0 + ox
-                c = iy * g.nx + ix
-                if not g.active[c]:
-                    continue
-                dx = (ix + 0.5) * s - x
-                dh = max(0.0, math.sqrt(dx * dx + dy * dy) - reach)
-                r = math.sqrt(dh * dh + alt * alt)
-                if r <= radius:
-                    d, hd = reward_terms(form, ta, tb, tt, r)
-                    total += bayes_gain(state[0, c], d, hd, form.fa, form.hf, form.zeta, True)
-        return total
+    def bayes(form, ta, tb, tt, state, c, r):
+        d, hd = reward_terms(form, ta, tb, tt, r)
+        return bayes_gain(state[0, c], d, hd, form.fa, form.hf, form.zeta, True)
 
-    return bound
+    return bayes
 
 
 @overload(exact_mode)

@@ -263,15 +263,30 @@ def _tree_scan(form, ta, tb, tt, state, w, level, apply, rs):
     )
 
 
+def bound_gain(form, ta, tb, tt, state, c, r):  # pragma: no cover - compiled overloads only
+    """What :func:`exact_bound` counts for cell ``c`` seen at range ``r``: the record's
+    :func:`cell_gain` (Bayes: its exact gain, whatever its reward mode)."""
+    raise NotImplementedError
+
+
+@overload(bound_gain, inline="always")
+def _bound_gain(form, ta, tb, tt, state, c, r):
+    if _is(form, BayesForm):
+        return None  # its own, in _bayes_kernels
+    return lambda form, ta, tb, tt, state, c, r: cell_gain(form, ta, tb, tt, state, c, r)
+
+
 @overload(exact_bound)
 def _exact_bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
-    """The most one scan from anywhere within ``reach`` of ``(x, y)`` can add, from the
-    record's own cell_gain at the least range each cell may be seen from (planners use it
-    only when the belief declares submodular and range_bound)."""
-    if _is(form, BayesForm):
-        return None
+    """The most one scan from anywhere within ``reach`` (horizontal) of ``(x, y)`` can
+    bring: every cell it may see, at the least range it may see it from, on the map before
+    the sequence (:func:`bound_gain` per cell). Valid when the sequence's reward is
+    submodular in the scans and a cell's gain falls with range (the ``submodular`` and
+    ``range_bound`` capabilities: Bayes' joint information, whose scans are independent
+    given the cell, and whose farther channel is a garbling of the nearer: Blackwell);
+    planners use it only then."""
 
-    def generic(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
+    def bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
         ix0, iy0, sx, sy = box(x, y, g, radius + reach)
         s = g.cell_m
         total = 0.0
@@ -287,10 +302,10 @@ def _exact_bound(form, ta, tb, tt, state, g, radius, alt, x, y, reach):
                 dh = max(0.0, math.sqrt(dx * dx + dy * dy) - reach)
                 r = math.sqrt(dh * dh + alt * alt)
                 if r <= radius:
-                    total += cell_gain(form, ta, tb, tt, state, c, r)
+                    total += bound_gain(form, ta, tb, tt, state, c, r)
         return total
 
-    return generic
+    return bound
 
 
 @overload(exact_mode)
