@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
-from possearch._process import die_with_parent
+from possearch._process import become_child
 from possearch.errors import ConfigError, PossearchError
 from possearch.records import RunRecord, Task, TaskFailure
 
@@ -56,10 +56,7 @@ def _worker_init(parent: int) -> None:
     parent's to handle (it cancels what is pending and waits for the runs in progress), and
     the parent's SIGTERM / SIGHUP handlers inherited through fork are reset.
     """
-    die_with_parent(parent)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, signal.SIG_DFL)
+    become_child(parent)
 
 
 class ProcessExecutor(Executor):

@@ -18,13 +18,12 @@ is only lost time on the other core.
 from __future__ import annotations
 
 import os
-import signal
 from collections.abc import Callable, Iterable
 
 import numpy as np
 
 from possearch._jit import typeof
-from possearch._process import die_with_parent
+from possearch._process import become_child
 from possearch.accounting import Accountant
 from possearch.assignment import IncrementalOSPA
 from possearch.config.schema import Scenario
@@ -163,8 +162,7 @@ def _fork_shared(scenario: Scenario, method: str) -> int | None:
     if pid == 0:  # the child: compile, then leave at once (no atexit, no buffers of ours)
         code = 0
         try:
-            die_with_parent(parent)
-            signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's
+            become_child(parent)  # Ctrl-C is the parent's
             warm_shared(scenario, method)
         except BaseException:
             code = 1

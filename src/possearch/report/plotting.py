@@ -359,7 +359,7 @@ def _quiet_worker(parent: int) -> None:
 
     from possearch._process import die_with_parent
 
-    die_with_parent(parent)
+    die_with_parent(parent)  # born with the children's signals (born_as_children)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(1, 1))
     ax.plot([0, 1], [0, 1])
@@ -377,20 +377,15 @@ class Painter:
     def __init__(self, workers: int = 2) -> None:
         import multiprocessing
         import os
-        import signal
 
-        # born with these dispositions (as the experiment's figure child): Ctrl-C is the
-        # parent's, and the parent's terminate() must end a worker at any moment
-        child = {signal.SIGTERM: signal.SIG_DFL, signal.SIGHUP: signal.SIG_DFL,
-                 signal.SIGINT: signal.SIG_IGN}  # fmt: skip
-        saved = {sig: signal.signal(sig, disposition) for sig, disposition in child.items()}
-        try:
-            self.pool = multiprocessing.get_context("fork").Pool(
+        from possearch._process import born_as_children, fork_context
+
+        # born with the children's dispositions: Ctrl-C is the parent's, and the parent's
+        # terminate() must end a worker at any moment
+        with born_as_children():
+            self.pool = (fork_context() or multiprocessing.get_context()).Pool(
                 workers, _quiet_worker, (os.getpid(),)
             )
-        finally:
-            for sig, handler in saved.items():
-                signal.signal(sig, handler)
         self.started: dict[Path, Any] = {}
 
     def early(self, f: Any, *args: Any) -> None:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import itertools
-import multiprocessing
 import os
 import signal
 from dataclasses import dataclass, replace
@@ -19,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch._process import born_as_children, fork_context
 from possearch.config.scenario import Scenario, loads_toml
 from possearch.errors import ExperimentError
 from possearch.experiment.store import DB_NAME, IDENTITY_KEYS, Store
@@ -500,7 +500,7 @@ def _write_outputs(out: Path, figures: bool, time_axis: bool, checked: bool,
             drawing = _draw_beside(data, out, time_axis)
             if drawing is not None:
                 helpers.append(drawing)
-        if stepping is None and "fork" in multiprocessing.get_all_start_methods():
+        if stepping is None and fork_context() is not None:
             # now that the database is checked
             stepping = _fork_beside(_steps_child, (out,), "writing steps.csv")
             if stepping is not None:
@@ -573,7 +573,7 @@ def _draw_beside(data: ExperimentData, out: Path, time_axis: bool) -> Any:
     """
     paths = plotting_studies.experiment_paths(data)
     over_time = time_bands(data) if time_axis else None
-    if "fork" not in multiprocessing.get_all_start_methods():
+    if fork_context() is None:
         plotting_studies.experiment_figures(data, paths, out, over_time)
         return None
     return _fork_beside(plotting_studies.experiment_figures, (data, paths, out, over_time),
@@ -598,19 +598,15 @@ class _Beside:
     def __init__(self, target: Any, args: tuple, what: str) -> None:
         self.what = what
         self.read, write = os.pipe()
-        self.proc = multiprocessing.get_context("fork").Process(
+        self.proc = fork_context().Process(  # type: ignore[union-attr]
             target=_beside_main, args=(target, args, write), daemon=True
         )
-        # the child must be born with these dispositions: the parent may terminate it at
-        # once (the tables failed), before any code of the child could set its own
-        child = {signal.SIGTERM: signal.SIG_DFL, signal.SIGHUP: signal.SIG_DFL,
-                 signal.SIGINT: signal.SIG_IGN}  # fmt: skip
-        saved = {sig: signal.signal(sig, disposition) for sig, disposition in child.items()}
+        # the child must be born with the children's dispositions: the parent may terminate
+        # it at once (the tables failed), before any code of the child could set its own
         try:
-            self.proc.start()
+            with born_as_children():
+                self.proc.start()
         finally:
-            for sig, handler in saved.items():
-                signal.signal(sig, handler)
             os.close(write)
 
     def wait(self) -> None:
@@ -630,7 +626,7 @@ class _Beside:
 
 def _fork_beside(target: Any, args: tuple, what: str) -> _Beside | None:
     """:class:`_Beside`, or None where there is no fork."""
-    if "fork" not in multiprocessing.get_all_start_methods():
+    if fork_context() is None:
         return None
     return _Beside(target, args, what)
 
