@@ -38,10 +38,28 @@ def test_every_builtin_planner_passes_the_suite(name):
     assert check_planner(methods._PLANNERS[name][0])
 
 
-@pytest.mark.parametrize("name", [w.name for w in writers("mission")])
-def test_every_builtin_mission_writer_passes_the_suite(name):
-    (w,) = [w for w in writers("mission") if w.name == name]
-    assert check_writer("mission", w.write) == ["writes the files it names", "deterministic"]
+import possearch.report.sweep  # noqa: E402,F401 - registers the sweep's writers
+import possearch.report.tables  # noqa: E402,F401 - the experiment's
+import possearch.report.viewer  # noqa: E402,F401 - the viewer's page
+
+WRITERS = [(k, w.name) for k in ("mission", "experiment", "sweep", "viewer") for w in writers(k)]
+
+
+def test_every_file_possearch_writes_is_a_registered_writer():
+    # the files of each kind, as the commands list them, each from a writer of its own
+    names = {k: [n for kk, n in WRITERS if kk == k] for k in ("mission", "experiment", "sweep")}
+    assert {"steps", "summary", "history", "figures"} <= set(names["mission"])
+    assert names["experiment"][:7] == ["mean_ospa", "diff_ospa", "mean_pos", "diff_pos",
+                                       "steps", "report", "maps"]  # fmt: skip
+    assert names["experiment"][-1] == "figures" and "drift" in names["experiment"]
+    assert names["sweep"] == ["sweep_csv", "regret_csv", "report", "figures"]
+    assert ("viewer", "page") in WRITERS
+
+
+@pytest.mark.parametrize(("kind", "name"), WRITERS, ids=[f"{k}-{n}" for k, n in WRITERS])
+def test_every_builtin_writer_passes_the_suite(kind, name):
+    (w,) = [w for w in writers(kind) if w.name == name]
+    assert check_writer(kind, w.write) == ["writes the files it names", "deterministic"]
 
 
 def test_the_suites_catch_a_broken_belief_and_planner():

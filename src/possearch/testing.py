@@ -297,39 +297,79 @@ def check_planner(
 
 def check_writer(kind: str, write: Callable[[Any], list[str]], method: str = "possibilistic",
                  scenario: Any = None) -> list[str]:  # fmt: skip
-    """The writer conformance suite for ``kind`` ``"mission"``: a short mission's outputs
-    context is given to ``write``, which must return the names of the files it wrote (each
-    present, not empty, inside the directory; no other file left behind) and write the same
-    bytes when called again on the same context."""
-    from possearch.mission import fly
-    from possearch.outputs import MissionRecorder
-    from possearch.outputs.mission import MissionOutput
+    """The writer conformance suite, for any kind of :mod:`possearch.writers`: ``write`` is
+    given the context of a small real output (a 10-step mission; a 2-run experiment; a sweep
+    of two points; a mission's directory for ``"viewer"``) and must return the names of the
+    files it wrote (each present and not empty; no other file appears or changes) and write
+    the same bytes when called again on the same context."""
+    from possearch.writers import KINDS, StudyOutput
 
-    if kind != "mission":
-        raise ValueError(f"check_writer checks mission writers (got kind {kind!r})")
+    if kind not in KINDS:
+        raise ValueError(f"check_writer: kind {kind!r}, one of {', '.join(KINDS)}")
     sc = scenario if scenario is not None else small_scenario()
-    rec = MissionRecorder(sc, 10)
-    res = fly(sc, method, 0, 0, 10, on_step=rec)
     passed: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "out"
-        out.mkdir()
-        ctx = MissionOutput(out, res, sc, 0, rec, False, 0, None)
-        names = write(ctx)
-        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-            _fail("returns names", f"the writer returned {names!r}, not a list of file names")
-        files = sorted(p.name for p in out.iterdir())
-        for n in names:
-            p = out / n
-            if not p.is_file() or p.stat().st_size == 0:
-                _fail("files", f"{n} was named but is missing or empty")
-        if sorted(files) != sorted(set(names)):
-            _fail("files", f"wrote {files}, named {sorted(names)}")
-        passed.append("writes the files it names")
-        first = {n: (out / n).read_bytes() for n in names}
-        write(ctx)
-        for n in names:
-            if (out / n).read_bytes() != first[n]:
-                _fail("deterministic", f"{n} changed when written again")
-        passed.append("deterministic")
+        root = Path(tmp)
+        out = root / "out"
+        close: Callable[[], None] = lambda: None  # noqa: E731
+        if kind == "mission":
+            from possearch.mission import fly
+            from possearch.outputs import MissionRecorder
+            from possearch.outputs.mission import MissionOutput
+
+            rec = MissionRecorder(sc, 10)
+            res = fly(sc, method, 0, 0, 10, on_step=rec)
+            out.mkdir()
+            ctx: Any = MissionOutput(out, res, sc, 0, rec, False, 0, None)
+        elif kind == "experiment":
+            from possearch.experiment.runner import run_experiment
+            from possearch.report.tables import load
+
+            run_experiment(sc, root / "exp", [method, "bayes-true"], runs=2, steps=5)
+            data = load(root / "exp")
+            close = data.store.close
+            out.mkdir()
+            ctx = StudyOutput(out, data, False)
+        elif kind == "sweep":
+            from possearch.experiment.sweep import plan_sweep, run_sweep
+            from possearch.report.sweep import load_sweep
+            from possearch.report.tables import open_store
+
+            cfg = root / "scenario.toml"
+            cfg.write_text(sc.to_toml(), encoding="utf-8")
+            plan = plan_sweep(config=cfg, sets=["search.tau=0.7,0.8"], methods=method, runs=1,
+                              steps=5)  # fmt: skip
+            run_sweep(plan, root / "sweep")
+            store, _ = open_store(root / "sweep")
+            close = store.close
+            out.mkdir()
+            ctx = StudyOutput(out, load_sweep(root / "sweep", store), False)
+        else:  # viewer: a mission's directory, the page beside its files
+            from possearch.outputs import fly_and_write
+            from possearch.report.viewer import ViewerOutput
+
+            fly_and_write(sc, method, 0, out, steps=10, figures=False)
+            ctx = ViewerOutput(out)
+        try:
+            before = {p.name: p.read_bytes() for p in out.iterdir()}
+            names = write(ctx)
+            if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+                _fail("returns names", f"the writer returned {names!r}, not a list of file names")
+            names = [Path(n).name for n in names]
+            for n in names:
+                p = out / n
+                if not p.is_file() or p.stat().st_size == 0:
+                    _fail("files", f"{n} was named but is missing or empty")
+            after = {p.name: p.read_bytes() for p in out.iterdir()}
+            touched = sorted(n for n in after if before.get(n) != after[n])
+            if touched != sorted(set(names)):
+                _fail("files", f"wrote {touched}, named {sorted(names)}")
+            passed.append("writes the files it names")
+            write(ctx)
+            for n in names:
+                if (out / n).read_bytes() != after[n]:
+                    _fail("deterministic", f"{n} changed when written again")
+            passed.append("deterministic")
+        finally:
+            close()
     return passed

@@ -20,12 +20,15 @@ A package adds writers without touching possearch through the entry-point group
 ``(kind, description, function)``; they are loaded the first time the writers of a kind are
 asked for, after the built-in ones, and a name already registered is kept.
 
-Writers run in registration order. The mission's files are built-in writers
-(:mod:`possearch.outputs.mission`); an experiment's and a sweep's built-in tables, report and
-figures are written by :func:`possearch.report.tables.write_outputs` and
-:func:`possearch.report.sweep.write_sweep_outputs` (the figures are drawn in a child process
-beside the tables), which then run every writer registered for ``"experiment"`` or
-``"sweep"`` with a :class:`StudyOutput`.
+Every file possearch writes is a writer: the mission's (:mod:`possearch.outputs.mission`),
+an experiment's tables, steps, report, maps and figures (:mod:`possearch.report.tables`), a
+sweep's (:mod:`possearch.report.sweep`) and the viewer's page (:mod:`possearch.report.viewer`,
+kind ``"viewer"``). Writers run by **stage**, then in registration order: stage 0 the built-in
+tables and report, 1 (the default) the writers others add, 2 the built-in figures, so a
+package's files come after the tables it may read and its name in the list of files before the
+figures. :func:`possearch.report.tables.write_outputs` runs the writers marked ``beside``
+(an experiment's ``steps.csv`` and figures) in a forked child while the others run, where it
+can.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-KINDS = ("mission", "experiment", "sweep")
+KINDS = ("mission", "experiment", "sweep", "viewer")
 
 
 @dataclass(frozen=True)
@@ -51,36 +54,47 @@ class StudyOutput:
 
 
 def write_extra(kind: str, out: Path, data: Any, figures: bool = True) -> list[str]:
-    """Every writer registered for ``kind``, after the built-in files of that kind."""
+    """Every writer of ``kind`` other than the built-in ones (stage 1: what packages add)."""
     written: list[str] = []
     ctx = StudyOutput(out, data, figures)
     for w in writers(kind):
-        written += w.write(ctx)
+        if w.stage == 1:
+            written += w.write(ctx)
     return written
 
 
 @dataclass(frozen=True)
 class Writer:
-    """One output format: ``write(context) -> [file names]``."""
+    """One output format: ``write(context) -> [file names]``; ``stage`` its place (see the
+    module's docstring); ``beside``: the experiment's report may run it in a child process."""
 
     kind: str
     name: str
     write: Callable[[Any], list[str]]
     description: str = ""
+    stage: int = 1
+    beside: bool = False
 
 
 _WRITERS: dict[str, dict[str, Writer]] = {k: {} for k in KINDS}
 
 
 def register_writer(
-    kind: str, name: str, write: Callable[[Any], list[str]], description: str = ""
+    kind: str,
+    name: str,
+    write: Callable[[Any], list[str]],
+    description: str = "",
+    stage: int = 1,
+    beside: bool = False,
 ) -> None:
     """Add (or replace) the writer ``name`` of outputs of ``kind``."""
     if kind not in KINDS:
         raise ValueError(f"writer kind {kind!r}: one of {', '.join(KINDS)}")
     if not name or not name.isprintable():
         raise ValueError(f"writer name {name!r}: must be non-empty and printable")
-    _WRITERS[kind][name] = Writer(kind, name, write, description)
+    if stage not in (0, 1, 2):
+        raise ValueError(f"writer stage {stage!r}: 0, 1 or 2")
+    _WRITERS[kind][name] = Writer(kind, name, write, description, stage, beside)
 
 
 def unregister_writer(kind: str, name: str) -> None:
@@ -115,6 +129,7 @@ def _load_entry_points() -> None:
 
 
 def writers(kind: str) -> list[Writer]:
-    """The writers of ``kind``, in registration order (the installed packages' after)."""
+    """The writers of ``kind`` by stage, then in registration order (an installed package's
+    after those registered before it was loaded)."""
     _load_entry_points()
-    return list(_WRITERS[kind].values())
+    return sorted(_WRITERS[kind].values(), key=lambda w: w.stage)

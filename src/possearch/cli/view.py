@@ -24,8 +24,8 @@ def add_parser_view(sub: Any) -> None:
 
 
 def cmd_view(a: argparse.Namespace) -> int:
-    from possearch.report.viewer import write_viewer
+    from possearch.report.viewer import write_view
 
-    path = write_viewer(a.dir, a.out, force=a.force)
-    print(f"wrote {path}")
+    for path in write_view(a.dir, a.out, force=a.force):
+        print(f"wrote {path}")
     return 0

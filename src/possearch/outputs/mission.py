@@ -463,19 +463,17 @@ def _figures(ctx: MissionOutput) -> list[str]:
     return written
 
 
-register_writer("mission", "steps", _steps, "steps.csv: one row per drone per step")
-register_writer(
-    "mission", "targets", _targets, "targets.csv: the true targets and their first detection"
-)
-register_writer(
-    "mission", "estimates", _estimates, "estimates.csv: the final estimates and their values"
-)
-register_writer("mission", "truth", _truth, "truth.csv: a drift's objects at every step")
-register_writer("mission", "summary", _summary, "summary.json: provenance and totals")
-register_writer("mission", "history", _history, "history.npz: what possearch view draws")
-register_writer("mission", "geo", _geo, "maps.tif and mission.geojson (geographic areas)")
-register_writer(
-    "mission", "flightplan", _flight_plans, "mission.plan, .waypoints, .kml, .gpx (area on Earth)"
-)
-register_writer("mission", "band", _band, "band_possibility.csv (possibilistic-shared)")
-register_writer("mission", "figures", _figures, "scenario, Pd, maps (and the animation)")
+# the built-in files: stage 0, the figures at stage 2 (what packages add comes between)
+for _name, _write, _what in (
+    ("steps", _steps, "steps.csv: one row per drone per step"),
+    ("targets", _targets, "targets.csv: the true targets and their first detection"),
+    ("estimates", _estimates, "estimates.csv: the final estimates and their values"),
+    ("truth", _truth, "truth.csv: a drift's objects at every step"),
+    ("summary", _summary, "summary.json: provenance and totals"),
+    ("history", _history, "history.npz: what possearch view draws"),
+    ("geo", _geo, "maps.tif and mission.geojson (geographic areas)"),
+    ("flightplan", _flight_plans, "mission.plan, .waypoints, .kml, .gpx (area on Earth)"),
+    ("band", _band, "band_possibility.csv (possibilistic-shared)"),
+):
+    register_writer("mission", _name, _write, _what, stage=0)
+register_writer("mission", "figures", _figures, "scenario, Pd, maps (and the animation)", stage=2)

@@ -25,7 +25,7 @@ from possearch.report.tables import ExperimentData, load, open_store
 from possearch.stats import mean_band, significant
 from possearch.world.build import world
 from possearch.world.sensor import Curve, range_grid
-from possearch.writers import write_extra
+from possearch.writers import StudyOutput, register_writer, writers
 
 #: the fixed-curve Bayes methods and the band curve each one assumes
 FIXED_CURVE = {"bayes-lo": "lo", "bayes-mid": "mid", "bayes-hi": "hi"}
@@ -327,16 +327,37 @@ def write_sweep_outputs(out: Path, figures: bool = True, checked: bool = False) 
         store, _ = open_store(out, check=not checked)
         try:
             data = load_sweep(out, store)
-            write_sweep_csv(data, out / "sweep.csv")
-            write_regret_csv(data, out / "regret.csv")
-            write_sweep_report(data, out / "report.md")
-            written = ["sweep.csv", "regret.csv", "report.md"]
-            written += write_extra("sweep", out, data, figures)
-            if figures and all(len(d.runs) for d in data.points):
-                if plotting.available():
-                    written += plotting_studies.sweep_figures(*figure_inputs(data), out)
-                else:
-                    written.append("(figures skipped: pip install 'possearch[plot]')")
+            ctx = StudyOutput(out, data, figures)
+            written: list[str] = []
+            for w in writers("sweep"):  # by stage: the tables, what packages add, the figures
+                written += w.write(ctx)
             return written
         finally:
             store.close()
+
+
+# -- the sweep's files as writers (possearch.writers: stage 0 the tables and the report, 2 the
+# figures) ---------------------------------------------------------------------------------------
+def _sweep_table(name: str, write: Any) -> Any:
+    def run(ctx: StudyOutput) -> list[str]:
+        write(ctx.data, ctx.out / name)
+        return [name]
+
+    return run
+
+
+def _sweep_figures(ctx: StudyOutput) -> list[str]:
+    if not (ctx.figures and all(len(d.runs) for d in ctx.data.points)):
+        return []
+    if not plotting.available():
+        return ["(figures skipped: pip install 'possearch[plot]')"]
+    return plotting_studies.sweep_figures(*figure_inputs(ctx.data), ctx.out)
+
+
+register_writer("sweep", "sweep_csv", _sweep_table("sweep.csv", write_sweep_csv),
+                "each point's final mean OSPA, POS and counts per method", stage=0)  # fmt: skip
+register_writer("sweep", "regret_csv", _sweep_table("regret.csv", write_regret_csv),
+                "each method's regret at each point", stage=0)  # fmt: skip
+register_writer("sweep", "report", _sweep_table("report.md", write_sweep_report), "the report",
+                stage=0)  # fmt: skip
+register_writer("sweep", "figures", _sweep_figures, "the sweep's figures", stage=2)

@@ -28,7 +28,7 @@ from possearch.records import STEP_COLUMNS, presence_layers, unpack_layers
 from possearch.report import accounting, drift, plotting, plotting_studies
 from possearch.stats import mean_band, on_time_grid
 from possearch.world.build import world
-from possearch.writers import write_extra
+from possearch.writers import StudyOutput, register_writer, writers
 
 CHECKPOINTS = (50, 100, 150, 220)
 #: the per-step columns the report reads
@@ -505,17 +505,17 @@ def _write_outputs(out: Path, figures: bool, time_axis: bool, checked: bool,
             stepping = _fork_beside(_steps_child, (out,), "writing steps.csv")
             if stepping is not None:
                 helpers.append(stepping)
-        write_mean_ospa(data, out / "mean_ospa.csv")
-        write_diff_ospa(data, out / "diff_ospa.csv")
-        accounting.write_mean_pos(data, out / "mean_pos.csv")
-        accounting.write_diff_pos(data, out / "diff_pos.csv")
-        if stepping is None:
-            write_steps(data, out / "steps.csv")
-        write_report(data, out / "report.md")
-        written = ["mean_ospa.csv", "diff_ospa.csv", "mean_pos.csv", "diff_pos.csv", "steps.csv",
-                   "report.md"]  # fmt: skip
-        written += write_mean_maps(data, out)
-        written += write_extra("experiment", out, data, figures)
+        # every registered writer, by stage; those run beside (steps.csv in a child, the
+        # figures by the painter or a child) are only named here
+        ctx = StudyOutput(out, data, figures)
+        written = []
+        for w in writers("experiment"):
+            if w.name == "figures":
+                continue
+            if w.name == "steps" and stepping is not None:
+                written.append("steps.csv")
+                continue
+            written += w.write(ctx)
         if stepping is not None:
             helpers.remove(stepping)
             stepping.wait()
@@ -666,3 +666,40 @@ def _steps_child(out: Path) -> None:
         write_steps_of(store, loads_toml(toml, f"{out}/{DB_NAME}:points[0]"), out / "steps.csv")
     finally:
         store.conn.close()
+
+
+# -- the experiment's files as writers (possearch.writers; stage 0 the tables and the report,
+# 2 the figures, which write_outputs runs beside the others where it can) --------------------
+def _table(name: str, write: Any) -> Any:
+    def run(ctx: StudyOutput) -> list[str]:
+        write(ctx.data, ctx.out / name)
+        return [name]
+
+    return run
+
+
+def _figures_here(ctx: StudyOutput) -> list[str]:
+    """The five figures drawn in this process (write_outputs draws them beside)."""
+    if not (ctx.figures and ctx.data.runs):
+        return []
+    if not plotting.available():
+        return ["(figures skipped: pip install 'possearch[plot]')"]
+    data = ctx.data
+    plotting_studies.experiment_figures(data, plotting_studies.experiment_paths(data), ctx.out)
+    return ["fig1_scenario.png", "fig2_pd.png", "fig3_ospa.png", "fig4_pos.png",
+            "fig5_efficiency.png"]  # fmt: skip
+
+
+for _name, _file, _write, _what in (
+    ("mean_ospa", "mean_ospa.csv", write_mean_ospa, "mean OSPA per method and step, 95 % bands"),
+    ("diff_ospa", "diff_ospa.csv", write_diff_ospa, "paired OSPA differences from the first"),
+    ("mean_pos", "mean_pos.csv", accounting.write_mean_pos, "POS, the bound and efficiency"),
+    ("diff_pos", "diff_pos.csv", accounting.write_diff_pos, "paired POS differences"),
+    ("steps", "steps.csv", write_steps, "every step of every run"),
+    ("report", "report.md", write_report, "the report"),
+):
+    register_writer("experiment", _name, _table(_file, _write), _what, stage=0,
+                    beside=_name == "steps")  # fmt: skip
+register_writer("experiment", "maps", lambda ctx: write_mean_maps(ctx.data, ctx.out),
+                "each method's mean final maps as GeoTIFF (geographic areas)", stage=0)  # fmt: skip
+register_writer("experiment", "figures", _figures_here, "figures 1-5", stage=2, beside=True)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import base64
 import json
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +43,7 @@ from possearch.files import (
 )
 from possearch.records import presence_layers
 from possearch.world.build import world
+from possearch.writers import register_writer, writers
 
 LEVELS = 255  # a layer value v is stored as round(255 v)
 #: the most bytes of layers a history keeps; a longer or larger mission keeps every s-th step
@@ -655,3 +657,31 @@ window.addEventListener("resize", () => { if (V.ready) { layout(); draw(); } });
 </body>
 </html>
 """
+
+
+# -- the page as a writer (possearch.writers, kind "viewer"): possearch view runs every one ------
+@dataclass(frozen=True)
+class ViewerOutput:
+    """What the viewer's writers read: the run's directory, where the page goes (None: inside
+    the run's directory) and whether an existing file may be replaced."""
+
+    run_dir: Path
+    out: Path | None = None
+    force: bool = False
+
+
+def _page(ctx: ViewerOutput) -> list[str]:
+    return [str(write_viewer(ctx.run_dir, ctx.out, force=ctx.force))]
+
+
+def write_view(run_dir: Path, out: Path | None = None, force: bool = False) -> list[str]:
+    """Every ``"viewer"`` writer (the page first, then what packages add) for ``run_dir``;
+    returns the paths written."""
+    ctx = ViewerOutput(run_dir, out, force)
+    written: list[str] = []
+    for w in writers("viewer"):
+        written += w.write(ctx)
+    return written
+
+
+register_writer("viewer", "page", _page, "mission.html: the run in the browser", stage=0)
