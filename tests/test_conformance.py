@@ -124,7 +124,8 @@ def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
     src = tmp_path / "pkg"
     files = outside_files()
     assert {"pyproject.toml", "outside/belief.py", "outside/planner.py", "outside/writer.py",
-            "outside/kernels.py", "outside/compiled.py"} <= set(files)  # fmt: skip
+            "outside/kernels.py", "outside/compiled.py", "outside/motion.py",
+            "outside/drifting.py"} <= set(files)  # fmt: skip
     for rel, text in files.items():
         p = src / rel
         p.parent.mkdir(parents=True, exist_ok=True)
@@ -143,6 +144,16 @@ def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
         methods._load_entry_points()
         b = check_belief(methods._BELIEFS["outside-bayes"][0])
         c = check_belief(methods._BELIEFS["outside-constant"][0])
+        d = check_belief(methods._BELIEFS["outside-straight"][0])
+        import numpy as np
+        from possearch.testing import check_motion, small_scenario
+        from possearch.world.build import world
+        from outside.motion import StraightSource
+        sc = small_scenario(True)
+        dr, (x, y) = sc.drift, world(sc).lkp_xy
+        src = StraightSource((x, y), dr.lkp_sd_m, dr.lkp_time_s, tuple(dr.current_ms),
+                             dr.current_sd_ms)
+        m = check_motion(src.particles(np.random.default_rng(0), 300, 9000.0, None))
         p = check_planner(methods._PLANNERS["eastward"][0])
         (w,) = [w for w in writers("mission") if w.name == "path-txt"]
         check_writer("mission", w.write)
@@ -150,7 +161,7 @@ def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
         sc = load_config("paper")
         belief = methods.make_belief(sc, "outside-constant")
         assert belief.capabilities().compiled and belief.compiled() is not None
-        print(len(b), len(c), len(p))
+        print(len(b), len(c), len(d), len(m), len(p))
         """)
     import os
 
@@ -158,14 +169,16 @@ def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
     r = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True,
                        timeout=600, env=full)  # fmt: skip
     assert r.returncode == 0, r.stderr[-3000:]
-    assert r.stdout.split() == ["12", "12", "2"]
+    assert r.stdout.split() == ["12", "12", "12", "5", "2"]
     # the command line picks all three up, without touching possearch
     runs = [("outside-bayes", p) for p in ("greedy", "lookahead-2", "mcts", "lawnmower",
                                            "eastward")]  # fmt: skip
     runs += [("outside-constant", p) for p in ("greedy", "lookahead-2", "mcts")]
+    runs += [("outside-straight", p) for p in ("greedy", "lawnmower", "expanding-square")]
     for belief, planner in runs:
         out = tmp_path / f"run-{belief}-{planner}"
-        r = subprocess.run([sys.executable, "-m", "possearch", "run", "--preset", "paper",
+        preset = "drift-piw" if belief == "outside-straight" else "paper"
+        r = subprocess.run([sys.executable, "-m", "possearch", "run", "--preset", preset,
                             "--method", f"{belief}:{planner}", "--steps", "15",
                             "--out", str(out), "--quiet", "--no-figures"],
                            capture_output=True, text=True, timeout=600, env=full)  # fmt: skip

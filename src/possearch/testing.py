@@ -11,6 +11,7 @@ planner and writer (``tests/test_conformance.py``)::
     check_belief(my_factory)            # factory(scenario, name) -> GridBelief
     check_planner(my_planner_factory)   # factory(scenario, name) -> planner
     check_writer("mission", my_writer)  # writer(ctx) -> [file names]
+    check_motion(my_paths)              # sample paths: n, at(t), take(idx)
 
 A belief of static targets is checked on a small version of the paper's scenario, a belief
 that declares ``moving`` on a small ``drift-piw``; pass ``scenario=`` to use your own. The
@@ -26,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["check_belief", "check_planner", "check_writer", "small_dict", "small_scenario"]
+__all__ = ["check_belief", "check_motion", "check_planner", "check_writer", "small_dict",
+           "small_scenario"]  # fmt: skip
 
 #: the planners a belief must fly with (short budgets: the check is about the interface)
 PLANNERS = ("greedy", "lookahead-2", "mcts", "lawnmower")
@@ -372,4 +374,48 @@ def check_writer(kind: str, write: Callable[[Any], list[str]], method: str = "po
             passed.append("deterministic")
         finally:
             close()
+    return passed
+
+
+def check_motion(paths: Any, times: tuple[float, ...] = (-3600.0, 0.0, 60.0, 1234.5, 7200.0),
+                 grid: Any = None) -> list[str]:  # fmt: skip
+    """The motion model conformance suite: ``paths`` are sample paths (SPEC §12.1, the
+    :class:`~possearch.world.drift.Paths` protocol a particle belief reads): ``n``, ``at(t)``
+    an ``(n, 2)`` array of finite positions (metres) for every time asked, the same twice,
+    continuous in time (no jump over a second beyond 1 km), ``take(idx)`` the rows ``idx``,
+    and the ensemble a particle belief builds on it reading the same positions (with the
+    cells of ``grid``, default 100 x 90 km of 1 km cells)."""
+    from possearch.world.drift import Ensemble
+    from possearch.world.grid import Grid
+
+    passed: list[str] = []
+    n = int(paths.n)
+    if n < 1:
+        _fail("n", f"n = {n}: a motion model has at least one path")
+    for t in times:
+        x = np.asarray(paths.at(float(t)))
+        if x.shape != (n, 2) or not np.all(np.isfinite(x)):
+            _fail("at", f"at({t:g}) has shape {x.shape} or values that are not finite")
+        if not np.array_equal(x, np.asarray(paths.at(float(t)))):
+            _fail("deterministic", f"at({t:g}) changed when asked again")
+        step = np.abs(np.asarray(paths.at(float(t) + 1.0)) - x).max()
+        if step > 1000.0:
+            _fail("continuous", f"a path moved {step:g} m in the second after t = {t:g}")
+    passed += ["at", "deterministic", "continuous"]
+    idx = np.arange(0, n, 2, dtype=np.int64)
+    sub = paths.take(idx)
+    for t in times:
+        if not np.array_equal(np.asarray(sub.at(float(t))), np.asarray(paths.at(float(t)))[idx]):
+            _fail("take", f"take(idx).at({t:g}) is not at({t:g})[idx]")
+    passed.append("take")
+    g = grid if grid is not None else Grid(100, 90, 1000.0)
+    e = Ensemble.of(paths)
+    for t in times:
+        pos, cells = e.read(float(t), g.form)
+        want = np.asarray(paths.at(float(t)))
+        if not np.array_equal(pos, want) or not np.array_equal(
+            cells, g.active_cell_of(want[:, 0], want[:, 1])
+        ):
+            _fail("ensemble", f"the ensemble's read at {t:g} is not the paths' positions")
+    passed.append("ensemble")
     return passed
