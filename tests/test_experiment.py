@@ -348,7 +348,7 @@ def test_steps_csv_of_the_forked_writer_equals_the_inline_one(tmp_path, monkeypa
     forked = {n: (out / n).read_bytes() for n in names}
     for n in names:
         (out / n).unlink()
-    monkeypatch.setattr(tables.multiprocessing, "get_all_start_methods", lambda: ["spawn"])
+    monkeypatch.setattr(tables, "fork_context", lambda: None)  # as where there is no fork
     assert "steps.csv" in write_outputs(out, figures=False, checked=True)
     for n in names:
         assert (out / n).read_bytes() == forked[n], n
