@@ -429,3 +429,45 @@ def test_the_reports_and_the_outputs_do_not_import_each_other_both_ways():
         mod = ".".join(p.relative_to(src).with_suffix("").parts)
         bad = {d for d in _imports(p, mod) if d.startswith("possearch.outputs")}
         assert not bad, (mod, bad)
+
+
+#: possearch's layers, bottom first (docs/architecture.md): a package imports only from its
+#: own layer or those below (sideways or down; the cycle test above forbids circles)
+LAYERS = [
+    {"errors", "version", "records", "seeding", "stats", "provenance", "_jit", "_lazy",
+     "_process", "_splitmix"},
+    {"files", "possearch"},  # the package's root: its names are loaded on first use
+    {"geo", "metrics", "assignment", "writers"},
+    {"world"},
+    {"config", "belief", "accounting"},
+    {"accounting_drift", "planning"},
+    {"methods", "reference"},
+    {"mission"},
+    {"experiment", "rl"},
+    {"report"},
+    {"outputs"},
+    {"live"},
+    {"cli", "testing"},
+    {"__main__"},
+]  # fmt: skip
+
+
+def test_no_arrow_points_back_up_the_layers():
+    src = ROOT / "src"
+    rank = {name: i for i, layer in enumerate(LAYERS) for name in layer}
+
+    def package(mod: str) -> str:
+        parts = mod.split(".")
+        return "possearch" if len(parts) == 1 else parts[1]
+
+    seen = set()
+    for p in (src / "possearch").rglob("*.py"):
+        mod = ".".join(p.relative_to(src).with_suffix("").parts).removesuffix(".__init__")
+        a = package(mod)
+        seen.add(a)
+        assert a in rank, f"{a}: not in LAYERS (place it)"
+        for dep in _imports(p, mod):
+            b = package(dep)
+            if b != a and b in rank:
+                assert rank[b] <= rank[a], f"{mod} imports {dep}: {b} is above {a}"
+    assert len(seen) > 20

@@ -24,8 +24,9 @@ from possearch.errors import ExperimentError
 from possearch.experiment.store import DB_NAME, IDENTITY_KEYS, Store
 from possearch.files import atomic_target, atomic_write_text, own_directory
 from possearch.methods import tau_for
-from possearch.records import STEP_COLUMNS, presence_layers, unpack_layers
+from possearch.records import STEP_COLUMNS
 from possearch.report import accounting, drift, plotting, plotting_studies
+from possearch.report.maps import write_mean_maps
 from possearch.stats import mean_band, on_time_grid
 from possearch.world.build import world
 from possearch.writers import StudyOutput, register_writer, writers
@@ -537,31 +538,6 @@ def _write_outputs(out: Path, figures: bool, time_axis: bool, checked: bool,
     finally:
         _stop(helpers)  # those not waited for (something failed): stopped, quietly
         data.store.close()
-
-
-def write_mean_maps(data: ExperimentData, out: Path, point: int = 0) -> list[str]:
-    """Geographic areas: ``maps_<method>.tif``, each layer's mean over the paired runs'
-    final maps (SPEC §10.9); nothing for a rectangle."""
-    sc = data.scenario
-    geo = world(sc).geo
-    if geo is None or not data.runs:
-        return []
-    from possearch.geo.export import write_maps_tif
-    from possearch.methods import make_belief
-
-    g = world(sc).grid
-    written = []
-    for m in data.methods:
-        blobs = data.store.final_maps(point, m, data.runs)
-        if len(blobs) != len(data.runs):
-            continue  # runs stored before the maps were kept
-        stack = np.stack([unpack_layers(b, g.n_cells) for b in blobs]).astype(np.float64)
-        mean = list(stack.mean(axis=0))
-        names = presence_layers(make_belief(sc, m).maps())
-        name = f"maps_{m.replace(':', '_')}.tif"
-        write_maps_tif(out / name, geo, dict(zip(names, mean, strict=True)), g.active)
-        written.append(name)
-    return written
 
 
 def _draw_beside(data: ExperimentData, out: Path, time_axis: bool) -> Any:
