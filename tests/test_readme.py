@@ -8,11 +8,19 @@ from tests.helpers import ROOT
 
 def test_readme_python_example_runs(tmp_path, monkeypatch):
     matplotlib.use("Agg")
+    import re
+
+    # every Python block of the page, in order, in one namespace (the second uses the first's)
     text = (ROOT / "docs" / "getting-started.md").read_text(encoding="utf-8")
-    code = text.split("## Python\n\n```python\n")[1].split("```")[0]
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 2
     monkeypatch.chdir(tmp_path)
-    exec(compile(code, "getting-started.md", "exec"), {})
+    namespace: dict = {}
+    for i, code in enumerate(blocks):
+        exec(compile(code, f"getting-started.md block {i + 1}", "exec"), namespace)
     assert (tmp_path / "mission.png").stat().st_size > 10_000
+    assert (tmp_path / "run7" / "steps.csv").is_file()
+    assert namespace["m"].done
 
 
 def test_the_readmes_name_the_commit_each_result_was_made_at():
