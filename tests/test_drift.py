@@ -793,3 +793,15 @@ def test_robust_drift_maximises_the_worst_members_detections():
     assert one == pytest.approx(got[1], rel=1e-12)
     x, y = b.weighted_mean(0.0)
     assert 1000.0 < x < 2500.0 and 1000.0 < y < 2500.0  # the members' mean, not scaled
+
+
+def test_the_dead_search_bound_every_key_is_ignored_with_a_warning():
+    # 0.4 development had a search.bound_every that nothing read (the bound's key is
+    # drift.bound_every): a file or database that holds it still loads, says so, and the
+    # scenario's TOML no longer carries it
+    d = preset_dict("drift-piw")
+    d["search"]["bound_every"] = 7
+    with pytest.warns(UserWarning, match="search.bound_every is ignored"):
+        sc = from_dict(d)
+    assert "bound_every" not in sc.to_dict()["search"]
+    assert sc.drift.bound_every == 100

@@ -11,6 +11,7 @@ import dataclasses
 import os
 import tomllib
 import typing
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +46,13 @@ def scenario_of(
     """:func:`from_dict` of data whose nesting is already checked (a sweep checks its parsed
     config once, not once per point)."""
     data = dict(data)
+    search = data.get("search")
+    if isinstance(search, dict) and "bound_every" in search:
+        # 0.4 development wrote a search.bound_every that nothing read (the key is
+        # drift.bound_every): databases made then still load, and a file is told
+        data["search"] = {k: v for k, v in search.items() if k != "bound_every"}
+        warnings.warn("search.bound_every is ignored (it never had an effect); the moving "
+                      "object's bound is drift.bound_every", stacklevel=2)  # fmt: skip
     base = data.pop("preset", None)
     own = merge(data, overrides) if overrides else data
     if base is not None:

@@ -289,15 +289,6 @@ class SearchConfig:
         default="exact", metadata=rule(choices=("exact", "single"), help="Bayes reward")
     )
     tie_tolerance: float = field(default=1e-9, metadata=rule(ge=0, help="relative tie band"))
-    bound_every: int = field(
-        default=100,
-        metadata=rule(
-            ge=0,
-            le=MAX_STEPS,
-            help="the moving-object bound every this many steps "
-            "and at the last (0: never; SPEC §12.6)",
-        ),
-    )
     poss_reward: str = field(
         default="hypothesis",
         metadata=rule(
