@@ -20,6 +20,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
+from typing import Any
 
 import numpy as np
 
@@ -308,6 +309,16 @@ def _needs_drift(name: str) -> ConfigError:
                        "a [drift] table (SPEC §12.1), e.g. --preset drift-piw")  # fmt: skip
 
 
+def _precise_fa(w: Any) -> Any:
+    """The world's sensor knowledge, refused in one line unless 0 < F < 1 (a particle
+    belief's likelihood ratios divide by F and by 1 - F)."""
+    k = w.knowledge
+    if not 0.0 < k.false_alarm < 1.0:
+        raise ConfigError("sensor.false_alarm", "a particle belief needs 0 < F < 1",
+                          k.false_alarm, "a false-alarm probability inside (0, 1)")  # fmt: skip
+    return k
+
+
 def _particles(which: str, frozen: bool) -> BeliefFactory:
     def factory(sc: Scenario, name: str) -> GridBelief:
         from possearch.belief.particles import ParticleBelief  # drift missions only
@@ -316,14 +327,7 @@ def _particles(which: str, frozen: bool) -> BeliefFactory:
         dr = sc.drift
         if dr is None or w.drift is None:
             raise _needs_drift(name)
-        k = w.knowledge
-        if not 0.0 < k.false_alarm < 1.0:
-            raise ConfigError(
-                "sensor.false_alarm",
-                "a particle belief needs 0 < F < 1",
-                k.false_alarm,
-                "a false-alarm probability strictly inside (0, 1)",
-            )
+        k = _precise_fa(w)
         curve_of: dict[str, Curve] = {"true": w.true_curve, "mid": w.band.mid}
         return ParticleBelief(w.grid, k, curve_of[which], tau_for(sc, name), w.drift,
                               dr.particles, sc.targets.count, dr.resample_below, dr.reward,
@@ -372,14 +376,7 @@ def _robust_drift(sc: Scenario, name: str) -> GridBelief:
     from possearch.belief.possible_drift import RobustDrift  # drift missions only
 
     w, dr = _bank_of(sc, name)
-    k = w.knowledge
-    if not 0.0 < k.false_alarm < 1.0:
-        raise ConfigError(
-            "sensor.false_alarm",
-            "a particle belief needs 0 < F < 1",
-            k.false_alarm,
-            "a false-alarm probability strictly inside (0, 1)",
-        )
+    k = _precise_fa(w)
     return RobustDrift(w.grid, k, w.true_curve, tau_for(sc, name), w.drift, dr.particles,
                        sc.targets.count, sc.planner.transit_below)  # fmt: skip
 

@@ -202,6 +202,11 @@ class ParticleBelief(GridBelief):
             m = m * self.mass_scale  # type: ignore[assignment]
         self.state[0] = -np.expm1(-m)
         self.u_sum = float(np.sum(binary_entropy(self.state[0, g.active])))
+        self._mark_estimates()
+
+    def _mark_estimates(self) -> None:
+        """The estimate flags at the belief's time: the cells the located objects are in."""
+        g = self.grid
         mask = np.zeros(g.n_cells, dtype=bool)
         if self.located:
             cells = g.active_cell_of(*self.estimates_at(self.time).T)

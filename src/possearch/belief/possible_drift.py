@@ -116,12 +116,7 @@ class PossibilisticDrift(ParticleBelief):
         pi1, pi0 = self._cell_maps(self.w, self._cells)
         self.state[0], self.state[1] = pi1, pi0
         self.u_sum = float(np.sum(self.uncertainty(self.state[:, g.active])))
-        mask = np.zeros(g.n_cells, dtype=bool)
-        if self.located:
-            cells = g.active_cell_of(*self.estimates_at(self.time).T)
-            mask[cells[cells >= 0]] = True
-        self.estimate_mask = mask
-        self.n_estimates = len(self.located)
+        self._mark_estimates()
 
     def uncertainty(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
         return 1.0 - np.abs(state[0] - state[1])
