@@ -196,3 +196,44 @@ def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
                         "--steps", "5", "--out", str(tmp_path / "plain"), "--quiet",
                         "--no-figures"], capture_output=True, text=True, timeout=600)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+@pytest.mark.slow
+def test_a_broken_outside_package_is_one_line_not_a_traceback(tmp_path):
+    # an installed package whose entry points cannot be loaded (its module raises, or names
+    # what does not exist): every command that lists or runs methods or writers says so in one
+    # line and exits 2
+    src = tmp_path / "pkg"
+    (src / "broken").mkdir(parents=True)
+    (src / "broken" / "__init__.py").write_text("", encoding="utf-8")
+    (src / "broken" / "plugin.py").write_text("raise ImportError('needs libfoo')\n",
+                                              encoding="utf-8")  # fmt: skip
+    (src / "pyproject.toml").write_text(textwrap.dedent("""
+        [build-system]
+        requires = ["setuptools>=77"]
+        build-backend = "setuptools.build_meta"
+        [project]
+        name = "possearch-broken"
+        version = "0.1"
+        [project.entry-points."possearch.beliefs"]
+        broken = "broken.plugin:factory"
+        [project.entry-points."possearch.writers"]
+        broken = "broken.plugin:writer"
+        [tool.setuptools]
+        packages = ["broken"]
+        """), encoding="utf-8")  # fmt: skip
+    site = tmp_path / "site"
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+                        "--no-index", "--no-build-isolation", "--target", str(site), str(src)],
+                       capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    import os
+
+    env = dict(os.environ, PYTHONPATH=str(site))
+    for args in (["methods"], ["run", "--preset", "paper", "--steps", "3", "--out",
+                               str(tmp_path / "r"), "--quiet", "--no-figures"]):  # fmt: skip
+        r = subprocess.run([sys.executable, "-m", "possearch", *args], capture_output=True,
+                           text=True, timeout=300, env=env)  # fmt: skip
+        assert r.returncode == 2, (args, r.stderr[-2000:])
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "broken.plugin" in lines[0] and "needs libfoo" in lines[0], lines

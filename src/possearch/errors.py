@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class PossearchError(Exception):
     """Base class of the errors possearch reports to users (CLI exit code 2)."""
@@ -31,6 +33,19 @@ class ConfigError(PossearchError):
 
 class ExperimentError(PossearchError):
     """An experiment directory or database cannot be used as asked."""
+
+
+def load_entry_point(ep: Any) -> Any:
+    """``ep.load()`` of an installed package's entry point; its failure (the package broken,
+    or not installed whole) is one line naming the group, the name and the target."""
+    try:
+        return ep.load()  # type: ignore[attr-defined]
+    except Exception as exc:  # noqa: BLE001 - whatever the package raises: one line
+        where = (
+            f"{getattr(ep, 'group', '?')} {getattr(ep, 'name', '?')} = {getattr(ep, 'value', '?')}"
+        )
+        raise ConfigError("entry point", f"{where} cannot be loaded ({type(exc).__name__}: "
+                          f"{exc})") from None  # fmt: skip
 
 
 def _show(value: object) -> str:

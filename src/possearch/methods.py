@@ -28,7 +28,7 @@ from possearch.accounting import scan_spacings, sweep_width
 from possearch.belief import BayesMap, GridBelief, PossibilisticMap
 from possearch.belief.profile import ProfileMap, SharedMap
 from possearch.config.scenario import Scenario
-from possearch.errors import ConfigError
+from possearch.errors import ConfigError, load_entry_point
 from possearch.planning.base import Planner
 from possearch.planning.greedy import GreedyPlanner
 from possearch.planning.lawnmower import LawnmowerPlanner, half_range
@@ -77,7 +77,7 @@ def _load_entry_points() -> None:
     for group, table in (("possearch.beliefs", _BELIEFS), ("possearch.planners", _PLANNERS)):
         for ep in entry_points(group=group):
             if ep.name not in table:
-                table[ep.name] = (ep.load(), f"from {ep.value}")
+                table[ep.name] = (load_entry_point(ep), f"from {ep.value}")
 
 
 def belief_names() -> list[str]:

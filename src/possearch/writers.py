@@ -112,19 +112,22 @@ def _load_entry_points() -> None:
     _ENTRY_POINTS_LOADED = True
     from importlib.metadata import entry_points
 
+    from possearch.errors import ConfigError, load_entry_point
+
     for ep in entry_points(group="possearch.writers"):
-        obj = ep.load()
+        obj = load_entry_point(ep)
         w = obj if isinstance(obj, Writer) else None
         if w is None:
             try:
-                kind, description, write = obj
+                kind, description, write = obj  # type: ignore[misc]
             except (TypeError, ValueError):
-                raise ValueError(f"entry point possearch.writers {ep.name} = {ep.value}: a "
-                                 "Writer or (kind, description, function)") from None  # fmt: skip
+                what = "is not a Writer or (kind, description, function)"
+                raise ConfigError("entry point", f"possearch.writers {ep.name} = {ep.value} "
+                                  + what) from None  # fmt: skip
             w = Writer(kind, ep.name, write, description)
         if w.kind not in KINDS:
-            raise ValueError(f"entry point possearch.writers {ep.name}: kind {w.kind!r}, "
-                             f"one of {', '.join(KINDS)}")  # fmt: skip
+            raise ConfigError("entry point", f"possearch.writers {ep.name}: kind {w.kind!r}",
+                              w.kind, "one of " + ", ".join(KINDS))  # fmt: skip
         _WRITERS[w.kind].setdefault(ep.name, w)
 
 
