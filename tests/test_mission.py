@@ -161,6 +161,49 @@ def test_cubic_form_is_the_hermite_interpolant_to_a_few_ulps():
     assert np.max(np.abs(got - want)[inside]) < 1e-13
 
 
+def test_lower_part_is_the_envelope_to_the_last_bit_where_one_curve_is_below():
+    # possibilistic-drift's rewards read the band's lower curve; where one part is below the
+    # other on the whole range, that part alone gives the same values bit for bit (checked at
+    # every node of both tables, mid-nodes, the range's end and random ranges); curves that
+    # cross, an upper envelope or a mixture keep their Mix
+    from possearch.world._tables import Cubic, Mix, fast_table, lower_part
+    from possearch.world.sensor import EnvelopeCurve
+
+    r_max = 2500.0
+    for a, b, below in ((GaussianCurve(750.0, 200.0), GaussianCurve(2000.0, 500.0), "a"),
+                        (GaussianCurve(2000.0, 500.0), GaussianCurve(750.0, 200.0), "b")):
+        band = fast_table(tabulate(EnvelopeCurve(a, b, "min"), r_max))
+        one = lower_part(band, r_max)
+        assert isinstance(one.form, Cubic)
+        assert one.form == (band.form.a if below == "a" else band.form.b)
+        nodes = np.concatenate([np.arange(band.ta.shape[0] + 1) / band.form.a.inv_h,
+                                np.arange(band.tb.shape[0] + 1) / band.form.b.inv_h])
+        r = np.concatenate([nodes, nodes + 0.2, [0.0, r_max],
+                            np.random.default_rng(5).uniform(0, r_max, 20_000)])  # fmt: skip
+        r = r[r <= r_max]
+        want = _evaluate(band.form, band.ta, band.tb, r)
+        got = _evaluate(one.form, one.ta, one.tb, r)
+        assert got.tobytes() == want.tobytes()
+    # (750 - d) / 200 = (900 - d) / 600 at d = 675 m: the lower part changes there
+    crossing = fast_table(tabulate(EnvelopeCurve(GaussianCurve(750.0, 200.0),
+                                                 GaussianCurve(900.0, 600.0), "min"), r_max))
+    assert lower_part(crossing, r_max) is crossing and isinstance(crossing.form, Mix)
+    upper = fast_table(tabulate(EnvelopeCurve(GaussianCurve(750.0, 200.0),
+                                              GaussianCurve(2000.0, 500.0), "max"), r_max))
+    assert isinstance(upper.form, Mix) and upper.form.w == 1.0
+    assert lower_part(upper, r_max) is upper
+
+
+def test_member_sums_equal_bincount_to_the_last_bit():
+    from possearch.belief._particles import member_sums
+
+    rng = np.random.default_rng(3)
+    w = rng.random(10_007) * 10.0 ** rng.integers(-12, 2, 10_007)
+    member = np.sort(rng.integers(0, 9, w.size))
+    got = member_sums(w, member, 9)
+    assert got.tobytes() == np.bincount(member, weights=w, minlength=9).tobytes()
+
+
 def test_user_callable_curve_is_sampled_for_the_compiled_path():
     # any callable runs compiled: sampled at 100 001 ranges, linear in between; for a smooth
     # curve the error is at most h^2/8 max|D''| = (0.1 m)^2/8 * 1/2000^2 ~ 3e-10

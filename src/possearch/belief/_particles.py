@@ -173,6 +173,16 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
 
 
 @njit(cache=True)
+def member_sums(w, member, n_members):
+    """Per member the sum of its weights, in index order (``np.bincount(member, w)`` to the
+    last bit, a quarter of its time)."""
+    out = np.zeros(n_members)
+    for i in range(w.shape[0]):
+        out[member[i]] += w[i]
+    return out
+
+
+@njit(cache=True)
 def cell_possibilities(pi, cells, n_cells):
     """``(Pi1, c, pi0_c)``: per cell the largest ``pi`` of its particles; the cell ``c`` of the
     largest ``pi`` (-1: none) and the largest ``pi`` outside ``c`` (SPEC §12.4's maps)."""

@@ -40,11 +40,12 @@ from numpy.typing import NDArray
 from possearch.belief._particles import (
     cell_possibilities,
     member_detections,
+    member_sums,
     update_possibility,
 )
 from possearch.belief.base import Capabilities
 from possearch.belief.particles import Located, ParticleBelief
-from possearch.world._tables import fast_table
+from possearch.world._tables import fast_table, lower_part
 from possearch.world.drift import DriftSource, Ensemble, concat_paths
 from possearch.world.grid import Grid
 from possearch.world.sensor import Band, SensorKnowledge, tabulate
@@ -76,7 +77,9 @@ class PossibilisticDrift(ParticleBelief):
         r = self.max_range_m
         bt = tabulate(band.mid, r)  # the band as a Mix: band_bounds reads (lo, hi)
         self.band_table = (bt.form, bt.ta, bt.tb)
-        lo = fast_table(tabulate(band.lo, r))  # read by the rewards only
+        # read by the rewards only: the lower curve as one table where one part of the band
+        # is below the other everywhere (the same values, half the reads)
+        lo = lower_part(fast_table(tabulate(band.lo, r)), r)
         self.lo_table = (lo.form, lo.ta, lo.tb)
         self.f_lo = float(knowledge.fa_lo)
         self.f_hi = float(knowledge.fa_hi)  # type: ignore[arg-type]
@@ -181,7 +184,7 @@ class PossibilisticDrift(ParticleBelief):
 
     # -- the rewards ----------------------------------------------------------------------
     def _member_sums(self) -> NDArray[np.float64]:
-        return np.bincount(self.member, weights=self.w, minlength=self.n_members).astype(float)
+        return member_sums(self.w, self.member, self.n_members)
 
     def rewards_at(self, ex, ey, admissible, times=None):
         ex, ey, when, groups = self._scan_groups(ex, ey, admissible, times)
@@ -204,7 +207,7 @@ class PossibilisticDrift(ParticleBelief):
         """The largest over members of the pi-weighted mass detected at least once by the
         sequence, on the lower curve, per the member's total pi."""
         miss = self.sequence_misses(scans, times, poses, self.lo_table, self.band.lo)
-        got = np.bincount(self.member, weights=self.w * (1.0 - miss), minlength=self.n_members)
+        got = member_sums(self.w * (1.0 - miss), self.member, self.n_members)
         return float(np.max(got / np.maximum(self._member_sums(), 1e-300)))
 
     def _epistemic_gain(self, x: float, y: float, t: float) -> float:
@@ -326,7 +329,7 @@ class RobustDrift(ParticleBelief):
     def reward_of_scans(self, scans, times=None, poses=None) -> float:
         """The smallest over the members of the mass detected at least once."""
         miss = self.sequence_misses(scans, times, poses, self.reward_table, self.curve)
-        got = np.bincount(self.member, weights=self.w * (1.0 - miss), minlength=self.n_members)
+        got = member_sums(self.w * (1.0 - miss), self.member, self.n_members)
         return float(np.min(got))
 
     def _maybe_resample(self) -> None:  # members are not resampled (see the class)

@@ -132,6 +132,47 @@ def fast_table(table: CurveTable) -> CurveTable:
     return CurveTable(form, ta, table.tb)
 
 
+def lower_part(table: CurveTable, range_m: float) -> CurveTable:
+    """A lower envelope (a :class:`Mix` of two :class:`Cubic` parts with ``w = 0``) whose one
+    part lies below the other on the whole of ``[0, range_m]`` by more than rounding: that part
+    alone, which reads the same values to the last bit (there ``min(a, b)`` is ``a``, and
+    ``(1 - 0) a + 0 b`` is ``a``) at half the cost. Otherwise ``table`` unchanged.
+
+    The check is rigorous: both interpolants are sampled every eighth of the finer table's
+    step, and between two samples the gap ``b - a`` moves by at most the sum of the parts'
+    slope bounds (``(|c1| + 2|c2| + 3|c3|) / h`` over the intervals the two samples touch)
+    times the step; the gap must stay above 1e-12 (rounding of a cubic is ~1e-16)."""
+    f = table.form
+    if not (isinstance(f, Mix) and f.w == 0.0 and isinstance(f.a, Cubic)
+            and isinstance(f.b, Cubic)):  # fmt: skip
+        return table
+    step = min(1.0 / f.a.inv_h, 1.0 / f.b.inv_h) / 8.0
+    n = int(math.ceil(range_m / step)) + 1
+    if not 1 < n <= 2 * MAX_TABLE:
+        return table
+    d = np.minimum(np.arange(n) * step, range_m)
+    va, sa = _cubic_and_slope(f.a.inv_h, table.ta, d)
+    vb, sb = _cubic_and_slope(f.b.inv_h, table.tb, d)
+    slope = np.maximum(sa[:-1], sa[1:]) + np.maximum(sb[:-1], sb[1:])
+    for lower, gap, t in ((f.a, vb - va, table.ta), (f.b, va - vb, table.tb)):
+        worst = 0.5 * (gap[:-1] + gap[1:] - slope * np.diff(d))
+        if float(np.min(worst)) > 1e-12:
+            return CurveTable(lower, t, NO_ARRAY)
+    return table
+
+
+def _cubic_and_slope(inv_h: float, t: NDArray[np.float64], d: NDArray[np.float64]):
+    """A :class:`Cubic`'s values at ``d`` (as :func:`cubic_value`) and a bound on its slope
+    (per metre) over the interval each ``d`` falls in (0 beyond the last node)."""
+    x = d * inv_h
+    i = np.minimum(x.astype(np.int64), t.shape[0] - 1)
+    u = np.minimum(x - i, 1.0)
+    c = t[i]
+    value = ((c[:, 3] * u + c[:, 2]) * u + c[:, 1]) * u + c[:, 0]
+    bound = (np.abs(c[:, 1]) + 2.0 * np.abs(c[:, 2]) + 3.0 * np.abs(c[:, 3])) * inv_h
+    return value, np.where(x >= t.shape[0], 0.0, bound)
+
+
 @njit(cache=True)
 def cubic_value(inv_h, t, d):
     """A :class:`Cubic` at range ``d`` (clamped at the last node, as the Hermite form)."""
