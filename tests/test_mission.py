@@ -170,14 +170,20 @@ def test_lower_part_is_the_envelope_to_the_last_bit_where_one_curve_is_below():
     from possearch.world.sensor import EnvelopeCurve
 
     r_max = 2500.0
-    for a, b, below in ((GaussianCurve(750.0, 200.0), GaussianCurve(2000.0, 500.0), "a"),
-                        (GaussianCurve(2000.0, 500.0), GaussianCurve(750.0, 200.0), "b")):
+    for a, b, below in (
+        (GaussianCurve(750.0, 200.0), GaussianCurve(2000.0, 500.0), "a"),
+        (GaussianCurve(2000.0, 500.0), GaussianCurve(750.0, 200.0), "b"),
+    ):
         band = fast_table(tabulate(EnvelopeCurve(a, b, "min"), r_max))
         one = lower_part(band, r_max)
         assert isinstance(one.form, Cubic)
         assert one.form == (band.form.a if below == "a" else band.form.b)
-        nodes = np.concatenate([np.arange(band.ta.shape[0] + 1) / band.form.a.inv_h,
-                                np.arange(band.tb.shape[0] + 1) / band.form.b.inv_h])
+        nodes = np.concatenate(
+            [
+                np.arange(band.ta.shape[0] + 1) / band.form.a.inv_h,
+                np.arange(band.tb.shape[0] + 1) / band.form.b.inv_h,
+            ]
+        )
         r = np.concatenate([nodes, nodes + 0.2, [0.0, r_max],
                             np.random.default_rng(5).uniform(0, r_max, 20_000)])  # fmt: skip
         r = r[r <= r_max]
@@ -185,11 +191,17 @@ def test_lower_part_is_the_envelope_to_the_last_bit_where_one_curve_is_below():
         got = _evaluate(one.form, one.ta, one.tb, r)
         assert got.tobytes() == want.tobytes()
     # (750 - d) / 200 = (900 - d) / 600 at d = 675 m: the lower part changes there
-    crossing = fast_table(tabulate(EnvelopeCurve(GaussianCurve(750.0, 200.0),
-                                                 GaussianCurve(900.0, 600.0), "min"), r_max))
+    crossing = fast_table(
+        tabulate(
+            EnvelopeCurve(GaussianCurve(750.0, 200.0), GaussianCurve(900.0, 600.0), "min"), r_max
+        )
+    )
     assert lower_part(crossing, r_max) is crossing and isinstance(crossing.form, Mix)
-    upper = fast_table(tabulate(EnvelopeCurve(GaussianCurve(750.0, 200.0),
-                                              GaussianCurve(2000.0, 500.0), "max"), r_max))
+    upper = fast_table(
+        tabulate(
+            EnvelopeCurve(GaussianCurve(750.0, 200.0), GaussianCurve(2000.0, 500.0), "max"), r_max
+        )
+    )
     assert isinstance(upper.form, Mix) and upper.form.w == 1.0
     assert lower_part(upper, r_max) is upper
 
