@@ -273,6 +273,39 @@ def test_sweep_width_of_a_gaussian_curve_against_numerical_integration():
     assert got == pytest.approx(expected, rel=2e-3)
 
 
+def _lateral_naive(curve, spacing, max_range, alt, phases):
+    # the definition, computed whole: every phase, every curve called on its own
+    x = np.linspace(0.0, max_range, 801)
+    n = int(math.ceil(max_range / spacing)) + 1
+    scans = np.arange(-n, n + 1, dtype=np.float64)
+    phase = (np.arange(phases, dtype=np.float64) + 0.5) / phases
+    along = (scans[None, :] + phase[:, None]) * spacing
+    horiz = np.hypot(x[:, None, None], along[None, :, :])
+    slant = np.sqrt(horiz * horiz + alt * alt)
+    inside = slant <= max_range
+    d = np.zeros(slant.shape)
+    d[inside] = curve(slant[inside])
+    return 1.0 - np.prod(1.0 - d, axis=2).mean(axis=1)
+
+
+@pytest.mark.parametrize("phases", [64, 7])
+def test_lateral_range_curves_equal_each_curve_computed_whole_to_the_last_bit(phases):
+    # the curves of a band share their ranges and their parts, and half of the phases are
+    # mirrored (an even count; seven is computed whole): the same values bit for bit as the
+    # definition computed for each curve alone, a mixture and an unhashable callable included
+    from possearch.accounting import lateral_range_curves
+    from possearch.world.sensor import EnvelopeCurve, GaussianCurve, MixtureCurve
+
+    a, b = GaussianCurve(750.0, 200.0), GaussianCurve(2000.0, 500.0)
+    curves = [GaussianCurve(1200.0, 300.0), EnvelopeCurve(a, b, "min"), EnvelopeCurve(a, b, "max"),
+              MixtureCurve(a, b, 0.3), lambda r: np.exp(-np.asarray(r) / 900.0)]  # fmt: skip
+    for spacing, alt in ((360.0, 0.0), (1250.0, 120.0)):
+        _, got = lateral_range_curves(curves, spacing, 2500.0, alt, phases=phases)
+        for curve, lat in zip(curves, got, strict=True):
+            want = _lateral_naive(curve, spacing, 2500.0, alt, phases)
+            assert lat.tobytes() == want.tobytes()
+
+
 def test_columns_travel_through_the_store_and_the_report(tmp_path, small):
     import csv
 

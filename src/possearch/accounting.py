@@ -20,6 +20,7 @@ costs its sensing area, not the grid), one instance per mission, its row the ste
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -29,7 +30,14 @@ from numpy.typing import NDArray
 from possearch._jit import njit
 from possearch.world._tables import CurveTable, Mix, band_bounds, curve_value
 from possearch.world.grid import Grid
-from possearch.world.sensor import Band, Curve, spanning_pair, tabulate
+from possearch.world.sensor import (
+    Band,
+    Curve,
+    EnvelopeCurve,
+    MixtureCurve,
+    spanning_pair,
+    tabulate,
+)
 
 #: the step columns of SPEC §11.2, in output order (fleet columns: over every drone's scans)
 ACCOUNT_COLUMNS: tuple[str, ...] = (
@@ -126,6 +134,23 @@ def lateral_range_curve(
     """``l(x)``: the probability that one pass of a straight, infinitely long track with a
     scan every ``spacing_m`` detects a target at lateral offset x, averaged over the
     along-track phase of the scans (midpoint rule, ``phases`` points). Returns ``(x, l)``."""
+    x, (lateral,) = lateral_range_curves((curve,), spacing_m, max_range_m, altitude_m,
+                                         offsets_m, phases)  # fmt: skip
+    return x, lateral
+
+
+def lateral_range_curves(
+    curves: Sequence[Curve],
+    spacing_m: float,
+    max_range_m: float,
+    altitude_m: float = 0.0,
+    offsets_m: NDArray[np.float64] | None = None,
+    phases: int = 64,
+) -> tuple[NDArray[np.float64], list[NDArray[np.float64]]]:
+    """:func:`lateral_range_curve` of several curves on one geometry: the ranges are
+    computed once, and a curve that two others share (a band's parts, read by its lower
+    and upper envelopes) is evaluated once (the same values: the same function of the
+    same array)."""
     if offsets_m is None:
         offsets_m = np.linspace(0.0, max_range_m, 801)
     x = np.asarray(offsets_m, dtype=np.float64)
@@ -133,13 +158,49 @@ def lateral_range_curve(
     scans = np.arange(-n, n + 1, dtype=np.float64)
     phase = (np.arange(phases, dtype=np.float64) + 0.5) / phases
     along: NDArray[np.float64] = (scans[None, :] + phase[:, None]) * spacing_m  # (phases, scans)
-    horiz = np.hypot(x[:, None, None], along[None, :, :])
+    # phase k at scan s and phase -k at scan -s are mirror images (along = -along exactly:
+    # small integers plus dyadic fractions): the ranges, and so the curves, are computed on
+    # the first half of the phases and mirrored (checked here, else computed whole)
+    half = phases // 2
+    mirrored = phases % 2 == 0 and np.array_equal(along[half:], -along[:half][::-1, ::-1])
+    part = along[:half] if mirrored else along
+    horiz = np.hypot(x[:, None, None], part[None, :, :])
     slant = np.sqrt(horiz * horiz + altitude_m * altitude_m)
     inside = slant <= max_range_m
-    d = np.zeros(slant.shape)
-    d[inside] = curve(slant[inside])  # the curve only where the sensor reaches
-    miss = np.prod(1.0 - d, axis=2)  # (offsets, phases)
-    return x, 1.0 - miss.mean(axis=1)
+    reach = slant[inside]  # the curve only where the sensor reaches
+    memo: dict[object, NDArray[np.float64]] = {}
+    out = []
+    for curve in curves:
+        d = np.zeros(slant.shape)
+        d[inside] = _shared_values(curve, reach, memo)
+        if mirrored:
+            d = np.concatenate([d, d[:, ::-1, ::-1]], axis=1)
+        miss = np.prod(1.0 - d, axis=2)  # (offsets, phases)
+        out.append(1.0 - miss.mean(axis=1))
+    return x, out
+
+
+def _shared_values(curve: Curve, d: NDArray[np.float64], memo: dict) -> NDArray[np.float64]:
+    """``curve(d)``, each part of an envelope or a mixture evaluated once per ``memo`` (the
+    arithmetic of their ``__call__``, so the same values to the last bit)."""
+    try:
+        key: object = curve
+        hit = memo.get(key)
+    except TypeError:  # an unhashable user callable
+        key = id(curve)
+        hit = memo.get(key)
+    if hit is not None:
+        return hit
+    if isinstance(curve, EnvelopeCurve):
+        fa, fb = _shared_values(curve.a, d, memo), _shared_values(curve.b, d, memo)
+        value = np.minimum(fa, fb) if curve.kind == "min" else np.maximum(fa, fb)
+    elif isinstance(curve, MixtureCurve):
+        lo, hi = _shared_values(curve.lo, d, memo), _shared_values(curve.hi, d, memo)
+        value = (1.0 - curve.w) * lo + curve.w * hi
+    else:
+        value = np.asarray(curve(d), dtype=np.float64)
+    memo[key] = value
+    return value
 
 
 def sweep_width(
@@ -451,23 +512,29 @@ def sweep_widths(w: object) -> dict[float, tuple[float, float, float]]:
     truth = w.truth  # type: ignore[attr-defined]
     r, alt = truth.max_range_m, truth.altitude_m
     curves = (w.true_curve, w.band.lo, w.band.hi)  # type: ignore[attr-defined]
-    out = {s: tuple(_cached_width(c, s, r, alt) for c in curves) for s in scan_spacings(w)}
+    out = {s: _cached_widths(curves, s, r, alt) for s in scan_spacings(w)}
     object.__setattr__(w, "_sweep_widths", out)
     return out  # type: ignore[return-value]
 
 
+def _widths(curves: tuple, spacing_m: float, max_range_m: float, alt: float) -> tuple:
+    """:func:`sweep_width` of each curve on one geometry (:func:`lateral_range_curves`)."""
+    x, laterals = lateral_range_curves(curves, spacing_m, max_range_m, alt)
+    return tuple(float(np.sum((lat[1:] + lat[:-1]) * np.diff(x))) for lat in laterals)
+
+
 @lru_cache(maxsize=256)
-def _cached_sweep_width(curve: Curve, spacing_m: float, max_range_m: float, alt: float) -> float:
-    return sweep_width(curve, spacing_m, max_range_m, alt)
+def _cached_sweep_widths(curves: tuple, spacing_m: float, max_range_m: float, alt: float):
+    return _widths(curves, spacing_m, max_range_m, alt)
 
 
-def _cached_width(curve: Curve, spacing_m: float, max_range_m: float, alt: float) -> float:
-    """:func:`sweep_width`, once per (curve, spacing, geometry): the points of a sweep share
+def _cached_widths(curves: tuple, spacing_m: float, max_range_m: float, alt: float) -> tuple:
+    """:func:`_widths`, once per (curves, spacing, geometry): the points of a sweep share
     their band, and every mission's summary its scenario's widths."""
     try:
-        return _cached_sweep_width(curve, float(spacing_m), float(max_range_m), float(alt))
+        return _cached_sweep_widths(curves, float(spacing_m), float(max_range_m), float(alt))
     except TypeError:  # an unhashable user callable
-        return sweep_width(curve, spacing_m, max_range_m, alt)
+        return _widths(curves, spacing_m, max_range_m, alt)
 
 
 def mission_coverage(
