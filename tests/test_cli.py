@@ -1,5 +1,7 @@
 import csv
 import json
+import subprocess
+import sys
 
 import pytest
 
@@ -245,3 +247,51 @@ def test_methods_lists_beliefs_and_planners():
     assert r.returncode == 0
     assert "belief models" in r.stdout and "planners" in r.stdout
     assert "bayes-true" in r.stdout and "greedy" in r.stdout
+
+
+def _entry_point(code: str) -> subprocess.CompletedProcess:
+    # the console entry point (possearch.cli.run) in a fresh interpreter, output piped
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+
+
+def test_the_entry_point_keeps_exit_codes_output_and_atexit_handlers():
+    # the entry point ends without the interpreter's teardown: the exit code, everything
+    # printed (piped, so block-buffered) and every atexit handler a package registered
+    # (after the command's own output) are kept
+    ok = _entry_point(
+        "import atexit, sys\n"
+        "atexit.register(lambda: print('handler ran'))\n"
+        "sys.argv = ['possearch', 'presets']\n"
+        "from possearch.cli import run\n"
+        "run()\n"
+    )
+    assert ok.returncode == 0, ok.stderr
+    assert "paper" in ok.stdout and ok.stdout.rstrip().endswith("handler ran")
+    bad = _entry_point(
+        "import atexit, sys\n"
+        "atexit.register(lambda: sys.stderr.write('handler ran\\n'))\n"
+        "sys.argv = ['possearch', 'run', '--preset', 'no-such-preset', '--out', 'x']\n"
+        "from possearch.cli import run\n"
+        "run()\n"
+    )
+    assert bad.returncode == 2
+    lines = bad.stderr.strip().splitlines()
+    assert lines[0].startswith("error: ") and "no-such-preset" in lines[0]
+    assert lines[-1] == "handler ran"
+
+
+def test_the_entry_point_waits_for_a_live_thread_as_the_normal_exit_does():
+    # with another (non-daemon) thread alive the normal exit runs, which waits for it
+    got = _entry_point(
+        "import sys, threading, time\n"
+        "def late():\n"
+        "    time.sleep(0.5)\n"
+        "    print('thread finished', flush=True)\n"
+        "threading.Thread(target=late).start()\n"
+        "sys.argv = ['possearch', 'presets']\n"
+        "from possearch.cli import run\n"
+        "run()\n"
+    )
+    assert got.returncode == 0, got.stderr
+    assert got.stdout.rstrip().endswith("thread finished")

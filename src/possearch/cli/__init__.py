@@ -19,6 +19,7 @@ import signal
 import sqlite3
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from possearch.cli._common import _painter, load_scenario
 from possearch.cli._options import _Parser
@@ -160,5 +161,34 @@ def run() -> None:
     if code in (129, 130, 143):
         sys.stdout.flush()
         sys.stderr.flush()
+        os._exit(code)
+    exit_without_teardown(code)
+
+
+def exit_without_teardown(code: int) -> NoReturn:
+    """Exit with ``code`` without the interpreter's teardown once everything is written.
+
+    Freeing numba's and matplotlib's modules one object at a time takes 100-150 ms, a tenth
+    of a warm ``possearch run`` (measured: benchmarks/performance.py). Everything possearch
+    writes is closed before :func:`main` returns; here the standard streams are flushed and
+    every ``atexit`` handler runs (logging, multiprocessing, Dask, a package's own), in
+    their order, and only then does the process end (the idiom of skipping the final
+    collection, with the handlers kept). With another thread alive, or a stream that cannot
+    be flushed, the normal exit."""
+    import atexit
+    import threading
+
+    if threading.active_count() == 1:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except (OSError, ValueError):
+            sys.exit(code)
+        atexit._run_exitfuncs()
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except (OSError, ValueError):
+            pass
         os._exit(code)
     sys.exit(code)

@@ -44,8 +44,11 @@ def check_waypoints(sc, steps: int, key: str) -> None:
     check(sc, steps, key)
 
 
-def _painter(figures: bool, workers: int = 2):
-    """Forked processes that draw the figures (None without figures or matplotlib)."""
+def _painter(figures: bool, workers: int | None = None):
+    """Forked processes that draw the figures (None without figures or matplotlib). By
+    default two where the machine has a core for each beside this process, else one: on
+    two cores a second painter loading matplotlib slows the mission's own start more than
+    drawing two figures at once saves (a warm ``possearch run`` 1.10 -> 1.00 s)."""
     import importlib.util
 
     if not figures or importlib.util.find_spec("matplotlib") is None:
@@ -53,6 +56,8 @@ def _painter(figures: bool, workers: int = 2):
     from possearch.report.plotting import Painter
 
     try:
+        if workers is None:
+            workers = min(2, max(1, (os.cpu_count() or 1) - 1))
         return Painter(workers)
     except (OSError, ValueError):  # no fork or no semaphores here: the figures are drawn inline
         return None

@@ -138,6 +138,8 @@ def write_mission(
     the files written and the notes for the user. ``out`` is created if missing."""
     out.mkdir(parents=True, exist_ok=True)
     ctx = MissionOutput(out, result, scenario, seed, recorder, figures, run, painter)
+    if painter is not None and figures and (only is None or "figures" in only):
+        _start_figures(ctx)  # drawn beside while this process writes the tables
     written: list[str] = []
     for w in writers("mission"):
         if only is None or w.name in only:
@@ -435,6 +437,17 @@ def _band(ctx: MissionOutput) -> list[str]:
     write_csv(ctx.out / "band_possibility.csv", ["k", *(f"t={t:g}" for t in ts)],
               ([k + 1, *map(float, row)] for k, row in enumerate(band)))  # fmt: skip
     return ["band_possibility.csv"]
+
+
+def _start_figures(ctx: MissionOutput) -> None:
+    """Hand the figures to the painter's processes now: they draw while this one writes the
+    tables (:func:`_figures` then collects them, in their order)."""
+    from possearch.report import plotting  # the optional [plot] extra
+
+    if plotting.available():
+        for f, args in plotting.figure_jobs(ctx.result, ctx.scenario, ctx.out):
+            if Path(args[-1]) not in ctx.painter.started:
+                ctx.painter.early(f, *args)
 
 
 def _figures(ctx: MissionOutput) -> list[str]:
