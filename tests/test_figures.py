@@ -197,6 +197,45 @@ def test_the_painters_processes_draw_the_same_files_as_drawing_inline(tmp_path, 
         assert (forked / name).read_bytes() == (inline / name).read_bytes(), name
 
 
+def test_one_painter_draws_the_figures_side_by_side_as_drawn_inline(tmp_path, small):
+    # with one painter (two cores) the figures are drawn at once in forks of it: the same
+    # bytes as drawn inline, in order; a figure that fails is one error naming it, and no
+    # fork is left behind
+    import os
+
+    from possearch.mission import fly
+    from possearch.report.plotting import Painter, figure_jobs
+
+    res = fly(small, "possibilistic", 2, steps=8)
+    inline, forked = tmp_path / "inline", tmp_path / "forked"
+    inline.mkdir()
+    forked.mkdir()
+    names = [f(*args) for f, args in figure_jobs(res, small, inline)]
+    painter = Painter(1)
+    try:
+        jobs = figure_jobs(res, small, forked)
+        painter.start(jobs)
+        assert len(painter.started) == 3
+        assert painter.draw(jobs) == names
+        bad = [jobs[0], (_fails, (forked / "broken.png",))]
+        painter.start(bad)
+        with pytest.raises(RuntimeError, match=r"broken.png: ValueError: no such figure"):
+            painter.draw(bad)
+        workers = [w.pid for w in painter.pool._pool]  # type: ignore[attr-defined]
+    finally:
+        painter.close()
+    for name in names:
+        assert (forked / name).read_bytes() == (inline / name).read_bytes(), name
+    for pid in workers:
+        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(
+            f"/proc/{pid}/status").read_text().lower()  # fmt: skip
+    assert not os.listdir(forked) or "broken.png" not in os.listdir(forked)
+
+
+def _fails(path):
+    raise ValueError("no such figure")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT", "SIGKILL"])
 def test_a_run_stopped_while_its_painter_waits_leaves_no_process(tmp_path, sig):
@@ -215,9 +254,12 @@ def test_a_run_stopped_while_its_painter_waits_leaves_no_process(tmp_path, sig):
         start_new_session=True, preexec_fn=as_foreground,
     )  # fmt: skip
     deadline = time.monotonic() + 120
-    while not (tmp_path / "r" / "pd.png").exists():  # drawn by the painter: the mission flies
+    children = Path(f"/proc/{p.pid}/task/{p.pid}/children")
+    while not children.read_text().split():  # the painter is forked before the mission flies
         assert time.monotonic() < deadline and p.poll() is None, "the run never started"
         time.sleep(0.05)
+    time.sleep(1.0)  # matplotlib loaded: the painter waits for the figures
+    assert p.poll() is None
     os.kill(p.pid, getattr(signal, sig))
     _, err = p.communicate(timeout=60)  # the painter's processes hold no pipe open
     if sig == "SIGKILL":

@@ -53,7 +53,7 @@ def _painter(figures: bool, workers: int | None = None):
 
     if not figures or importlib.util.find_spec("matplotlib") is None:
         return None
-    from possearch.report.plotting import Painter
+    from possearch.report.painter import Painter
 
     try:
         if workers is None:

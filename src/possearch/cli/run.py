@@ -69,11 +69,19 @@ def cmd_run(a: argparse.Namespace) -> int:
     if a.steps is not None:
         check_waypoints(sc, a.steps, "--steps")
     _check_out(a.out, a.force)
-    with own_directory(a.out):
-        return _run_into(a, sc, method)
+    # forked now, with the library loaded: matplotlib loads in it while the mission flies,
+    # and the three figures are drawn side by side at the end (drawing pd.png early kept
+    # the painter busy when the mission ended: 0.92 -> 0.89 s a warm run)
+    painter = _painter(not a.no_figures)
+    try:
+        with own_directory(a.out):
+            return _run_into(a, sc, method, painter)
+    finally:
+        if painter is not None:
+            painter.close()
 
 
-def _run_into(a: argparse.Namespace, sc, method: str) -> int:
+def _run_into(a: argparse.Namespace, sc, method: str, painter) -> int:
     from possearch.methods import tau_for
     from possearch.mission import fly
     from possearch.mission.warm import warm_first_run
@@ -82,22 +90,12 @@ def _run_into(a: argparse.Namespace, sc, method: str) -> int:
     warm_first_run(sc, method)  # an empty numba cache: compile on both cores
     steps = a.steps if a.steps is not None else sc.search.max_steps
     recorder = MissionRecorder(sc, steps, a.animate, raise_pending)
-    painter = _painter(not a.no_figures)  # matplotlib loads in other processes meanwhile
-    if painter is not None:
-        from possearch.report.plotting import pd_png
-
-        a.out.mkdir(parents=True, exist_ok=True)
-        painter.early(pd_png, sc, a.out / "pd.png")
-    try:
-        t0 = time.perf_counter()
-        res = fly(sc, method, a.seed, 0, a.steps, stop_epsilon=None if a.stop else 0.0,
-                  on_step=recorder)  # fmt: skip
-        wall = time.perf_counter() - t0
-        written, notes = write_mission(a.out, res, sc, a.seed, recorder, not a.no_figures,
-                                       painter=painter)  # fmt: skip
-    finally:
-        if painter is not None:
-            painter.close()
+    t0 = time.perf_counter()
+    res = fly(sc, method, a.seed, 0, a.steps, stop_epsilon=None if a.stop else 0.0,
+              on_step=recorder)  # fmt: skip
+    wall = time.perf_counter() - t0
+    written, notes = write_mission(a.out, res, sc, a.seed, recorder, not a.no_figures,
+                                   painter=painter)  # fmt: skip
     for note in notes:
         print(f"warning: {note}", file=sys.stderr)
     if not a.quiet:

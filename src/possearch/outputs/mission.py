@@ -445,9 +445,7 @@ def _start_figures(ctx: MissionOutput) -> None:
     from possearch.report import plotting  # the optional [plot] extra
 
     if plotting.available():
-        for f, args in plotting.figure_jobs(ctx.result, ctx.scenario, ctx.out):
-            if Path(args[-1]) not in ctx.painter.started:
-                ctx.painter.early(f, *args)
+        ctx.painter.start(plotting.figure_jobs(ctx.result, ctx.scenario, ctx.out))
 
 
 def _figures(ctx: MissionOutput) -> list[str]:

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from possearch.config.scenario import Scenario
 from possearch.files import atomic_target
 from possearch.records import presence_layers
+from possearch.report.painter import Painter, draw_side_by_side  # noqa: F401 (re-exported)
 from possearch.world.build import world
 from possearch.world.grid import Grid
 from possearch.world.sensor import range_grid
@@ -100,11 +101,14 @@ def save(fig: Any, path: Path, dpi: int) -> None:
 
 
 def available() -> bool:
+    """Whether matplotlib (the ``[plot]`` extra) is installed: found, not imported (its
+    import is a tenth of a warm ``possearch run``; the painter's processes import it)."""
+    import importlib.util
+
     try:
-        import matplotlib  # noqa: F401
-    except ImportError:
+        return importlib.util.find_spec("matplotlib") is not None
+    except (ImportError, ValueError):
         return False
-    return True
 
 
 def _plt():
@@ -349,62 +353,6 @@ def maps_png(grid: Any, maps: dict[str, Any], paths: list, targets, path: Path) 
     save(fig, path, dpi=100)
     plt.close(fig)
     return path.name
-
-
-def _quiet_worker(parent: int) -> None:
-    """A painter's process: it dies with its parent (a ``kill -9`` of the run leaves no
-    process holding the run's standard output); matplotlib loaded and its first drawing
-    (fonts, the Agg renderer) done now, while the mission flies."""
-    import io
-
-    from possearch._process import die_with_parent
-
-    die_with_parent(parent)  # born with the children's signals (born_as_children)
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(1, 1))
-    ax.plot([0, 1], [0, 1])
-    ax.set_title("warm")
-    fig.savefig(io.BytesIO(), dpi=20, format="png")
-    plt.close(fig)
-
-
-class Painter:
-    """Processes that load matplotlib while the mission flies and then draw its figures side
-    by side (``possearch run``: the figures are most of a warm run's time). Forked, so that a
-    worker starts in milliseconds; a figure that needs only the scenario (``pd.png``) is drawn
-    at once (:meth:`early`); :meth:`close` ends them."""
-
-    def __init__(self, workers: int = 2) -> None:
-        import multiprocessing
-        import os
-
-        from possearch._process import born_as_children, fork_context
-
-        # born with the children's dispositions: Ctrl-C is the parent's, and the parent's
-        # terminate() must end a worker at any moment
-        with born_as_children():
-            self.pool = (fork_context() or multiprocessing.get_context()).Pool(
-                workers, _quiet_worker, (os.getpid(),)
-            )
-        self.started: dict[Path, Any] = {}
-
-    def early(self, f: Any, *args: Any) -> None:
-        """Draw ``f(*args)`` now (its last argument is the file it writes)."""
-        self.started[Path(args[-1])] = self.pool.apply_async(f, args)
-
-    def submit(self, f: Any, *args: Any) -> Any:
-        """Run ``f(*args)`` in a painter's process; ``.get()`` of the result waits for it
-        (and raises what it raised)."""
-        return self.pool.apply_async(f, args)
-
-    def draw(self, jobs: list[tuple[Any, tuple]]) -> list[str]:
-        pending = [self.started.pop(Path(args[-1]), None) or self.pool.apply_async(f, args)
-                   for f, args in jobs]  # fmt: skip
-        return [p.get() for p in pending]
-
-    def close(self) -> None:
-        self.pool.terminate()
-        self.pool.join()
 
 
 def animate(
