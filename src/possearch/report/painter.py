@@ -11,6 +11,16 @@ from pathlib import Path
 from typing import Any
 
 
+def _plt():
+    """matplotlib's pyplot on the Agg backend (imported on first use: the ``[plot]`` extra)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def _quiet_worker(parent: int) -> None:
     """A painter's process: it dies with its parent (a ``kill -9`` of the run leaves no
     process holding the run's standard output); matplotlib loaded and its first drawing
@@ -20,8 +30,6 @@ def _quiet_worker(parent: int) -> None:
     from possearch._process import die_with_parent
 
     die_with_parent(parent)  # born with the children's signals (born_as_children)
-    from possearch.report.plotting import _plt
-
     plt = _plt()
     fig, ax = plt.subplots(figsize=(1, 1))
     ax.plot([0, 1], [0, 1])

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from possearch.config.scenario import Scenario
 from possearch.files import atomic_target
 from possearch.records import presence_layers
-from possearch.report.painter import Painter, draw_side_by_side  # noqa: F401 (re-exported)
+from possearch.report.painter import Painter, _plt, draw_side_by_side  # noqa: F401 (re-exported)
 from possearch.world.build import world
 from possearch.world.grid import Grid
 from possearch.world.sensor import range_grid
@@ -109,15 +109,6 @@ def available() -> bool:
         return importlib.util.find_spec("matplotlib") is not None
     except (ImportError, ValueError):
         return False
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def plot_scenario(
