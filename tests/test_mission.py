@@ -208,12 +208,31 @@ def test_lower_part_is_the_envelope_to_the_last_bit_where_one_curve_is_below():
 
 def test_member_sums_equal_bincount_to_the_last_bit():
     from possearch.belief._particles import member_sums
+    from possearch.world._tables import fast_table
 
     rng = np.random.default_rng(3)
     w = rng.random(10_007) * 10.0 ** rng.integers(-12, 2, 10_007)
     member = np.sort(rng.integers(0, 9, w.size))
     got = member_sums(w, member, 9)
-    assert got.tobytes() == np.bincount(member, weights=w, minlength=9).tobytes()
+    want = np.bincount(member, weights=w, minlength=9)
+    assert got.tobytes() == want.tobytes()
+    # member_detections gives the same totals in its pass over the particles (members
+    # contiguous), with live poses or none, and the same detections whether asked or not
+    from possearch.belief._particles import NO_TOTALS, member_detections
+    from possearch.config.load import load_config
+    from possearch.world.build import world
+
+    g = world(load_config("drift-piw")).grid
+    pos = rng.uniform(0.0, 20_000.0, (w.size, 2))
+    cells = np.where(rng.random(w.size) < 0.9, rng.integers(0, g.n_cells, w.size), -1)
+    table = fast_table(tabulate(GaussianCurve(750.0, 200.0), 2500.0))
+    xs, ys = rng.uniform(0, 20_000.0, 7), rng.uniform(0, 20_000.0, 7)
+    for live in (np.ones(7, dtype=bool), np.zeros(7, dtype=bool)):
+        totals = np.zeros(9)
+        args = (w, pos, cells, member, 9, xs, ys, live, g.form, 2500.0, 0.0, *table)
+        a = member_detections(*args, totals)
+        assert totals.tobytes() == want.tobytes()
+        assert a.tobytes() == member_detections(*args, NO_TOTALS).tobytes()
 
 
 def test_user_callable_curve_is_sampled_for_the_compiled_path():

@@ -16,6 +16,9 @@ import numpy as np
 from possearch._jit import njit
 from possearch.world._tables import band_bounds, curve_value
 
+#: ``member_detections``'s ``totals`` when they are not asked for
+NO_TOTALS = np.zeros(0)
+
 
 @njit(cache=True)
 def seen_range(px, py, c, x, y, g, radius, alt):
@@ -115,11 +118,15 @@ def update_possibility(pi, pos, cells, reported, x, y, g, radius, alt, form, ta,
 
 @njit(cache=True)
 def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, radius, alt,
-                      form, ta, tb):  # fmt: skip
+                      form, ta, tb, totals):  # fmt: skip
     """Per pose and member: ``sum_i pi_i D(r_i)`` over the member's particles the scan sees,
     shape ``(n_poses, n_members)``: ``possibilistic-drift``'s sums with the band's lower
     curve, and with one member (all ``member`` 0) and the weights the expected number of
     detections of the scan of ``bayes-drift`` (SPEC §12.5's myopic rule of search theory).
+
+    ``totals`` (length ``n_members``, or 0: not asked) receives each member's total ``pi``
+    over all its particles, in index order from 0 (``np.bincount``'s bits), in the same
+    pass; the members' particles must then be contiguous (a bank's are).
 
     Particles outside, in a located object (weight 0) or farther than ``radius`` from every
     pose are skipped once; for the others the poses are the inner loop (the particle's cell
@@ -132,7 +139,12 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
     alt2 = alt * alt
     s = g.cell_m
     live = np.flatnonzero(admissible)
+    tally = totals.shape[0] > 0
     if live.size == 0:
+        if tally:
+            totals[:] = 0.0
+            for i in range(n):  # index order from 0 per member, as below
+                totals[member[i]] += pi[i]
         return out
     x0, x1, y0, y1 = pose_box(xs, ys, live, radius)
     n_live = live.size
@@ -144,11 +156,20 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
     # cell's diagonal (with a margin far above rounding); the cell test is skipped there
     inner = math.sqrt(max(r2 - alt2, 0.0)) - 0.5 * math.sqrt(2.0) * s * (1.0 + 1e-6)
     sure2 = inner * inner + alt2 if inner > 0.0 else -1.0
+    run = -1  # the member whose contiguous run is being summed
+    total = 0.0
     for i in range(n):
         px = pos[i, 0]
         py = pos[i, 1]
         c = cells[i]
         wi = pi[i]
+        if tally:
+            if member[i] != run:
+                if run >= 0:
+                    totals[run] = total
+                run = member[i]
+                total = 0.0
+            total += wi
         if c < 0 or wi == 0.0 or px < x0 or px > x1 or py < y0 or py > y1:
             continue
         cx = (c % g.nx + 0.5) * s
@@ -166,6 +187,8 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
                 if ex * ex + ey * ey + alt2 > r2:
                     continue
             acc[j, k] += wi * curve_value(form, ta, tb, math.sqrt(d2))
+    if tally and run >= 0:
+        totals[run] = total
     for j in range(n_live):
         for k in range(n_members):
             out[live[j], k] = acc[j, k]

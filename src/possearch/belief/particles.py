@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.belief._particles import (
+    NO_TOTALS,
     member_detections,
     scan_misses,
     update_particles,
@@ -444,7 +445,7 @@ class ParticleBelief(GridBelief):
                 self._one = np.zeros(self.w.size, dtype=np.int64)  # one member: them all
             sums = member_detections(self.w, pos, cells, self._one, 1, ex, ey, sel,
                                      self.grid.form, self.max_range_m, self.altitude_m, form,
-                                     ta, tb)  # fmt: skip
+                                     ta, tb, NO_TOTALS)  # fmt: skip
             out += sums[:, 0]
         return out
 

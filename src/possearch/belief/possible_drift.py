@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from possearch.belief._particles import (
+    NO_TOTALS,
     cell_possibilities,
     member_detections,
     member_sums,
@@ -98,6 +99,7 @@ class PossibilisticDrift(ParticleBelief):
              exclude: NDArray[np.int64] | None = None) -> None:  # fmt: skip
         parts = self.source.bank_particles(rng, self.n_particles, horizon_s)
         self.n_members = len(parts)
+        # each member's particles contiguous, in bank order (the rewards' totals need it)
         self.member = np.repeat(np.arange(self.n_members), [p.n for p in parts])
         self.rng = rng
         self.ens = Ensemble.of(concat_paths(parts))
@@ -193,13 +195,17 @@ class PossibilisticDrift(ParticleBelief):
             for a in np.flatnonzero(admissible).tolist():
                 out[a] = self._epistemic_gain(float(ex[a]), float(ey[a]), float(when[a]))
             return out
-        denom = np.maximum(self._member_sums(), 1e-300)
         form, ta, tb = self.lo_table
+        totals = np.zeros(self.n_members)  # each member's total pi, by the first pass
+        denom = None
         for t, sel in groups:
             pos, cells = self._read_at(t)
+            ask = totals if denom is None else NO_TOTALS
             sums = member_detections(self.w, pos, cells, self.member, self.n_members, ex, ey,
                                      sel, self.grid.form, self.max_range_m, self.altitude_m,
-                                     form, ta, tb)  # fmt: skip
+                                     form, ta, tb, ask)  # fmt: skip
+            if denom is None:
+                denom = np.maximum(totals, 1e-300)
             out[sel] = np.max(sums[sel] / denom, axis=1)
         return out
 
@@ -322,7 +328,7 @@ class RobustDrift(ParticleBelief):
             pos, cells = self._read_at(t)
             sums = member_detections(self.w, pos, cells, self.member, self.n_members, ex, ey,
                                      sel, self.grid.form, self.max_range_m, self.altitude_m,
-                                     form, ta, tb)  # fmt: skip
+                                     form, ta, tb, NO_TOTALS)  # fmt: skip
             out[sel] = np.min(sums[sel], axis=1)
         return out
 
