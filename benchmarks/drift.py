@@ -8,6 +8,10 @@
   (the same view again: the ensemble's reads are kept); and **in missions**: the planner's
   mean time per decision over whole missions of each (seeds 1-5; each decision reads the
   ensemble at its scan times as a mission does), alternated; goal: at most 2x;
+- **issue 36**: a greedy ``possibilistic-drift`` decision (a bank of 9 members of 5 000
+  particles, the box of the drift-robust study) against a ``bayes-drift`` one (5 000), the
+  drone on the ensemble's mean at the start, and over whole missions of both on the box;
+  goal: at most 3x; and Brown's bound for 5 000 particles x 200 periods (goal: <= 1 s);
 - **scaling**: a bayes-drift decision and a scan's update for 1 000 to 100 000 particles
   (linear in the particles is the goal): time per particle;
 - **set-up**: drawing 5 000 sample paths of the built-in model, and reading the committed
@@ -167,6 +171,13 @@ def main() -> int:
     dp, dq = statistics.median(p_), statistics.median(q_)
     print(f"decision: possibilistic-drift (9 x 5000) {dp * 1e3:.3f} ms, bayes-drift (5000) "
           f"{dq * 1e3:.3f} ms, searching: ratio {dp / dq:.2f} (goal <= 3)")  # fmt: skip
+    p_, q_ = [], []
+    for _ in range(max(1, args.repeats // 2)):
+        p_.append(in_missions(boxed, "possibilistic-drift", range(1, 3)))
+        q_.append(in_missions(boxed, "bayes-drift", range(1, 3)))
+    dp, dq = statistics.median(p_), statistics.median(q_)
+    print(f"decision in missions (the box; seeds 1-2): possibilistic-drift {dp * 1e3:.3f} ms, "
+          f"bayes-drift {dq * 1e3:.3f} ms: ratio {dp / dq:.2f} (goal <= 3)")  # fmt: skip
     bound_time(drift)
     # -- scaling
     from possearch.mission.stepper import Mission
