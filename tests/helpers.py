@@ -43,8 +43,10 @@ def as_foreground() -> None:
     """``preexec_fn`` of a child the tests interrupt: Ctrl-C's default disposition, as in a
     terminal's foreground job. A background job of a non-interactive shell (``cmd &``, as
     when a test run is started that way) inherits SIGINT ignored, and Python then installs no
-    KeyboardInterrupt handler: the child would ignore the test's SIGINT."""
+    KeyboardInterrupt handler: the child would ignore the test's SIGINT. Likewise SIGHUP's
+    default: under ``nohup`` it is inherited ignored, and possearch (rightly) keeps it so."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
 
 
 def start_experiment(cfg: Path, out: Path, *args: str) -> subprocess.Popen:
