@@ -179,16 +179,21 @@ def exit_without_teardown(code: int) -> NoReturn:
     import threading
 
     if threading.active_count() == 1:
-        try:
-            sys.stdout.flush()
-            sys.stderr.flush()
-        except (OSError, ValueError):
+        if not _flushed():
             sys.exit(code)
         atexit._run_exitfuncs()
-        try:
-            sys.stdout.flush()
-            sys.stderr.flush()
-        except (OSError, ValueError):
-            pass
+        _flushed()
         os._exit(code)
     sys.exit(code)
+
+
+def _flushed() -> bool:
+    """Flush the standard streams (a closed or missing one is skipped); False if one fails."""
+    ok = True
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None and not stream.closed:
+                stream.flush()
+        except (OSError, ValueError, AttributeError):
+            ok = False
+    return ok
