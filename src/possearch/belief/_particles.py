@@ -117,6 +117,16 @@ def update_possibility(pi, pos, cells, reported, x, y, g, radius, alt, form, ta,
 
 
 @njit(cache=True)
+def member_sums(w, member, n_members):
+    """Per member the sum of its weights, in index order (``np.bincount(member, w)`` to the
+    last bit, a quarter of its time)."""
+    out = np.zeros(n_members)
+    for i in range(w.shape[0]):
+        out[member[i]] += w[i]
+    return out
+
+
+@njit(cache=True)
 def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, radius, alt,
                       form, ta, tb, totals):  # fmt: skip
     """Per pose and member: ``sum_i pi_i D(r_i)`` over the member's particles the scan sees,
@@ -142,9 +152,7 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
     tally = totals.shape[0] > 0
     if live.size == 0:
         if tally:
-            totals[:] = 0.0
-            for i in range(n):  # index order from 0 per member, as below
-                totals[member[i]] += pi[i]
+            totals[:] = member_sums(pi, member, n_members)
         return out
     x0, x1, y0, y1 = pose_box(xs, ys, live, radius)
     n_live = live.size
@@ -192,16 +200,6 @@ def member_detections(pi, pos, cells, member, n_members, xs, ys, admissible, g, 
     for j in range(n_live):
         for k in range(n_members):
             out[live[j], k] = acc[j, k]
-    return out
-
-
-@njit(cache=True)
-def member_sums(w, member, n_members):
-    """Per member the sum of its weights, in index order (``np.bincount(member, w)`` to the
-    last bit, a quarter of its time)."""
-    out = np.zeros(n_members)
-    for i in range(w.shape[0]):
-        out[member[i]] += w[i]
     return out
 
 

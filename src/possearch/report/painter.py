@@ -95,8 +95,8 @@ class _Part:
 class Painter:
     """Processes that load matplotlib while the mission flies and then draw its figures side
     by side (``possearch run``: the figures are most of a warm run's time). Forked, so that a
-    worker starts in milliseconds; a figure that needs only the scenario (``pd.png``) is drawn
-    at once (:meth:`early`); :meth:`close` ends them."""
+    worker starts in milliseconds; :meth:`early` draws one figure at once, :meth:`start`
+    several side by side, :meth:`draw` collects them in order; :meth:`close` ends them."""
 
     def __init__(self, workers: int = 2) -> None:
         import multiprocessing
