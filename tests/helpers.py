@@ -80,6 +80,7 @@ def start_experiment(cfg: Path, out: Path, *args: str) -> subprocess.Popen:
 def oracle(belief):
     """``belief`` with its production (compiled) methods replaced by the NumPy reference."""
     belief.rewards_at = belief.numpy_rewards
+    belief.contending_rewards = lambda ex, ey, adm, tie: belief.numpy_rewards(ex, ey, adm)
 
     def update_reports(cells, ranges, report_cells):
         before = belief.estimate_mask.copy()

@@ -9,6 +9,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from possearch import methods
@@ -18,7 +19,10 @@ from possearch.testing import check_belief, check_planner, check_writer
 methods._load_entry_points()
 import possearch.outputs.mission  # noqa: E402,F401 - registers the mission writers
 
-BELIEFS = sorted(n for n in methods.belief_names() if not n.startswith("_"))
+# (a test module's NAME-oracle wrappers are registered at its import, and are not beliefs
+# of their own: their copies share the wrapped methods)
+BELIEFS = sorted(n for n in methods.belief_names()
+                 if not n.startswith("_") and not n.endswith("-oracle"))  # fmt: skip
 # the deeper look-aheads are the same code as lookahead-3 with a longer horizon (minutes)
 PLANNERS = sorted(n for n in methods.planner_names()
                   if not n.startswith("_") and n not in ("lookahead-4", "lookahead-5"))  # fmt: skip
@@ -31,6 +35,9 @@ def test_every_builtin_belief_passes_the_suite(name):
             "deterministic", "sequence reward", "predict", "flies with greedy",
             "flies with lookahead-2", "flies with mcts", "flies with lawnmower"}  # fmt: skip
     assert want <= passed, want - passed
+    # Bayes' exact reward with its table bounds its rewards and scores only contenders
+    assert ("contending" in passed) == (name in ("bayes-true", "bayes-mid", "bayes-lo",
+                                                 "bayes-hi")), passed  # fmt: skip
 
 
 @pytest.mark.parametrize("name", PLANNERS)
@@ -79,6 +86,19 @@ def test_the_suites_catch_a_broken_belief_and_planner():
 
     with pytest.raises(AssertionError, match="copy"):
         check_belief(shared)
+
+    class Hasty(BayesMap):
+        def contending_rewards(self, ex, ey, admissible, tie_tolerance):
+            out = self.rewards_at(ex, ey, admissible)
+            out[np.argmax(out)] = -np.inf  # drops the best action
+            return out
+
+    def hasty(sc, name):
+        w = world(sc)
+        return Hasty(w.grid, w.knowledge, w.band.hi, prior=w.prior_interval)
+
+    with pytest.raises(AssertionError, match="contending"):
+        check_belief(hasty)
 
     class Outward:
         def plan(self, view, rng):
@@ -169,7 +189,7 @@ def test_an_outside_package_installs_passes_the_suites_and_flies(tmp_path):
     r = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True,
                        timeout=600, env=full)  # fmt: skip
     assert r.returncode == 0, r.stderr[-3000:]
-    assert r.stdout.split() == ["12", "12", "12", "5", "2"]
+    assert r.stdout.split() == ["13", "12", "12", "5", "2"]  # outside-bayes: + contending
     # the command line picks all three up, without touching possearch
     runs = [("outside-bayes", p) for p in ("greedy", "lookahead-2", "mcts", "lawnmower",
                                            "eastward")]  # fmt: skip

@@ -172,6 +172,17 @@ def _check_belief(factory, name, scenario, planners, steps, passed) -> list[str]
     if np.any(r[~adm] != 0.0):
         _fail("rewards", "a reward where the pose is not admissible (must be 0)")
     passed.append("rewards")
+    if caps.contending:
+        for tie in (0.0, 1e-9, 0.05):
+            some = np.asarray(b.contending_rewards(ex, ey, adm, tie))
+            kept = np.isfinite(some)
+            best = r[adm].max()
+            if (some.shape != (n,) or not np.array_equal(some[kept], r[kept])
+                    or np.any(some[~kept] != -np.inf)
+                    or np.any(r[~kept] >= best - tie * abs(best))):  # fmt: skip
+                _fail("contending", f"contending_rewards(tie {tie:g}) gave {some!r} where "
+                                    f"rewards_at gave {r!r}")  # fmt: skip
+        passed.append("contending")
     sim = Simulator(g, w.truth)
     x, y = float(ex[0]), float(ey[0])
     cells, ranges = sim.sensing_area(x, y)

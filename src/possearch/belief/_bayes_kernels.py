@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from possearch._jit import njit, overload, types
 from possearch._splitmix import next_uniform
 from possearch.belief._forms import BayesForm
@@ -27,6 +29,7 @@ from possearch.belief._kernels import (
     seq_undo,
     tree_scan,
 )
+from possearch.world._geometry import buffers, gather
 from possearch.world._tables import cell_probability, curve_value, hermite_basis, hermite_column
 
 
@@ -293,3 +296,105 @@ def _tree_scan(form, ta, tb, tt, state, w, level, apply, rs):
         return chain_scan(form, ta, tb, tt, state, w, level, apply)
 
     return bayes
+
+
+# -- the greedy choice without every reward (issue 37): bound first, exact where it matters ---
+#: Bins of the tangent table of ``h`` (:func:`possearch.belief.bayes.entropy_tangents`).
+TANGENT_BINS = 4096
+#: Added to each tangent's intercept: the table's own rounding is below 1e-15.
+TANGENT_SLACK = 1e-12
+
+
+@njit(cache=True)
+def tangent_entropy(tq, q):
+    """An upper bound of ``h(q)`` without a logarithm: the tangent of ``h`` (concave, so above
+    it everywhere) at the middle of ``q``'s bin; ``binary_entropy`` itself in the end bins
+    and outside ``(0, 1)``, where a tangent is steep or ``h`` is extended."""
+    n = tq.shape[0] - 1
+    x = q * n
+    if not (x >= 1.0 and x < n - 1):
+        return binary_entropy(q)
+    k = int(x)
+    return tq[k, 0] + tq[k, 1] * q
+
+
+@njit(cache=True)
+def tangent_bounds(form, ta, tb, tt, tq, state, g, radius, alt, ex, ey, admissible):
+    """An upper bound of :func:`~possearch.belief._kernels.pose_rewards_split`'s sum at each
+    admissible end pose (``-inf`` elsewhere; ``inf`` where the state holds a NaN): the
+    sensor's terms of every cell as that kernel reads them, ``h(q)`` replaced by
+    :func:`tangent_entropy`, plus the rounding of both sums."""
+    n = ex.shape[0]
+    bound = np.full(n, -np.inf)
+    cells, ranges = buffers(g, radius)
+    t1 = np.empty(cells.shape[0])
+    t2 = np.empty(cells.shape[0])
+    f = form.fa
+    hf = form.hf
+    # the rounding of a sum of m terms is at most (m - 1) eps sum|terms| (Higham), each
+    # term's own a few eps of it; |term| <= big (the table's lines on [0, 1], p, h(d), h(F))
+    big = tq[0, 2] + 2.0 + hf
+    eps = 2.220446049250313e-16
+    for a in range(n):
+        if not admissible[a]:
+            continue
+        m = gather(ex[a], ey[a], g, radius, alt, cells, ranges)
+        for j in range(m):
+            t1[j], t2[j] = reward_terms(form, ta, tb, tt, ranges[j])
+        total = 0.0
+        for j in range(m):
+            p = state[0, cells[j]]
+            q = t1[j] * p + f * (1.0 - p)
+            total += tangent_entropy(tq, q) - p * t2[j] - (1.0 - p) * hf
+        total += m * TANGENT_SLACK + 2.0 * (m + 4) * eps * m * big
+        bound[a] = np.inf if total != total else total
+    return bound
+
+
+@njit(cache=True)
+def contending_sums(form, ta, tb, tt, tq, state, g, radius, alt, ex, ey, admissible,
+                    n_active, tie_tolerance):  # fmt: skip
+    """:func:`~possearch.belief._kernels.pose_rewards_split` where SPEC §5's tie rule may
+    choose: the summed gain of one scan at each end pose, exact (the same bits) at every pose
+    the rule could pick, ``-inf`` at the others, 0 where not admissible.
+
+    Exact mode with the reward table only. The :func:`tangent_bounds` of every pose (no
+    logarithm), then the exact sums (the terms read again, the same bits), largest bound
+    first, while a bound can still reach the tie band ``best - tie_tolerance |best|`` of
+    the rewards (sums over ``n_active``, as :func:`~possearch.planning._kernels.choose`
+    reads them). A pose left out has ``sum <= bound < band``: the rule would not pick it,
+    and it is not the best.
+    """
+    n = ex.shape[0]
+    out = np.zeros(n)
+    bound = tangent_bounds(form, ta, tb, tt, tq, state, g, radius, alt, ex, ey, admissible)
+    todo = admissible.copy()
+    cells, ranges = buffers(g, radius)
+    t1 = np.empty(cells.shape[0])
+    t2 = np.empty(cells.shape[0])
+    best = -np.inf  # the largest exact sum so far
+    while True:
+        a = -1
+        for i in range(n):
+            if todo[i] and (a < 0 or bound[i] > bound[a]):
+                a = i
+        if a < 0:
+            break
+        if best > -np.inf:
+            r_best = best / n_active
+            if bound[a] / n_active < r_best - tie_tolerance * abs(r_best):
+                break  # and every other bound is below this one
+        todo[a] = False
+        m = gather(ex[a], ey[a], g, radius, alt, cells, ranges)
+        for j in range(m):
+            t1[j], t2[j] = reward_terms(form, ta, tb, tt, ranges[j])
+        total = 0.0
+        for j in range(m):
+            total += gain_of_terms(form, state, cells[j], t1[j], t2[j])
+        out[a] = total
+        if total > best:
+            best = total
+    for i in range(n):
+        if todo[i]:
+            out[i] = -np.inf
+    return out

@@ -9,6 +9,7 @@ to bring.
 
 **The public face** (all a planner, a mission or a driver may use; STYLE 16):
 :meth:`GridBelief.rewards_at` (one scan at each candidate pose),
+:meth:`GridBelief.contending_rewards` (the same where SPEC §5's tie rule may choose),
 :meth:`GridBelief.reward_of_scans` (a sequence of scans applied in order),
 :meth:`GridBelief.update_reports` (apply a scan), :meth:`GridBelief.predict` (SPEC §11.1),
 :meth:`GridBelief.copy`, :meth:`GridBelief.uncertainty_map`, the summaries (``information``,
@@ -72,6 +73,9 @@ class Capabilities:
         and the formulas of static targets do not hold for it (SPEC §11.2's bound: NaN;
         a map's lanes over the whole area: the lawnmower flies the ensemble's region);
         False: a map of targets that stand still, told nothing of time
+    contending : :meth:`GridBelief.contending_rewards` scores only the actions SPEC §5's
+        tie rule may choose, for less than every reward costs (Bayes' exact reward with its
+        table); the greedy planner then asks for it instead of :meth:`GridBelief.rewards_at`
     """
 
     compiled: bool
@@ -79,6 +83,7 @@ class Capabilities:
     submodular: bool = False
     range_bound: bool = False
     moving: bool = False
+    contending: bool = False
 
     @property
     def uncertainty_bound(self) -> bool:
@@ -279,6 +284,20 @@ class GridBelief(ABC):
             form, ta, tb, tt, self.state, g, self.max_range_m, self.altitude_m, ex, ey, admissible
         )
         return sums / self.n_active
+
+    def contending_rewards(
+        self,
+        ex: NDArray[np.float64],
+        ey: NDArray[np.float64],
+        admissible: NDArray[np.bool_],
+        tie_tolerance: float,
+    ) -> NDArray[np.float64]:
+        """:meth:`rewards_at` of a map of static targets where only the choice of SPEC §5
+        is wanted: exact at every action the tie rule (``tie_tolerance``) may choose; an
+        entry may be ``-inf`` where the reward is proved below the tie band. This default
+        scores every action; a belief that can bound its rewards cheaply overrides it
+        (:class:`~possearch.belief.bayes.BayesMap`)."""
+        return self.rewards_at(ex, ey, admissible)
 
     def update_reports(
         self,

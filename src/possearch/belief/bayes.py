@@ -11,7 +11,11 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch.belief._bayes_kernels import bayes_gain  # noqa: F401 - BayesForm's overloads
+from possearch.belief._bayes_kernels import (  # noqa: F401 - bayes_gain: BayesForm's overloads
+    TANGENT_BINS,
+    bayes_gain,
+    contending_sums,
+)
 from possearch.belief._forms import BayesForm
 from possearch.belief.base import Capabilities, GridBelief, Params
 from possearch.world._tables import (
@@ -166,6 +170,23 @@ def reward_table(
     return None
 
 
+@lru_cache(maxsize=1)
+def entropy_tangents(bins: int = TANGENT_BINS) -> NDArray[np.float64]:
+    """Row ``k``: intercept and slope of the tangent of ``h`` at ``(k + 1/2) / bins``, the
+    middle of bin ``k`` of ``[0, 1]`` (``bins + 1`` rows; the last one's point is clipped
+    inside); ``[0, 2]`` holds the most any line is in absolute value on ``[0, 1]``. ``h`` is
+    concave, so each line lies above it on all of ``[0, 1]``; the bound of
+    :func:`~possearch.belief._bayes_kernels.contending_sums` reads the line of ``q``'s bin."""
+    c = np.minimum((np.arange(bins + 1) + 0.5) / bins, 1.0 - 0.5 / bins)
+    slope = np.log2((1.0 - c) / c)
+    out = np.zeros((bins + 1, 3))
+    out[:, 0] = binary_entropy(c) - slope * c
+    out[:, 1] = slope
+    out[0, 2] = np.max(np.abs(out[:, 0]) + np.abs(out[:, 1]))  # the most a line is on [0, 1]
+    out.setflags(write=False)
+    return out
+
+
 def prior_state(
     n_cells: int, prior: tuple[NDArray[np.float64], NDArray[np.float64]] | None
 ) -> NDArray[np.float64]:
@@ -231,7 +252,9 @@ class BayesMap(GridBelief):
             r = np.linspace(self.altitude_m, self.max_range_m, 2001)
             d = np.asarray(self.params(r)[0], dtype=np.float64)
             falls = bool(np.all(np.diff(d) <= 1e-12))
-        return Capabilities(self.form is not None, self.reward_kind, exact, falls)
+        contending = exact and self.form is not None and self.form[0].table is not None
+        return Capabilities(self.form is not None, self.reward_kind, exact, falls,
+                            contending=contending)  # fmt: skip
 
     def kernel_form(self) -> tuple[BayesForm, NDArray, NDArray, NDArray]:
         combined = self.detection_model == "combined"
@@ -252,6 +275,27 @@ class BayesMap(GridBelief):
             None if reward is None else reward[0],
         )
         return form, curve.ta, curve.tb, NO_ARRAY if reward is None else reward[1]
+
+    def contending_rewards(
+        self,
+        ex: NDArray[np.float64],
+        ey: NDArray[np.float64],
+        admissible: NDArray[np.bool_],
+        tie_tolerance: float,
+    ) -> NDArray[np.float64]:
+        """:meth:`rewards_at` at every action SPEC §5's tie rule may choose, ``-inf`` at the
+        others (each proved below the tie band by an upper bound of its reward). Exact
+        reward with the reward table: :func:`~possearch.belief._bayes_kernels.contending_sums`
+        (the logarithms of one or two poses instead of every pose's); otherwise every
+        reward."""
+        if not self.capabilities().contending:
+            return self.rewards_at(ex, ey, admissible)
+        form, ta, tb, tt = self.form
+        sums = contending_sums(
+            form, ta, tb, tt, entropy_tangents(), self.state, self.grid.form, self.max_range_m,
+            self.altitude_m, ex, ey, admissible, float(self.n_active), float(tie_tolerance),
+        )  # fmt: skip
+        return sums / self.n_active
 
     def params(self, ranges: NDArray[np.float64]) -> Params:
         return (cell_detection(self.pd(ranges), self.false_alarm, self.detection_model),)

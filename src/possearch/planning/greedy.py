@@ -28,7 +28,7 @@ class GreedyPlanner:
             rewards = np.zeros(len(actions))
         elif actions.scan_interval_s <= 0.0:
             # one scan per action: all sensing areas and rewards in one compiled call
-            rewards = scan_rewards(view, ex, ey, admissible)
+            rewards = _single_scan_rewards(view, ex, ey, admissible)
         else:
             # every scan pose inside S as well as the end pose's rules (reachable, zones)
             rewards, every_scan = _multi_scan_rewards(view)
@@ -39,6 +39,16 @@ class GreedyPlanner:
             if goal is not None:  # nothing worth a scan in reach: fly towards the mass
                 return Plan(transit(view, goal, ex, ey, admissible), n_ok)
         return Plan(pick(view, rewards, ex, ey, admissible), n_ok)
+
+
+def _single_scan_rewards(view: PlanView, ex, ey, admissible) -> np.ndarray:
+    """The rewards the choice needs: a belief that declares ``contending`` scores only the
+    actions the tie rule may choose (the same choice, for less); any other scores all."""
+    b = view.belief
+    caps = b.capabilities()
+    if caps.contending and not caps.moving:
+        return b.contending_rewards(ex, ey, admissible, view.tie_tolerance)
+    return scan_rewards(view, ex, ey, admissible)
 
 
 def _multi_scan_rewards(view: PlanView) -> tuple[np.ndarray, np.ndarray]:
