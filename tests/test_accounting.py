@@ -341,3 +341,48 @@ def test_columns_travel_through_the_store_and_the_report(tmp_path, small):
     assert "## Search-theory accounting" in report and "Sweep width W" in report
     assert "uses its effort best" in report
     data.store.close()
+
+
+def test_outside_effort_on_a_masked_grid_equals_the_sum_over_the_disk():
+    """The rows the prefix counts skip hold no inactive cell: the effort outside the area is
+    the naive sum over the disk's lattice cells that are not active cells of the grid, on a
+    grid with holes and a missing corner, from inside, at the edges and outside."""
+    from possearch.accounting import inactive_before, outside_effort
+    from possearch.world.sensor import GaussianCurve, tabulate
+
+    rng = np.random.default_rng(11)
+    mask = rng.uniform(size=(30, 40)) > 0.03
+    mask[20:, 30:] = False
+    g = Grid(40, 30, 100.0, mask)
+    curve = GaussianCurve(350.0, 92.0)
+    radius = 1000.0
+    t = tabulate(curve, radius)
+    holes = inactive_before(g)
+    n = int(math.ceil(radius / g.cell_m)) + 1
+    for x, y in [*rng.uniform(-500, 4500, (60, 2)), (0.0, 0.0), (4000.0, 3000.0), (50.0, 50.0)]:
+        cx, cy = int(math.floor(x / 100.0)), int(math.floor(y / 100.0))
+        want = 0.0
+        for iy in range(cy - n, cy + n + 1):
+            for ix in range(cx - n, cx + n + 1):
+                if 0 <= iy < 30 and 0 <= ix < 40 and mask[iy, ix]:
+                    continue
+                r = math.hypot((ix + 0.5) * 100.0 - x, (iy + 0.5) * 100.0 - y)
+                if r <= radius:
+                    want -= math.log1p(-min(float(curve(np.array([r]))[0]), 1 - 1e-12))
+        got = outside_effort(float(x), float(y), g.form, radius, 0.0, t.form, t.ta, t.tb, holes)
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-12), (x, y)
+
+
+def test_the_assumed_mid_point_rides_in_the_band_pass():
+    """A Bayes belief's curve on the band (its mid-point, lo or hi) is computed from the
+    band's own reads (no pass of its own); a curve off the band keeps its pass."""
+    from possearch.accounting import Accountant
+    from possearch.config.scenario import load_config
+    from possearch.world.sensor import GaussianCurve
+
+    w = world(load_config("paper"))
+    for curve, weight in ((w.band.mid, 0.5), (w.band.lo, 0.0), (w.band.hi, 1.0)):
+        a = Accountant.for_world(w, curve)
+        assert a.mix_miss is a.miss[3] and a.mix_w == weight and a.singles == []
+    off = Accountant.for_world(w, GaussianCurve(5000.0, 900.0))
+    assert off.mix_miss.size == 0 and [i for i, _ in off.singles] == [3]

@@ -272,12 +272,16 @@ def coverage(width_m: float, path_length_m: float, active_area_m2: float) -> flo
 
 
 @njit(cache=True)
-def scan_truth_band(m_true, m_lo, m_hi, cells, ranges, q, tform, tta, ttb, bform, bta, btb,
-                    x, y, g, radius, alt):  # fmt: skip
+def scan_truth_band(m_true, m_lo, m_hi, m_mix, w_mix, cells, ranges, q, tform, tta, ttb,
+                    bform, bta, btb, x, y, g, radius, alt, holes):  # fmt: skip
     """One scan on the true curve and the band at once (one call: a call's argument typing
     costs about what 100 cells do): updates the three miss maps on ``cells`` (slant ranges
     ``ranges``) and returns ``(gain of POS true, of POS_lo, of POS_hi, the effort put on the
-    cells, the effort put outside the area)`` (:func:`outside_effort`).
+    cells, the effort put outside the area, the gain of POS on the mixture)``
+    (:func:`outside_effort`). ``m_mix`` (empty: none) is the miss map of the curve
+    ``(1 - w_mix) lo + w_mix hi`` of the band's own two curves (a Bayes belief's mid-point,
+    lo or hi): its value is what :func:`curve_value` of that :class:`Mix` computes from the
+    same two reads, so it costs no read of its own.
 
     The curves are read in one pass each, then summed in a third: reading the three tables
     in one loop ran 2x slower here (measured, ``benchmarks/accounting.py``); the values and
@@ -293,6 +297,8 @@ def scan_truth_band(m_true, m_lo, m_hi, cells, ranges, q, tform, tta, ttb, bform
     g_true = 0.0
     g_lo = 0.0
     g_hi = 0.0
+    g_mix = 0.0
+    mixed = m_mix.shape[0] > 0
     spent = 0.0
     for j in range(n):
         c = cells[j]
@@ -310,8 +316,13 @@ def scan_truth_band(m_true, m_lo, m_hi, cells, ranges, q, tform, tta, ttb, bform
         if hi > 0.0:
             g_hi += w * m_hi[c] * hi
             m_hi[c] *= 1.0 - hi
-    outside = outside_effort(x, y, g, radius, alt, tform, tta, ttb)
-    return g_true, g_lo, g_hi, spent, outside
+        if mixed:
+            dm = (1.0 - w_mix) * lo + w_mix * hi
+            if dm > 0.0:
+                g_mix += w * m_mix[c] * dm
+                m_mix[c] *= 1.0 - dm
+    outside = outside_effort(x, y, g, radius, alt, tform, tta, ttb, holes)
+    return g_true, g_lo, g_hi, spent, outside, g_mix
 
 
 @njit(cache=True)
@@ -338,21 +349,29 @@ def scan_curve(miss, cells, ranges, q, form, ta, tb, effort):
 
 
 @njit(cache=True)
-def outside_effort(x, y, g, radius, alt, form, ta, tb):
+def outside_effort(x, y, g, radius, alt, form, ta, tb, holes):
     """The effort a scan from ``(x, y)`` puts on the cells of its disk that are not active
     cells of the grid (outside it, or masked): ``Z_avail - Z`` of the scan (SPEC §11.2). The
     lattice and the range test are the sensing area's own (``gather``), so the disk is split
-    exactly in two; the curve is evaluated only where the area ends."""
+    exactly in two; the curve is evaluated only where the area ends. ``holes``
+    (:func:`inactive_before`) skips the rows whose cells are all active cells of the grid
+    (they hold none of it: the sum is the same, term for term)."""
     s = g.cell_m
     n = int(math.ceil(radius / s)) + 1
     cx = int(math.floor(x / s))
     cy = int(math.floor(y / s))
     a2 = alt * alt
     total = 0.0
+    lo = cx - n
+    hi = cx + n
     for iy in range(cy - n, cy + n + 1):
-        dy = (iy + 0.5) * s - y
         inside_y = 0 <= iy < g.ny
-        for ix in range(cx - n, cx + n + 1):
+        if inside_y and lo >= 0 and hi < g.nx:
+            base = iy * (g.nx + 1)
+            if holes[base + hi + 1] == holes[base + lo]:
+                continue
+        dy = (iy + 0.5) * s - y
+        for ix in range(lo, hi + 1):
             if inside_y and 0 <= ix < g.nx and g.active[iy * g.nx + ix]:
                 continue
             dx = (ix + 0.5) * s - x
@@ -362,6 +381,27 @@ def outside_effort(x, y, g, radius, alt, form, ta, tb):
                 if d > 0.0:
                     total -= math.log1p(-min(d, 1.0 - 1e-12))
     return total
+
+
+def inactive_before(grid: Grid) -> NDArray[np.int64]:
+    """Per row of the grid, the number of inactive cells before each column: row ``iy``'s
+    ``nx + 1`` prefix counts at ``iy * (nx + 1)`` (:func:`outside_effort`'s test)."""
+    holes = (~grid.active.reshape(grid.ny, grid.nx)).astype(np.int64)
+    out = np.zeros((grid.ny, grid.nx + 1), dtype=np.int64)
+    np.cumsum(holes, axis=1, out=out[:, 1:])
+    return out.ravel()
+
+
+def _mix_weight(table: CurveTable, pair: CurveTable | None) -> float | None:
+    """The weight ``w`` of ``table`` when it is a :class:`Mix` of the band pair's own two
+    curves (the same forms and node arrays), so that :func:`scan_truth_band` computes its
+    value exactly as :func:`curve_value` would, from the pair's reads; else None."""
+    if pair is None or not isinstance(table.form, Mix) or not isinstance(pair.form, Mix):
+        return None
+    a, b = table.form, pair.form
+    same = (a.a == b.a and a.b == b.b and np.array_equal(table.ta, pair.ta)
+            and np.array_equal(table.tb, pair.tb))  # fmt: skip
+    return float(a.w) if same else None
 
 
 def _band_pair(band: Band, max_range_m: float) -> CurveTable | None:
@@ -404,6 +444,7 @@ class Accountant:
     ) -> None:
         self.grid = grid
         self.form = grid.form
+        self.holes = inactive_before(grid)
         self.q = np.ascontiguousarray(q, dtype=np.float64)
         self.max_range_m = r = float(max_range_m)
         self.altitude_m = float(altitude_m)
@@ -417,9 +458,15 @@ class Accountant:
         if true_curve is not None and self.pair is None:
             self.singles.insert(0, (0, self.truth))  # type: ignore[arg-type]
         self.same_assumed = assumed is not None and assumed is true_curve
-        if assumed is not None and not self.same_assumed:
-            self.singles.append((3, tabulate(assumed, r)))
         self.miss = [np.ones(n) for _ in range(4)]
+        self.mix_miss, self.mix_w = np.ones(0), 0.0  # the assumed curve in the band's pass
+        if assumed is not None and not self.same_assumed:
+            table = tabulate(assumed, r)
+            w = _mix_weight(table, self.pair)
+            if w is not None:
+                self.mix_miss, self.mix_w = self.miss[3], w
+            else:
+                self.singles.append((3, table))
         known = (true_curve is not None, band is not None, band is not None, assumed is not None)
         self.pos = [0.0 if k else math.nan for k in known]
         self.effort = 0.0 if true_curve is not None else math.nan
@@ -447,21 +494,26 @@ class Accountant:
         x, y = float(x), float(y)
         if self.pair is not None:
             t, b = self.truth, self.pair
-            g_true, g_lo, g_hi, spent, outside = scan_truth_band(
-                m[0], m[1], m[2], cells, ranges, q, t.form, t.ta, t.tb,  # type: ignore[union-attr]
-                b.form, b.ta, b.tb, x, y, self.form, self.max_range_m, self.altitude_m)  # fmt: skip
+            g_true, g_lo, g_hi, spent, outside, g_mix = scan_truth_band(
+                m[0], m[1], m[2], self.mix_miss, self.mix_w, cells, ranges, q,
+                t.form, t.ta, t.tb,  # type: ignore[union-attr]
+                b.form, b.ta, b.tb, x, y, self.form, self.max_range_m, self.altitude_m,
+                self.holes)  # fmt: skip
             pos[0] += g_true
             pos[1] += g_lo
             pos[2] += g_hi
             self.effort += spent
             self.outside += outside
+            if self.mix_miss.size:
+                pos[3] += g_mix
         for i, t in self.singles:
             gain, spent = scan_curve(m[i], cells, ranges, q, t.form, t.ta, t.tb, i == 0)
             pos[i] += gain
             if i == 0:
                 self.effort += spent
                 self.outside += outside_effort(x, y, self.form, self.max_range_m,
-                                               self.altitude_m, t.form, t.ta, t.tb)  # fmt: skip
+                                               self.altitude_m, t.form, t.ta, t.tb,
+                                               self.holes)  # fmt: skip
 
     @property
     def effort_available(self) -> float:
