@@ -14,6 +14,12 @@ UV_VERSION := 0.13.15
 PYTHON_VERSIONS ?= 3.11 3.12 3.13
 PYTEST_WORKERS ?= auto
 
+# An editable install leaves possearch's own modules without bytecode, and where
+# PYTHONDONTWRITEBYTECODE is set (CI images, Docker) every process compiles them from source
+# again (~0.1 s a process: a tenth of a warm `possearch run`). Compiled once here; a module
+# edited later is compiled in memory as usual (its stale file is ignored).
+BYTECODE = $(BIN)/python -m compileall -q src/possearch
+
 .PHONY: reproduce test lint bench venv clean browser lock test-latest test-pythons docs
 
 $(BIN)/python:
@@ -24,12 +30,14 @@ $(BIN)/python:
 $(VENV)/.test-lock: $(LOCKS)/test.lock pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r $(LOCKS)/test.lock
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(BYTECODE)
 	$(BIN)/python -m pip check
 	touch $@
 
 $(VENV)/.reproduce-lock: $(LOCKS)/reproduce.lock pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r $(LOCKS)/reproduce.lock
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(BYTECODE)
 	touch $@
 
 venv: $(VENV)/.test-lock

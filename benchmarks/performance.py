@@ -4,7 +4,10 @@
 
 Each version runs from its own worktree (``PYTHONPATH=WORKTREE/src`` with this environment's
 packages; its numba cache in its own ``__pycache__``, warmed before timing), alternated
-``--rounds`` times, in fresh processes:
+``--rounds`` times, in fresh processes. Every version's modules are compiled to bytecode
+first (``compileall``), as Python does on a first run and ``make`` does at install: where
+``PYTHONDONTWRITEBYTECODE`` is set, as on these machines, a process would otherwise compile
+every module from source (``--source`` measures that way, for all versions alike):
 
 1. **accounting's share of a mission**: in HEAD, one 220-step paper mission per method (seeds
    1-5, kernels warm) with the time inside ``Accountant.scan`` and ``Accountant.row`` (the
@@ -96,6 +99,16 @@ def command(src: Path, *args: str) -> float:
     return time.perf_counter() - t
 
 
+def bytecode(src: Path, compiled: bool) -> None:
+    """Compile (or remove) the bytecode of the possearch modules under ``src``."""
+    if compiled:
+        subprocess.run([sys.executable, "-m", "compileall", "-q", str(src / "possearch")],
+                       check=True)  # fmt: skip
+    else:
+        for pyc in (src / "possearch").rglob("*.pyc"):
+            pyc.unlink()
+
+
 def worktree(rev: str, where: Path) -> Path:
     subprocess.run(["git", "worktree", "add", "-f", "--detach", str(where), rev], cwd=ROOT,
                    check=True, capture_output=True)  # fmt: skip
@@ -107,6 +120,8 @@ def main() -> int:
     ap.add_argument("--before", default="b68c37b", help="the commit before (issue 37: 0.3)")
     ap.add_argument("--v02", default="c349848", help="0.2's last commit")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--source", action="store_true",
+                    help="no bytecode: every process compiles the modules from source")  # fmt: skip
     a = ap.parse_args()
     head = ROOT / "src"
     with tempfile.TemporaryDirectory() as tmp:
@@ -116,6 +131,8 @@ def main() -> int:
             trees.append(before)
             v02 = worktree(a.v02, Path(tmp) / "v02")
             trees.append(v02)
+            for src in (before, v02, head):
+                bytecode(src, not a.source)
             for src in (before, v02, head):  # compile or load every version's kernels once
                 with tempfile.TemporaryDirectory() as w:
                     command(src, "run", "--preset", "paper", "--steps", "3", "--out",
@@ -152,7 +169,7 @@ def main() -> int:
                                cwd=ROOT, capture_output=True)  # fmt: skip
     med = statistics.median
     print(f"{os.cpu_count()} cores; {a.rounds} alternated rounds; before = {a.before}, "
-          f"0.2 = {a.v02}\n")  # fmt: skip
+          f"0.2 = {a.v02}; modules {'from source' if a.source else 'as bytecode'}\n")  # fmt: skip
     print(
         "| method | mission before (ms) | mission HEAD (ms) | HEAD / before | "
         "accounting share in HEAD |"
