@@ -396,6 +396,55 @@ def test_simulator_matches_its_numpy_reference(small):
         np.testing.assert_array_equal(a.detected, b.detected)
 
 
+
+def test_a_scans_report_cells_are_numpys_unique_of_every_report():
+    """The compiled scan sorts its reports itself: the detections' cells (any order,
+    repeats) heap-sorted, then merged with the false alarms' (sorted, distinct) without
+    repeats; against ``np.unique`` on random parts, empty parts, every value repeated, and
+    orders that are a heapsort's worst and best cases."""
+    from possearch.world._scan import heap_sort, merge_sorted
+
+    rng = np.random.default_rng(7)
+    cases = [(np.zeros(0, np.int64), np.zeros(0, np.int64)),
+             (np.array([5, 5, 5]), np.zeros(0, np.int64)),
+             (np.zeros(0, np.int64), np.array([1, 2, 9])),
+             (np.arange(40)[::-1], np.arange(0, 80, 2)),
+             (np.arange(40), np.arange(1, 80, 2)),
+             (np.full(7, 3), np.array([3]))]  # fmt: skip
+    for _ in range(300):
+        det = rng.integers(0, 60, rng.integers(0, 30))
+        fa = np.unique(rng.integers(0, 60, rng.integers(0, 30)))
+        cases.append((det, fa))
+    for det, fa in cases:
+        cells = np.concatenate([det, fa]).astype(np.int64)
+        want = np.unique(cells)
+        got = merge_sorted(cells.copy(), det.size)
+        assert got.dtype == np.int64
+        np.testing.assert_array_equal(got, want)
+        a = det.astype(np.int64)
+        heap_sort(a)
+        np.testing.assert_array_equal(a, np.sort(det))
+
+
+def test_a_scan_with_many_false_alarms_and_detections_matches_the_reference(small):
+    """Detections and false alarms in the same cells (F = 0.4, 400 targets): the sorted
+    distinct report cells of the compiled scan equal the NumPy reference's."""
+    from possearch.config.scenario import from_dict
+
+    d = small_dict()
+    d["sensor"]["false_alarm"] = 0.4
+    sc = from_dict(d)
+    g, truth = world(sc).grid, world(sc).truth
+    sim = Simulator(g, truth)
+    t = np.random.default_rng(3).uniform(0.0, g.width_m, (400, 2))
+    for seed in range(5):
+        a = sim.scan(np.random.default_rng(seed), 4000.0, 5000.0, t)
+        cells, ranges = g.disk(4000.0, 5000.0, truth.max_range_m)
+        b = scan_in_area(np.random.default_rng(seed), g, 4000.0, 5000.0, t, truth, cells, ranges)
+        assert a.detected.sum() > 3 and a.report_cells.size > 10
+        np.testing.assert_array_equal(a.report_cells, b.report_cells)
+
+
 def test_planner_stream_is_its_own():
     a = streams(1, 0, "bayes-true")
     assert not np.array_equal(a.planner.random(3), a.sensing.random(3))

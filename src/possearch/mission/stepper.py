@@ -215,6 +215,9 @@ class Mission:
         self.k = 0  # the step in progress (or the last one finished)
         self.stopped = False
         self._rows: list[tuple] = []
+        # the scan poses last asked for: (drone, action, pose) and the poses (a step asks
+        # twice: the caller, for its scans, then apply)
+        self._poses_memo: tuple[tuple, list[tuple[float, float, float]]] | None = None
         self._info_before = self.belief.information
         pl = scenario.planner
         self._reach = pl.reach_steps if admissibility(scenario) == "reachable" else 0
@@ -370,17 +373,24 @@ class Mission:
         """The poses ``(x, y, heading)`` at which the action's scans are made (SPEC §5)."""
         a = plan.action if isinstance(plan, Plan) else int(plan)
         x, y, th = self.poses[drone].tolist()
+        key = (drone, a, x, y, th)
+        memo = self._poses_memo
+        if memo is not None and memo[0] == key:
+            return list(memo[1])
         actions = self.actions
         if actions.scan_interval_s <= 0.0:
             ex, ey, eth = actions.end_poses(x, y, th, self.speed)
-            sx, sy, sth = ex[a : a + 1], ey[a : a + 1], eth[a : a + 1]
+            poses = [(float(ex[a]), float(ey[a]), float(eth[a]))]
         else:
             duration = float(actions.duration[a])
             omega = float(actions.omega[a])
             sx, sy, sth = coordinated_turn(
                 x, y, th, self.speed, omega, actions.scan_times(duration)
             )
-        return [(float(px), float(py), float(pt)) for px, py, pt in zip(sx, sy, sth, strict=True)]
+            poses = [(float(px), float(py), float(pt))
+                     for px, py, pt in zip(sx, sy, sth, strict=True)]  # fmt: skip
+        self._poses_memo = (key, poses)
+        return list(poses)
 
     def scan_times(self, drone: int, plan: Plan | int) -> list[float]:
         """The clock times (s) of the action's scans."""
@@ -416,7 +426,7 @@ class Mission:
         caller's (:meth:`apply` moves it along the action; a live mission to the pose it was
         told). Returns the number of cells that hold a report."""
         self.predict(t)
-        if scan.detected is not None and self.detected.size:
+        if scan.detected is not None and self.detected.size and scan.detected.any():
             new = scan.detected & ~self.detected
             if new.any():
                 self.detected_k[new] = self.k

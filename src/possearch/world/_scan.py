@@ -25,8 +25,10 @@ class TruthForm(NamedTuple):
 
 @njit(cache=True)
 def scan_reports(x, y, targets, truth, ta, tb, u, noise, fa_u, fov_cells, g):
-    """Reporting cells (unsorted, repeats possible) and per-target detection flags, given the
-    draws; the caller sorts them (``np.unique`` compiled costs seconds of first-run time).
+    """The sorted distinct reporting cells and per-target detection flags, given the draws
+    (``np.unique`` of every report's cell; written out here, as :func:`merge_sorted`: numba's
+    own ``np.unique`` costs seconds of first-run compilation, and NumPy's a few microseconds
+    a scan, 2 % of a paper mission).
 
     ``ta, tb``: the arrays of the true curve's form ``truth.pd``.
     """
@@ -49,8 +51,55 @@ def scan_reports(x, y, targets, truth, ta, tb, u, noise, fa_u, fov_cells, g):
             if c >= 0:
                 cells[k] = c
                 k += 1
-    for j in range(fov_cells.shape[0]):
+    n_det = k
+    for j in range(fov_cells.shape[0]):  # the sensing area is sorted: so are these
         if fa_u[j] < truth.false_alarm:
             cells[k] = fov_cells[j]
             k += 1
-    return cells[:k], detected
+    return merge_sorted(cells[:k], n_det), detected
+
+
+@njit(cache=True)
+def heap_sort(a):
+    """Sort the int64 array ``a`` in place (heapsort: ``O(n log n)`` whatever the order)."""
+    n = a.shape[0]
+    for start in range(n // 2 - 1, -1, -1):
+        _sift(a, start, n)
+    for end in range(n - 1, 0, -1):
+        a[0], a[end] = a[end], a[0]
+        _sift(a, 0, end)
+
+
+@njit(cache=True)
+def _sift(a, root, end):
+    while True:
+        child = 2 * root + 1
+        if child >= end:
+            return
+        if child + 1 < end and a[child] < a[child + 1]:
+            child += 1
+        if a[root] >= a[child]:
+            return
+        a[root], a[child] = a[child], a[root]
+        root = child
+
+
+@njit(cache=True)
+def merge_sorted(cells, n_first):
+    """The sorted distinct values of ``cells`` (``np.unique``), whose part from ``n_first``
+    on is sorted already: the first part is sorted in place, then both are merged."""
+    heap_sort(cells[:n_first])
+    out = np.empty(cells.shape[0], dtype=np.int64)
+    i, j, k = 0, n_first, 0
+    n = cells.shape[0]
+    while i < n_first or j < n:
+        if j >= n or (i < n_first and cells[i] <= cells[j]):
+            v = cells[i]
+            i += 1
+        else:
+            v = cells[j]
+            j += 1
+        if k == 0 or out[k - 1] != v:
+            out[k] = v
+            k += 1
+    return out[:k]

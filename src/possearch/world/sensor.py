@@ -375,7 +375,7 @@ class Simulator:
         reports, detected = scan_reports(
             x, y, targets, self.form, self.ta, self.tb, u, noise, fa_u, fov_cells, self.grid.form
         )
-        return Scan(fov_cells, fov_ranges, np.unique(reports), detected)
+        return Scan(fov_cells, fov_ranges, reports, detected)
 
 
 class Scan(NamedTuple):
