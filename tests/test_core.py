@@ -396,7 +396,6 @@ def test_simulator_matches_its_numpy_reference(small):
         np.testing.assert_array_equal(a.detected, b.detected)
 
 
-
 def test_a_scans_report_cells_are_numpys_unique_of_every_report():
     """The compiled scan sorts its reports itself: the detections' cells (any order,
     repeats) heap-sorted, then merged with the false alarms' (sorted, distinct) without
