@@ -386,3 +386,49 @@ def test_the_assumed_mid_point_rides_in_the_band_pass():
         assert a.mix_miss is a.miss[3] and a.mix_w == weight and a.singles == []
     off = Accountant.for_world(w, GaussianCurve(5000.0, 900.0))
     assert off.mix_miss.size == 0 and [i for i, _ in off.singles] == [3]
+
+
+def test_the_bound_entry_point_gives_the_dispatchers_bits_and_checks_what_comes_in():
+    """The accountant calls its band kernel's compiled entry point once bound (its own
+    arguments keep their types): scan by scan along a flown path its miss maps and every
+    column equal to the last bit those of an accountant that always goes through numba's
+    dispatcher; cells or ranges of another kind (int32, strided, read-only, a list) are never
+    given to the entry point, and give the same numbers through the dispatcher."""
+    from possearch._jit import c_vector, compiled_for
+    from possearch.accounting import Accountant, scan_truth_band
+    from possearch.config.scenario import load_config
+    from possearch.world.sensor import Simulator
+
+    sc = load_config("paper")
+    w = world(sc)
+    res = fly(sc, "bayes-mid", 0, 1, 60, stop_epsilon=0.0)
+    sim = Simulator(w.grid, w.truth)
+    bound, plain = (Accountant.for_world(w, w.band.mid) for _ in range(2))
+    for x, y in zip(res.columns["x_m"], res.columns["y_m"], strict=True):
+        cells, ranges = sim.sensing_area(float(x), float(y))
+        bound.scan(cells, ranges, x, y)
+        plain.scan(cells, ranges, x, y)
+        plain._band_entry = None  # the dispatcher at every scan
+        assert bound._band_entry is not None
+        assert bound.row() == plain.row() or all(
+            a == b or (math.isnan(a) and math.isnan(b))
+            for a, b in zip(bound.row(), plain.row(), strict=True)
+        )
+    for a, b in zip(bound.miss, plain.miss, strict=True):
+        assert a.tobytes() == b.tobytes()
+    cells, ranges = sim.sensing_area(30_000.0, 30_000.0)
+    frozen = ranges.copy()
+    frozen.setflags(write=False)
+    strided = np.repeat(ranges, 2)[::2]
+    odd = [(cells.astype(np.int32), ranges), (cells, strided), (cells, frozen),
+           (cells, list(ranges)), (cells[None, :], ranges)]  # fmt: skip
+    assert c_vector(cells, np.int64) and c_vector(ranges, np.float64)
+    for c, r in odd:
+        assert not (c_vector(c, np.int64) and c_vector(r, np.float64))
+    for c, r in odd[2:3]:  # read-only ranges (a live scan's, say): the dispatcher's numbers
+        one, two = (Accountant.for_world(w, w.band.mid) for _ in range(2))
+        one.scan(cells, ranges, 30_000.0, 30_000.0)
+        two.scan(c, r, 30_000.0, 30_000.0)
+        assert one.row() == two.row()
+    # a signature never compiled has no entry point
+    assert compiled_for(scan_truth_band, (np.zeros(3, np.float32),) * 20) is None

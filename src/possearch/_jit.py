@@ -28,11 +28,13 @@ from pathlib import Path
 from typing import Any
 
 import numba
+import numpy as np
 from numba import njit, typeof, types
 from numba.core import caching
 from numba.extending import overload
 
-__all__ = ["PACKAGE", "njit", "overload", "package_stamp", "typeof", "types"]
+__all__ = ["PACKAGE", "c_vector", "compiled_for", "njit", "overload", "package_stamp", "typeof",
+           "types"]  # fmt: skip
 
 #: the directory of the possearch package
 PACKAGE = Path(__file__).resolve().parent
@@ -137,6 +139,29 @@ def _install_readable_index() -> None:
 
     _load_index._possearch = True  # type: ignore[attr-defined]
     cls._load_index = _load_index  # type: ignore[method-assign]
+
+
+def compiled_for(dispatcher: Any, args: tuple) -> Any:
+    """The compiled entry point of ``dispatcher`` for exactly the numba types of ``args``
+    (after a call of ``dispatcher`` with them has compiled or loaded it), or None.
+
+    numba's dispatcher types every argument at every call; a NamedTuple (a curve's form, the
+    grid's) costs 0.5-1.2 us of it, a 20-argument kernel's call about 3 us, a fifth of a
+    scan's accounting. A caller whose arguments keep their types for its lifetime (its own
+    tables and maps) calls the entry point directly, checking with :func:`c_vector` the
+    arrays that come from outside, and calls the dispatcher whenever a check fails."""
+    try:
+        key = tuple(dispatcher.typeof_pyval(a) for a in args)
+    except Exception:  # noqa: BLE001 - an argument numba cannot type: the dispatcher decides
+        return None
+    found = dispatcher.overloads.get(key)
+    return None if found is None else found.entry_point
+
+
+def c_vector(a: Any, dtype: Any) -> bool:
+    """``a`` is a 1-d, C-contiguous, aligned and writeable ndarray of ``dtype``: the numba type
+    an entry point of :func:`compiled_for` was bound to for an array from outside."""
+    return type(a) is np.ndarray and a.dtype == dtype and a.ndim == 1 and a.flags.carray
 
 
 def _install() -> None:

@@ -23,11 +23,12 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from possearch._jit import njit
+from possearch._jit import c_vector, compiled_for, njit
 from possearch.world._tables import CurveTable, Mix, band_bounds, curve_value
 from possearch.world.grid import Grid
 from possearch.world.sensor import (
@@ -475,6 +476,7 @@ class Accountant:
         q_active = self.q[self.q > 0.0]
         self.uniform = bool(q_active.size and np.ptp(q_active) <= 1e-15 * q_active.max())
         self._allocation: Allocation | None = None
+        self._band_entry: Any = None  # scan_truth_band for this accountant's argument types
 
     @classmethod
     def for_world(cls, w: object, assumed: Curve | None) -> Accountant:
@@ -494,11 +496,21 @@ class Accountant:
         x, y = float(x), float(y)
         if self.pair is not None:
             t, b = self.truth, self.pair
-            g_true, g_lo, g_hi, spent, outside, g_mix = scan_truth_band(
-                m[0], m[1], m[2], self.mix_miss, self.mix_w, cells, ranges, q,
-                t.form, t.ta, t.tb,  # type: ignore[union-attr]
-                b.form, b.ta, b.tb, x, y, self.form, self.max_range_m, self.altitude_m,
-                self.holes)  # fmt: skip
+            args = (m[0], m[1], m[2], self.mix_miss, self.mix_w, cells, ranges, q,
+                    t.form, t.ta, t.tb,  # type: ignore[union-attr]
+                    b.form, b.ta, b.tb, x, y, self.form, self.max_range_m, self.altitude_m,
+                    self.holes)  # fmt: skip
+            # every argument but the scan's cells and ranges is this accountant's own, of
+            # fixed types: the kernel's entry point, bound at the first scan, skips the
+            # dispatcher's typing (3 us of a 15 us scan); cells or ranges of another kind
+            # go through the dispatcher, as does every call before the binding
+            entry = self._band_entry
+            if entry is not None and c_vector(cells, np.int64) and c_vector(ranges, np.float64):
+                g_true, g_lo, g_hi, spent, outside, g_mix = entry(*args)
+            else:
+                g_true, g_lo, g_hi, spent, outside, g_mix = scan_truth_band(*args)
+                if entry is None and c_vector(cells, np.int64) and c_vector(ranges, np.float64):
+                    self._band_entry = compiled_for(scan_truth_band, args)
             pos[0] += g_true
             pos[1] += g_lo
             pos[2] += g_hi
