@@ -158,10 +158,11 @@ def compiled_for(dispatcher: Any, args: tuple) -> Any:
     return None if found is None else found.entry_point
 
 
-def c_vector(a: Any, dtype: Any) -> bool:
-    """``a`` is a 1-d, C-contiguous, aligned and writeable ndarray of ``dtype``: the numba type
-    an entry point of :func:`compiled_for` was bound to for an array from outside."""
-    return type(a) is np.ndarray and a.dtype == dtype and a.ndim == 1 and a.flags.carray
+def c_vector(a: Any, dtype: Any, ndim: int = 1) -> bool:
+    """``a`` is an ``ndim``-d, C-contiguous, aligned and writeable ndarray of ``dtype``: the
+    numba type an entry point of :func:`compiled_for` was bound to for an array from
+    outside."""
+    return type(a) is np.ndarray and a.dtype == dtype and a.ndim == ndim and a.flags.carray
 
 
 def _install() -> None:

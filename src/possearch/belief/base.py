@@ -40,6 +40,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch._jit import c_vector, compiled_for
 from possearch.belief._forms import BayesForm, PossForm
 from possearch.belief._kernels import (
     apply_report_cells,
@@ -111,6 +112,12 @@ def as_grid(grid: Grid | int) -> Grid:
     return grid if isinstance(grid, Grid) else Grid(int(grid), 1, 1.0)
 
 
+def _plain(ex: Any, ey: Any, admissible: Any) -> bool:
+    """Poses and flags as the bound rewards' entry point takes them (:func:`c_vector`)."""
+    return (c_vector(ex, np.float64) and c_vector(ey, np.float64)
+            and c_vector(admissible, np.bool_))  # fmt: skip
+
+
 class GridBelief(ABC):
     """Base class: a map over the cells of a grid with incremental summaries.
 
@@ -158,6 +165,9 @@ class GridBelief(ABC):
         self._form: Any = None
         self._caps: Capabilities | None = None
         self._formed = False
+        # the compiled kernels' entry points, bound to this belief's own arguments
+        self._bound_rewards: tuple | None = None
+        self._bound_update: tuple | None = None
 
     # -- the science, per subclass -------------------------------------------------------
     def kernel_form(self) -> tuple[Any, NDArray, NDArray, NDArray] | None:
@@ -277,12 +287,26 @@ class GridBelief(ABC):
         """
         if self.form is None:
             return self.numpy_rewards(ex, ey, admissible)
-        form, ta, tb, tt = self.form
-        g = self.grid.form
-        kernel = pose_rewards_split if isinstance(form, (BayesForm, PossForm)) else pose_rewards
-        sums = kernel(
-            form, ta, tb, tt, self.state, g, self.max_range_m, self.altitude_m, ex, ey, admissible
-        )
+        whole, state, g = self.form, self.state, self.grid.form
+        form, ta, tb, tt = whole
+        args = (form, ta, tb, tt, state, g, self.max_range_m, self.altitude_m, ex, ey, admissible)
+        # the kernel's entry point, bound to this belief's own arguments (the same objects:
+        # a copy's new state binds again) while the poses come as plain vectors: numba's
+        # typing of the record and the grid's is a twentieth of the call (compiled_for)
+        b = self._bound_rewards
+        if (
+            b is not None
+            and b[0] is whole
+            and b[1] is state
+            and b[2] is g
+            and _plain(ex, ey, admissible)
+        ):
+            sums = b[3](*args)
+        else:
+            kernel = pose_rewards_split if isinstance(form, (BayesForm, PossForm)) else pose_rewards
+            sums = kernel(*args)
+            if _plain(ex, ey, admissible):
+                self._bound_rewards = (whole, state, g, compiled_for(kernel, args) or kernel)
         return sums / self.n_active
 
     def contending_rewards(
@@ -315,9 +339,19 @@ class GridBelief(ABC):
         """
         if self.form is None:
             return self.numpy_update(cells, ranges, np.isin(cells, report_cells))
-        out = apply_report_cells(
-            *self.form, self.state, self.estimate_mask, cells, ranges, report_cells, self.tau
-        )
+        whole, state, marks = self.form, self.state, self.estimate_mask
+        args = (*whole, state, marks, cells, ranges, report_cells, self.tau)
+        b = self._bound_update  # as the rewards' (see rewards_at)
+        if (b is not None and b[0] is whole and b[1] is state and b[2] is marks
+                and c_vector(cells, np.int64) and c_vector(ranges, np.float64)
+                and c_vector(report_cells, np.int64)):  # fmt: skip
+            out = b[3](*args)
+        else:
+            out = apply_report_cells(*args)
+            if (c_vector(cells, np.int64) and c_vector(ranges, np.float64)
+                    and c_vector(report_cells, np.int64)):  # fmt: skip
+                entry = compiled_for(apply_report_cells, args) or apply_report_cells
+                self._bound_update = (whole, state, marks, entry)
         return self._account(*out)
 
     def update(

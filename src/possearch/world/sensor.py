@@ -16,12 +16,13 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
+from possearch._jit import c_vector, compiled_for
 from possearch.world._geometry import disk as compiled_disk
 from possearch.world._scan import TruthForm, scan_reports
 from possearch.world._tables import (
@@ -338,6 +339,13 @@ class SensorTruth:
     altitude_m: float = 0.0
 
 
+def _plain(x: Any, y: Any, targets: Any, u: Any, noise: Any, fa_u: Any, cells: Any) -> bool:
+    """A scan's position, targets, draws and sensing area as the bound kernel takes them."""
+    return (type(x) is float and type(y) is float and c_vector(targets, np.float64, 2)
+            and c_vector(u, np.float64) and c_vector(noise, np.float64, 2)
+            and c_vector(fa_u, np.float64) and c_vector(cells, np.int64))  # fmt: skip
+
+
 class Simulator:
     """The truth's compiled scan: sensing area, detections, noise, false alarms.
 
@@ -357,6 +365,7 @@ class Simulator:
             float(truth.sigma_range_m),
             float(truth.sigma_bearing_rad),
         )
+        self._bound: tuple | None = None  # scan_reports for this simulator's records (scan)
 
     def sensing_area(self, x: float, y: float) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """L_k: the sorted active cells within ``max_range`` and their slant ranges."""
@@ -372,9 +381,21 @@ class Simulator:
         u = rng.random(n_t)
         noise = rng.standard_normal((2, n_t))
         fa_u = rng.random(fov_cells.shape[0])
-        reports, detected = scan_reports(
-            x, y, targets, self.form, self.ta, self.tb, u, noise, fa_u, fov_cells, self.grid.form
-        )
+        g = self.grid.form
+        args = (x, y, targets, self.form, self.ta, self.tb, u, noise, fa_u, fov_cells, g)
+        # the kernel's entry point bound to this simulator's own records (the truth's and the
+        # grid's: half of the call's typing, possearch._jit.compiled_for); what comes from
+        # outside (the position, the targets, the draws, the sensing area) is checked
+        b = self._bound
+        plain = _plain(x, y, targets, u, noise, fa_u, fov_cells)
+        if (b is not None and b[0] is self.form and b[1] is self.ta and b[2] is self.tb
+                and b[3] is g and plain):  # fmt: skip
+            reports, detected = b[4](*args)
+        else:
+            reports, detected = scan_reports(*args)
+            if plain:
+                entry = compiled_for(scan_reports, args) or scan_reports
+                self._bound = (self.form, self.ta, self.tb, g, entry)
         return Scan(fov_cells, fov_ranges, reports, detected)
 
 
