@@ -47,6 +47,13 @@ def test_a_beliefs_bound_rewards_and_update_equal_the_dispatchers(paper, method)
         want = b.rewards_at(ex, ey, ok)
         assert got.tobytes() == want.tobytes()
         assert a._bound_rewards is not None
+        if a.capabilities().contending:  # Bayes with the exact reward: the greedy's rewards
+            got = a.contending_rewards(ex, ey, ok, 1e-9)
+            b._bound_contending = None
+            assert got.tobytes() == b.contending_rewards(ex, ey, ok, 1e-9).tobytes()
+            assert a._bound_contending is not None
+            odd = a.contending_rewards(_frozen(ex), ey, ok, 1e-9)
+            assert odd.tobytes() == got.tobytes()
         cells, ranges = sim.sensing_area(float(x), float(y))
         reports = cells[rng.uniform(size=cells.size) < 0.05]
         fa = a.update_reports(cells, ranges, reports)

@@ -112,7 +112,7 @@ def as_grid(grid: Grid | int) -> Grid:
     return grid if isinstance(grid, Grid) else Grid(int(grid), 1, 1.0)
 
 
-def _plain(ex: Any, ey: Any, admissible: Any) -> bool:
+def plain_poses(ex: Any, ey: Any, admissible: Any) -> bool:
     """Poses and flags as the bound rewards' entry point takes them (:func:`c_vector`)."""
     return (c_vector(ex, np.float64) and c_vector(ey, np.float64)
             and c_vector(admissible, np.bool_))  # fmt: skip
@@ -299,13 +299,13 @@ class GridBelief(ABC):
             and b[0] is whole
             and b[1] is state
             and b[2] is g
-            and _plain(ex, ey, admissible)
+            and plain_poses(ex, ey, admissible)
         ):
             sums = b[3](*args)
         else:
             kernel = pose_rewards_split if isinstance(form, (BayesForm, PossForm)) else pose_rewards
             sums = kernel(*args)
-            if _plain(ex, ey, admissible):
+            if plain_poses(ex, ey, admissible):
                 self._bound_rewards = (whole, state, g, compiled_for(kernel, args) or kernel)
         return sums / self.n_active
 

@@ -11,13 +11,14 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from possearch._jit import compiled_for
 from possearch.belief._bayes_kernels import (  # noqa: F401 - bayes_gain: BayesForm's overloads
     TANGENT_BINS,
     bayes_gain,
     contending_sums,
 )
 from possearch.belief._forms import BayesForm
-from possearch.belief.base import Capabilities, GridBelief, Params
+from possearch.belief.base import Capabilities, GridBelief, Params, plain_poses
 from possearch.world._tables import (
     NO_ARRAY,
     CurveTable,
@@ -234,6 +235,7 @@ class BayesMap(GridBelief):
         super().__init__(
             grid, prior_state(n, prior), tau, zeta, sensor.max_range_m, sensor.altitude_m
         )
+        self._bound_contending: tuple | None = None  # see contending_rewards
 
     @property
     def reward_kind(self) -> str:
@@ -290,11 +292,19 @@ class BayesMap(GridBelief):
         reward."""
         if not self.capabilities().contending:
             return self.rewards_at(ex, ey, admissible)
-        form, ta, tb, tt = self.form
-        sums = contending_sums(
-            form, ta, tb, tt, entropy_tangents(), self.state, self.grid.form, self.max_range_m,
-            self.altitude_m, ex, ey, admissible, float(self.n_active), float(tie_tolerance),
-        )  # fmt: skip
+        whole, state, g, tangents = self.form, self.state, self.grid.form, entropy_tangents()
+        form, ta, tb, tt = whole
+        args = (form, ta, tb, tt, tangents, state, g, self.max_range_m, self.altitude_m, ex, ey,
+                admissible, float(self.n_active), float(tie_tolerance))  # fmt: skip
+        b = self._bound_contending  # bound as the rewards are (GridBelief.rewards_at)
+        if (b is not None and b[0] is whole and b[1] is state and b[2] is g and b[3] is tangents
+                and plain_poses(ex, ey, admissible)):  # fmt: skip
+            sums = b[4](*args)
+        else:
+            sums = contending_sums(*args)
+            if plain_poses(ex, ey, admissible):
+                entry = compiled_for(contending_sums, args) or contending_sums
+                self._bound_contending = (whole, state, g, tangents, entry)
         return sums / self.n_active
 
     def params(self, ranges: NDArray[np.float64]) -> Params:
