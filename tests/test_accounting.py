@@ -409,7 +409,7 @@ def test_the_bound_entry_point_gives_the_dispatchers_bits_and_checks_what_comes_
         bound.scan(cells, ranges, x, y)
         plain.scan(cells, ranges, x, y)
         plain._band_entry = None  # the dispatcher at every scan
-        assert bound._band_entry is not None
+        assert bound._band_entry is not None and not hasattr(bound._band_entry, "py_func")
         assert bound.row() == plain.row() or all(
             a == b or (math.isnan(a) and math.isnan(b))
             for a, b in zip(bound.row(), plain.row(), strict=True)

@@ -46,12 +46,12 @@ def test_a_beliefs_bound_rewards_and_update_equal_the_dispatchers(paper, method)
         b._bound_rewards = None
         want = b.rewards_at(ex, ey, ok)
         assert got.tobytes() == want.tobytes()
-        assert a._bound_rewards is not None
+        assert not hasattr(a._bound_rewards[-1], "py_func")  # an entry point, not the dispatcher
         if a.capabilities().contending:  # Bayes with the exact reward: the greedy's rewards
             got = a.contending_rewards(ex, ey, ok, 1e-9)
             b._bound_contending = None
             assert got.tobytes() == b.contending_rewards(ex, ey, ok, 1e-9).tobytes()
-            assert a._bound_contending is not None
+            assert not hasattr(a._bound_contending[-1], "py_func")
             odd = a.contending_rewards(_frozen(ex), ey, ok, 1e-9)
             assert odd.tobytes() == got.tobytes()
         cells, ranges = sim.sensing_area(float(x), float(y))
@@ -59,7 +59,7 @@ def test_a_beliefs_bound_rewards_and_update_equal_the_dispatchers(paper, method)
         fa = a.update_reports(cells, ranges, reports)
         b._bound_update = None
         fb = b.update_reports(cells, ranges, reports)
-        assert a._bound_update is not None
+        assert not hasattr(a._bound_update[-1], "py_func")
         for u, v in zip(fa, fb, strict=True):
             assert u.tobytes() == v.tobytes()
         assert a.state.tobytes() == b.state.tobytes() and a.u_sum == b.u_sum
@@ -91,7 +91,7 @@ def test_the_simulators_bound_scan_equals_the_dispatchers(paper):
         s2 = two.scan(r2, x, y, targets)
         for u, v in zip(s1, s2, strict=True):
             assert u.tobytes() == v.tobytes()
-    assert one._bound is not None
+    assert not hasattr(one._bound[-1], "py_func")
     for x, y, t in ((np.float64(25_000.0), 25_000.0, targets),
                     (25_000.0, 25_000.0, _frozen(targets)),
                     (25_000.0, 25_000.0, np.asfortranarray(targets))):  # fmt: skip

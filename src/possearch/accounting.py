@@ -510,7 +510,7 @@ class Accountant:
             else:
                 g_true, g_lo, g_hi, spent, outside, g_mix = scan_truth_band(*args)
                 if entry is None and c_vector(cells, np.int64) and c_vector(ranges, np.float64):
-                    self._band_entry = compiled_for(scan_truth_band, args)
+                    self._band_entry = compiled_for(scan_truth_band, args) or scan_truth_band
             pos[0] += g_true
             pos[1] += g_lo
             pos[2] += g_hi
